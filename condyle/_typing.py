@@ -1,0 +1,13 @@
+"""Array type aliases used in signatures."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
+ArrayLike = npt.ArrayLike
+
+__all__ = ["ArrayLike", "BoolArray", "FloatArray", "IntArray"]

@@ -1,0 +1,185 @@
+"""Sagittal sections of the femoral condyles and their articular profile arcs.
+
+All functions here work in the femoral anatomical frame (x anterior, y proximal,
+z right; mm). The articular profile of a condyle in the sagittal plane ``z = z0`` is
+the part of the section contour that contacts the tibia from full extension to deep
+flexion: the distal and posterior outline. It is sampled in polar bins about a centre
+``c``, with the polar angle ``phi`` measured from the distal direction (-y, phi = 0)
+towards posterior (-x, phi = 90 deg); in each 1-degree bin of ``phi in [-20, 120]`` deg
+the outermost contour point is kept (the articular outline, not the notch or the
+cancellous cut). The centre is iterated: the least-squares circle through the
+profile points becomes the next centre, until it moves less than 0.01 mm. The final
+circle is the flexion-facet circle reported beside the ellipse.
+
+The default arc (-20..120 deg) is the one of the regression numbers that ship with
+the meshes (``meshes/PROVENANCE.md``): distal contact at full extension lies near
+phi = 0, contact moves posteriorly with flexion and reaches the posterior facet
+(phi ~ 90-120 deg) in deep flexion (Iwaki et al. 2000, J Bone Joint Surg Br
+82:1189-1195; Freeman & Pinskerova 2005, J Biomech 38:197-208).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from condyle._typing import FloatArray
+
+__all__ = ["SagittalProfile", "sagittal_profile", "section_contours"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SagittalProfile:
+    """Articular profile points of one condyle in one sagittal plane.
+
+    Attributes
+    ----------
+    plane_z_mm : float
+        The section plane, femoral frame.
+    points_mm : (n, 2) ndarray
+        Profile points (x, y), ordered by the polar angle ``phi_deg``.
+    phi_deg : (n,) ndarray
+        Polar angle of each point about ``centre_mm`` (0 = distal, 90 = posterior).
+    centre_mm : (2,) ndarray
+        Centre of the flexion-facet circle (the converged polar centre).
+    radius_mm : float
+        Radius of that circle (least squares through the profile points).
+    contour_mm : (m, 2) ndarray
+        The whole section contour the profile was taken from (for figures).
+    """
+
+    plane_z_mm: float
+    points_mm: FloatArray
+    phi_deg: FloatArray
+    centre_mm: FloatArray
+    radius_mm: float
+    contour_mm: FloatArray
+
+
+def section_contours(
+    vertices: FloatArray, faces: np.ndarray, z: float, spacing_mm: float = 0.25
+) -> list[FloatArray]:
+    """Closed or open polylines of the mesh's section with the plane ``z`` (x, y).
+
+    Each polyline is resampled so that consecutive points are at most ``spacing_mm``
+    apart. Returns an empty list when the plane misses the mesh.
+    """
+    import trimesh
+
+    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+    sec = mesh.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
+    if sec is None:
+        return []
+    out = []
+    for line in sec.discrete:
+        p = np.asarray(line, dtype=float)[:, :2]
+        if p.shape[0] < 2:
+            continue
+        seg = np.diff(p, axis=0)
+        lens = np.linalg.norm(seg, axis=1)
+        n_sub = np.maximum(1, np.ceil(lens / spacing_mm).astype(int))
+        pieces = [p[:1]]
+        for k in range(seg.shape[0]):
+            f = (np.arange(1, n_sub[k] + 1) / n_sub[k])[:, None]
+            pieces.append(p[k] + f * seg[k])
+        out.append(np.concatenate(pieces))
+    return out
+
+
+def _circle_lsq(p: FloatArray) -> tuple[FloatArray, float]:
+    """Orthogonal least-squares circle (Kasa start, Gauss-Newton refinement)."""
+    a = np.c_[p, np.ones(len(p))]
+    rhs = -(p**2).sum(axis=1)
+    sol = np.linalg.lstsq(a, rhs, rcond=None)[0]
+    c = -0.5 * sol[:2]
+    r = math.sqrt(max(c @ c - sol[2], 1e-12))
+    for _ in range(20):
+        d = p - c
+        rr = np.linalg.norm(d, axis=1)
+        res = rr - r
+        jac = np.c_[-d / rr[:, None], -np.ones(len(p))]
+        step = np.linalg.lstsq(jac, -res, rcond=None)[0]
+        c = c + step[:2]
+        r = r + step[2]
+        if np.abs(step).max() < 1e-10:
+            break
+    return c, float(r)
+
+
+def _polar_profile(contour: FloatArray, centre: FloatArray, arc_deg, bin_deg):
+    d = contour - centre
+    phi = np.degrees(np.arctan2(-d[:, 0], -d[:, 1]))  # 0 distal (-y), 90 posterior (-x)
+    rad = np.linalg.norm(d, axis=1)
+    lo, hi = arc_deg
+    sel = (phi >= lo) & (phi < hi)
+    if not sel.any():
+        return np.empty((0, 2)), np.empty(0)
+    idx = np.flatnonzero(sel)
+    b = np.floor((phi[idx] - lo) / bin_deg).astype(int)
+    # outermost point per bin
+    order = np.lexsort((-rad[idx], b))
+    b_sorted = b[order]
+    first = np.r_[True, b_sorted[1:] != b_sorted[:-1]]
+    keep = idx[order][first]
+    keep = keep[np.argsort(phi[keep])]
+    return contour[keep], phi[keep]
+
+
+def sagittal_profile(
+    vertices: FloatArray,
+    faces: np.ndarray,
+    z: float,
+    *,
+    arc_deg: tuple[float, float] = (-20.0, 120.0),
+    bin_deg: float = 1.0,
+    max_iter: int = 30,
+    tol_mm: float = 0.01,
+    min_points: int = 20,
+) -> SagittalProfile:
+    """Articular profile of the condyle cut by the sagittal plane ``z`` (femoral frame).
+
+    Raises
+    ------
+    ValueError
+        When the plane misses the mesh or the section has too few points on the arc
+        (the plane is outside the condyle).
+    """
+    contours = section_contours(vertices, faces, z)
+    if not contours:
+        raise ValueError(f"the sagittal plane z = {z:.2f} mm does not cut the femur mesh")
+    contour = np.concatenate(contours)
+    if contour.shape[0] < min_points:
+        raise ValueError(
+            f"the section at z = {z:.2f} mm has only {contour.shape[0]} "
+            "points: the plane grazes the condyle"
+        )
+    # start: centre of the distal part of the section
+    y_min = contour[:, 1].min()
+    distal = contour[contour[:, 1] < y_min + 25.0]
+    centre = np.array([distal[:, 0].mean(), y_min + 20.0])
+    pts = np.empty((0, 2))
+    phi = np.empty(0)
+    radius = float("nan")
+    for _ in range(max_iter):
+        pts, phi = _polar_profile(contour, centre, arc_deg, bin_deg)
+        if pts.shape[0] < min_points:
+            raise ValueError(
+                f"the section at z = {z:.2f} mm gives only {pts.shape[0]} profile points "
+                f"on the arc {arc_deg} deg: the plane is outside the condyle"
+            )
+        new_centre, radius = _circle_lsq(pts)
+        moved = float(np.linalg.norm(new_centre - centre))
+        centre = new_centre
+        if moved < tol_mm:
+            break
+    pts, phi = _polar_profile(contour, centre, arc_deg, bin_deg)
+    return SagittalProfile(
+        plane_z_mm=float(z),
+        points_mm=pts,
+        phi_deg=phi,
+        centre_mm=centre,
+        radius_mm=radius,
+        contour_mm=contour,
+    )

@@ -1,0 +1,153 @@
+"""The ``condyle`` command: a thin argparse layer over the library.
+
+Exit codes: 0 success, 1 usage or input error (the message names the problem),
+2 the command ran but some results failed (with ``--strict``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+__all__ = ["main"]
+
+log = logging.getLogger("condyle")
+
+
+class CliError(Exception):
+    """An input or usage problem reported as one line and exit code 1."""
+
+
+def _write_json(path: Path, data: object) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, allow_nan=False))
+    tmp.replace(path)
+
+
+# ----------------------------------------------------------------------------- fit
+def _cmd_fit(args: argparse.Namespace) -> int:
+    from condyle.fitting import fit_ellipse
+    from condyle.io import read_points_csv
+
+    try:
+        points = read_points_csv(args.points)
+    except (FileNotFoundError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    try:
+        fit = fit_ellipse(
+            points, method=args.method, loss=args.loss, f_scale=args.f_scale
+        )
+    except ValueError as exc:
+        raise CliError(f"{args.points}: {exc}") from None
+    print(f"{args.points}: {points.shape[0]} points")
+    print(fit.summary())
+    if args.json:
+        data = fit.to_dict()
+        data["input"] = str(args.points)
+        _write_json(Path(args.json), data)
+        print(f"wrote {args.json}")
+    if args.plot:
+        _plot_fit(points, fit, Path(args.plot))
+        print(f"wrote {args.plot}")
+    return 0 if fit.success or not args.strict else 2
+
+
+def _plot_fit(points, fit, path: Path) -> None:
+    from condyle.plots import paper_style, plot_ellipse_fit, use_agg_if_headless
+
+    use_agg_if_headless()
+    import matplotlib.pyplot as plt
+
+    with paper_style():
+        fig, (ax0, ax1) = plt.subplots(
+            1,
+            2,
+            figsize=(10, 4.2),
+            layout="constrained",
+            gridspec_kw={"width_ratios": [1.1, 1]},
+        )
+        plot_ellipse_fit(points, fit, ax=ax0, ax_residuals=ax1)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path)
+        plt.close(fig)
+
+
+# ---------------------------------------------------------------------------- demo
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from condyle.demo import run_demo
+
+    try:
+        out = run_demo(Path(args.out), mesh=Path(args.mesh) if args.mesh else None)
+    except (FileNotFoundError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    for line in out["summary"]:
+        print(line)
+    print(f"wrote {out['figure']} and {out['json']}")
+    return 0
+
+
+# ---------------------------------------------------------------------------- main
+def build_parser() -> argparse.ArgumentParser:
+    from condyle import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="condyle",
+        description="Knee condyle-contact kinematics: ellipse fits, knee solver, studies.",
+    )
+    parser.add_argument("--version", action="version", version=f"condyle {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("fit", help="fit an ellipse to profile points in a CSV file")
+    p.add_argument("points", help="CSV with columns x,y or x,y,z (mm)")
+    p.add_argument(
+        "--method", default="geometric", choices=["geometric", "direct", "algebraic"]
+    )
+    p.add_argument(
+        "--loss",
+        default="linear",
+        choices=["linear", "soft_l1", "huber"],
+        help="robust loss for outliers (geometric method)",
+    )
+    p.add_argument(
+        "--f-scale",
+        type=float,
+        default=None,
+        help="residual scale of the robust loss, mm (default: estimated)",
+    )
+    p.add_argument("--json", metavar="OUT.json", help="write the fit as JSON")
+    p.add_argument("--plot", metavar="OUT.png", help="plot points, fit and residuals")
+    p.add_argument("--strict", action="store_true", help="exit 2 if the fit fails")
+    p.set_defaults(func=_cmd_fit)
+
+    p = sub.add_parser("demo", help="fit the condyle profiles of a shipped femur mesh")
+    p.add_argument("--out", default="results/demo", help="output folder")
+    p.add_argument("--mesh", default=None, help="femur mesh (default: the shipped knee)")
+    p.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``condyle`` console command."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 1
+    try:
+        return int(args.func(args))
+    except CliError as exc:
+        print(f"condyle {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1669 @@
+"""Compiled kernels for ellipse fitting (one point set per call; a batch loop on top).
+
+Everything runs on normalised data (centred, unit RMS radius) so that conic
+coefficients, semi-axes and the angle are all of order one.
+
+The geometric fit runs in stages, each cheap and each started from the previous one:
+
+1. circle fit: Kasa's algebraic circle, then a robust orthogonal-distance circle;
+2. direct ellipse fit (Halir & Flusser's stable form of Fitzgibbon's fit);
+3. Levenberg-Marquardt on the *Sampson* distance ``F / |grad F|`` (the first-order
+   orthogonal distance) with the step taken in the six conic coefficients (unit norm,
+   gauge fixed); this avoids the curved valley of the (xc, yc, a, b, theta) coordinates
+   on short arcs;
+4. Levenberg-Marquardt on the *exact* orthogonal distances in (xc, yc, a, b, theta), with
+   the analytic Jacobian ``d(dist)/dp = -n . dX/dp`` at the foot points (the foot point
+   itself is stationary); priors and bounds on the semi-axes act here;
+5. with a robust loss: a trimmed refit (plain least squares on the points within three
+   robust standard deviations), which restores full efficiency on the inliers.
+
+Robust losses are applied by iteratively reweighted least squares: weights
+``rho'(r^2 / s^2)`` with soft-L1 ``rho(z) = 2 (sqrt(1 + z) - 1)`` or Huber, and the scale
+``s`` re-estimated between stages as 1.4826 x the median absolute residual.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from condyle._numba import jit
+from condyle.geometry._ellipse_kernels import foot_point_pre
+
+# status codes (messages in condyle.fitting._status)
+OK = 0
+MAX_ITER = 1
+TOO_FEW_DISTINCT = -1
+COLLINEAR = -2
+NOT_ELLIPSE = -3
+DIVERGED = -4
+NUMERICAL = -5
+
+LOSS_LINEAR = 0
+LOSS_SOFT_L1 = 1
+LOSS_HUBER = 2
+
+METHOD_ALGEBRAIC = 0
+METHOD_DIRECT = 1
+METHOD_GEOMETRIC = 2
+
+RES_ORTHOGONAL = 0
+RES_ALGEBRAIC = 1
+
+_DIVERGE = 1.0e3  # semi-axis in units of the data's RMS radius
+
+
+# --------------------------------------------------------------------------- helpers
+@jit
+def wrap_pi(theta: float) -> float:
+    """theta modulo pi, in [0, pi)."""
+    t = theta - math.pi * math.floor(theta / math.pi)
+    if t >= math.pi or t < 0.0:
+        t = 0.0
+    return t
+
+
+@jit
+def _rho(loss: int, z: float):
+    """Robust loss value and IRLS weight at z = (r/s)^2."""
+    if loss == LOSS_LINEAR:
+        return z, 1.0
+    if loss == LOSS_SOFT_L1:
+        q = math.sqrt(1.0 + z)
+        return 2.0 * (q - 1.0), 1.0 / q
+    if z <= 1.0:
+        return z, 1.0
+    q = math.sqrt(z)
+    return 2.0 * q - 1.0, 1.0 / q
+
+
+@jit
+def _cholesky_solve(a, b, n):
+    """Solve a x = b for SPD a (n x n, overwritten); returns (x, ok)."""
+    x = b.copy()
+    for j in range(n):
+        s = a[j, j]
+        for k in range(j):
+            s -= a[j, k] * a[j, k]
+        if not s > 0.0:
+            return x, False
+        d = math.sqrt(s)
+        a[j, j] = d
+        for i in range(j + 1, n):
+            s2 = a[i, j]
+            for k in range(j):
+                s2 -= a[i, k] * a[j, k]
+            a[i, j] = s2 / d
+    for i in range(n):
+        s = x[i]
+        for k in range(i):
+            s -= a[i, k] * x[k]
+        x[i] = s / a[i, i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= a[k, i] * x[k]
+        x[i] = s / a[i, i]
+    return x, True
+
+
+@jit
+def _median_abs(r, mask):
+    m = 0
+    for i in range(r.shape[0]):
+        if mask[i]:
+            m += 1
+    if m == 0:
+        return 0.0
+    tmp = np.empty(m)
+    j = 0
+    for i in range(r.shape[0]):
+        if mask[i]:
+            tmp[j] = abs(r[i])
+            j += 1
+    return np.median(tmp)
+
+
+@jit
+def _robust_scale(r, mask):
+    s = 1.4826 * _median_abs(r, mask)
+    return max(s, 1e-9)
+
+
+@jit
+def has_distinct(x, y, tol, need):
+    """True when the points contain at least ``need`` distinct ones (within tol).
+
+    Stops as soon as ``need`` distinct points are found, so ordinary data cost a few
+    comparisons; only degenerate sets scan everything.
+    """
+    kx = np.empty(need)
+    ky = np.empty(need)
+    m = 0
+    for i in range(x.shape[0]):
+        new = True
+        for j in range(m):
+            if abs(x[i] - kx[j]) <= tol and abs(y[i] - ky[j]) <= tol:
+                new = False
+                break
+        if new:
+            kx[m] = x[i]
+            ky[m] = y[i]
+            m += 1
+            if m >= need:
+                return True
+    return False
+
+
+# ---------------------------------------------------------------- conic conversions
+@jit
+def conic_to_params(c):
+    """(xc, yc, a, b, theta, ok) of conic c (any scale); ok False if not a real ellipse.
+
+    The returned form is canonical (a >= b, theta in [0, pi)).
+    """
+    A, B, C, D, E, F = c[0], c[1], c[2], c[3], c[4], c[5]
+    disc = B * B - 4.0 * A * C
+    scale = max(A * A, B * B, C * C)
+    if not (disc < -1e-14 * scale) or not math.isfinite(disc):
+        return 0.0, 0.0, 0.0, 0.0, 0.0, False
+    if A + C < 0.0:
+        A, B, C, D, E, F = -A, -B, -C, -D, -E, -F
+    det = A * C - 0.25 * B * B
+    xc = (-0.5 * D * C + 0.25 * B * E) / det
+    yc = (-0.5 * E * A + 0.25 * B * D) / det
+    f0 = F + 0.5 * (D * xc + E * yc)
+    if not f0 < 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, False
+    # eigen-decomposition of [[A, B/2], [B/2, C]]
+    half = 0.5 * (A - C)
+    rad = math.hypot(half, 0.5 * B)
+    mid = 0.5 * (A + C)
+    l_small = mid - rad
+    l_big = mid + rad
+    if not l_small > 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, False
+    a = math.sqrt(-f0 / l_small)
+    b = math.sqrt(-f0 / l_big)
+    # eigenvector of the smaller eigenvalue: direction of the major axis
+    theta = wrap_pi(0.5 * math.atan2(-B, C - A))
+    return xc, yc, a, b, theta, True
+
+
+@jit
+def params_to_conic(xc, yc, a, b, theta, out):
+    c = math.cos(theta)
+    s = math.sin(theta)
+    a2 = a * a
+    b2 = b * b
+    A = a2 * s * s + b2 * c * c
+    B = 2.0 * (b2 - a2) * s * c
+    C = a2 * c * c + b2 * s * s
+    out[0] = A
+    out[1] = B
+    out[2] = C
+    out[3] = -2.0 * A * xc - B * yc
+    out[4] = -B * xc - 2.0 * C * yc
+    out[5] = A * xc * xc + B * xc * yc + C * yc * yc - a2 * b2
+    nrm = 0.0
+    for k in range(6):
+        nrm += out[k] * out[k]
+    nrm = math.sqrt(nrm)
+    for k in range(6):
+        out[k] /= nrm
+
+
+@jit
+def _is_ellipse(c):
+    return conic_to_params(c)[5]
+
+
+# -------------------------------------------------------------------- circle fits
+@jit
+def _circle_kasa(x, y):
+    """Algebraic circle (Kasa); returns cx, cy, r, ok."""
+    n = x.shape[0]
+    m = np.zeros((3, 3))
+    v = np.zeros(3)
+    for i in range(n):
+        xi = x[i]
+        yi = y[i]
+        zi = xi * xi + yi * yi
+        m[0, 0] += xi * xi
+        m[0, 1] += xi * yi
+        m[0, 2] += xi
+        m[1, 1] += yi * yi
+        m[1, 2] += yi
+        m[2, 2] += 1.0
+        v[0] -= xi * zi
+        v[1] -= yi * zi
+        v[2] -= zi
+    m[1, 0] = m[0, 1]
+    m[2, 0] = m[0, 2]
+    m[2, 1] = m[1, 2]
+    sol, ok = _cholesky_solve(m, v, 3)
+    if not ok:
+        return 0.0, 0.0, 0.0, False
+    cx = -0.5 * sol[0]
+    cy = -0.5 * sol[1]
+    r2 = cx * cx + cy * cy - sol[2]
+    if not r2 > 0.0:
+        return 0.0, 0.0, 0.0, False
+    return cx, cy, math.sqrt(r2), True
+
+
+@jit
+def _circle_pass(x, y, w, cx, cy, r, loss, s2, jtj, g):
+    """Cost, J^T W J (full) and J^T W r of the orthogonal circle residuals."""
+    cost = 0.0
+    h00 = h01 = h02 = h11 = h12 = h22 = 0.0
+    g0 = g1 = g2 = 0.0
+    for i in range(x.shape[0]):
+        wi = w[i]
+        if wi == 0.0:
+            continue
+        dx = x[i] - cx
+        dy = y[i] - cy
+        rr = math.sqrt(dx * dx + dy * dy)
+        if rr == 0.0:
+            continue
+        d = rr - r
+        rho, wt = _rho(loss, d * d / s2)
+        cost += wi * s2 * rho
+        wt *= wi
+        irr = 1.0 / rr
+        j0 = -dx * irr
+        j1 = -dy * irr
+        h00 += wt * j0 * j0
+        h01 += wt * j0 * j1
+        h02 -= wt * j0
+        h11 += wt * j1 * j1
+        h12 -= wt * j1
+        h22 += wt
+        g0 += wt * j0 * d
+        g1 += wt * j1 * d
+        g2 -= wt * d
+    jtj[0, 0] = h00
+    jtj[0, 1] = jtj[1, 0] = h01
+    jtj[0, 2] = jtj[2, 0] = h02
+    jtj[1, 1] = h11
+    jtj[1, 2] = jtj[2, 1] = h12
+    jtj[2, 2] = h22
+    g[0] = g0
+    g[1] = g1
+    g[2] = g2
+    return cost
+
+
+@jit
+def _circle_lm(x, y, w, cx, cy, r, loss, s2, max_iter):
+    """Orthogonal-distance circle by LM with IRLS weights (a starting guess only)."""
+    jtj = np.zeros((3, 3))
+    g = np.zeros(3)
+    jtj_n = np.zeros((3, 3))
+    g_n = np.zeros(3)
+    a = np.empty((3, 3))
+    mu = 1e-3
+    cost = _circle_pass(x, y, w, cx, cy, r, loss, s2, jtj, g)
+    for _ in range(max_iter):
+        for k in range(3):
+            for l in range(3):
+                a[k, l] = jtj[k, l]
+            a[k, k] += mu * (jtj[k, k] + 1e-12)
+        step, ok = _cholesky_solve(a, -g, 3)
+        if not ok:
+            mu *= 10.0
+            continue
+        nr = r + step[2]
+        if not nr > 0.0:
+            mu *= 4.0
+            continue
+        ncost = _circle_pass(
+            x, y, w, cx + step[0], cy + step[1], nr, loss, s2, jtj_n, g_n
+        )
+        if ncost <= cost:
+            rel = (cost - ncost) / max(cost, 1e-300)
+            cx += step[0]
+            cy += step[1]
+            r = nr
+            cost = ncost
+            jtj[:, :] = jtj_n
+            g[:] = g_n
+            mu = max(mu / 3.0, 1e-12)
+            if rel < 1e-6:
+                break
+        else:
+            mu *= 4.0
+    return cx, cy, r
+
+
+# ----------------------------------------------------------------- direct ellipse
+@jit
+def _null_vector_3(k):
+    """Unit vector spanning the (numerical) null space of a rank-2 3x3 matrix."""
+    best = np.zeros(3)
+    bn = -1.0
+    for i in range(3):
+        for j in range(i + 1, 3):
+            v0 = k[i, 1] * k[j, 2] - k[i, 2] * k[j, 1]
+            v1 = k[i, 2] * k[j, 0] - k[i, 0] * k[j, 2]
+            v2 = k[i, 0] * k[j, 1] - k[i, 1] * k[j, 0]
+            nn = v0 * v0 + v1 * v1 + v2 * v2
+            if nn > bn:
+                bn = nn
+                best[0] = v0
+                best[1] = v1
+                best[2] = v2
+    if bn <= 0.0:
+        return best, False
+    best /= math.sqrt(bn)
+    return best, True
+
+
+@jit
+def _cubic_real_roots(a2, a1, a0, out):
+    """Real roots of x^3 + a2 x^2 + a1 x + a0 (1 or 3 of them, Newton-polished)."""
+    p = a1 - a2 * a2 / 3.0
+    q = 2.0 * a2 * a2 * a2 / 27.0 - a2 * a1 / 3.0 + a0
+    shift = -a2 / 3.0
+    disc = q * q / 4.0 + p * p * p / 27.0
+    if disc > 0.0:
+        sq = math.sqrt(disc)
+        u = -0.5 * q + sq
+        v = -0.5 * q - sq
+        cu = math.copysign(abs(u) ** (1.0 / 3.0), u)
+        cv = math.copysign(abs(v) ** (1.0 / 3.0), v)
+        out[0] = cu + cv + shift
+        m = 1
+    elif p == 0.0:
+        out[0] = shift
+        m = 1
+    else:
+        r = 2.0 * math.sqrt(-p / 3.0)
+        arg = 3.0 * q / (p * r)
+        arg = min(1.0, max(-1.0, arg))
+        phi = math.acos(arg) / 3.0
+        for k in range(3):
+            out[k] = r * math.cos(phi - 2.0 * math.pi * k / 3.0) + shift
+        m = 3
+    for k in range(m):
+        x = out[k]
+        for _ in range(3):
+            f = ((x + a2) * x + a1) * x + a0
+            df = (3.0 * x + 2.0 * a2) * x + a1
+            if df == 0.0:
+                break
+            x -= f / df
+        out[k] = x
+    return m
+
+
+@jit
+def _inv3(m):
+    det = (
+        m[0, 0] * (m[1, 1] * m[2, 2] - m[1, 2] * m[2, 1])
+        - m[0, 1] * (m[1, 0] * m[2, 2] - m[1, 2] * m[2, 0])
+        + m[0, 2] * (m[1, 0] * m[2, 1] - m[1, 1] * m[2, 0])
+    )
+    inv = np.empty((3, 3))
+    inv[0, 0] = m[1, 1] * m[2, 2] - m[1, 2] * m[2, 1]
+    inv[0, 1] = m[0, 2] * m[2, 1] - m[0, 1] * m[2, 2]
+    inv[0, 2] = m[0, 1] * m[1, 2] - m[0, 2] * m[1, 1]
+    inv[1, 0] = m[1, 2] * m[2, 0] - m[1, 0] * m[2, 2]
+    inv[1, 1] = m[0, 0] * m[2, 2] - m[0, 2] * m[2, 0]
+    inv[1, 2] = m[0, 2] * m[1, 0] - m[0, 0] * m[1, 2]
+    inv[2, 0] = m[1, 0] * m[2, 1] - m[1, 1] * m[2, 0]
+    inv[2, 1] = m[0, 1] * m[2, 0] - m[0, 0] * m[2, 1]
+    inv[2, 2] = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
+    return inv / det, det
+
+
+@jit
+def direct_fit(x, y, w, out):
+    """Halir & Flusser's direct least-squares ellipse on (weighted) points.
+
+    Writes unit-norm conic coefficients into ``out``. Returns OK, NUMERICAL when the
+    scatter matrices are singular, or NOT_ELLIPSE when no eigenvector satisfies the
+    ellipse constraint (exact parabolas and hyperbolas).
+    """
+    s1 = np.zeros((3, 3))
+    s2 = np.zeros((3, 3))
+    s3 = np.zeros((3, 3))
+    d1 = np.empty(3)
+    d2 = np.empty(3)
+    for i in range(x.shape[0]):
+        wi = w[i]
+        if wi == 0.0:
+            continue
+        xi = x[i]
+        yi = y[i]
+        d1[0] = xi * xi
+        d1[1] = xi * yi
+        d1[2] = yi * yi
+        d2[0] = xi
+        d2[1] = yi
+        d2[2] = 1.0
+        for k in range(3):
+            for l in range(3):
+                s1[k, l] += wi * d1[k] * d1[l]
+                s2[k, l] += wi * d1[k] * d2[l]
+                s3[k, l] += wi * d2[k] * d2[l]
+    inv3, det3 = _inv3(s3)
+    if not abs(det3) > 1e-14 or not math.isfinite(det3):
+        return NUMERICAL
+    # T = -S3^-1 S2^T
+    t = np.zeros((3, 3))
+    for k in range(3):
+        for l in range(3):
+            acc = 0.0
+            for m in range(3):
+                acc -= inv3[k, m] * s2[l, m]
+            t[k, l] = acc
+    mm = s1.copy()
+    for k in range(3):
+        for l in range(3):
+            acc = 0.0
+            for m in range(3):
+                acc += s2[k, m] * t[m, l]
+            mm[k, l] += acc
+    # premultiply by C1^-1: rows (m2 / 2, -m1, m0 / 2)
+    mp = np.empty((3, 3))
+    for l in range(3):
+        mp[0, l] = 0.5 * mm[2, l]
+        mp[1, l] = -mm[1, l]
+        mp[2, l] = 0.5 * mm[0, l]
+    tr = mp[0, 0] + mp[1, 1] + mp[2, 2]
+    c1 = (
+        mp[0, 0] * mp[1, 1]
+        - mp[0, 1] * mp[1, 0]
+        + mp[0, 0] * mp[2, 2]
+        - mp[0, 2] * mp[2, 0]
+        + mp[1, 1] * mp[2, 2]
+        - mp[1, 2] * mp[2, 1]
+    )
+    det = (
+        mp[0, 0] * (mp[1, 1] * mp[2, 2] - mp[1, 2] * mp[2, 1])
+        - mp[0, 1] * (mp[1, 0] * mp[2, 2] - mp[1, 2] * mp[2, 0])
+        + mp[0, 2] * (mp[1, 0] * mp[2, 1] - mp[1, 1] * mp[2, 0])
+    )
+    roots = np.empty(3)
+    n_roots = _cubic_real_roots(-tr, c1, -det, roots)
+    best_cost = np.inf
+    found = False
+    k = np.empty((3, 3))
+    for ri in range(n_roots):
+        lr = roots[ri]
+        for p in range(3):
+            for q in range(3):
+                k[p, q] = mp[p, q]
+            k[p, p] -= lr
+        v, ok = _null_vector_3(k)
+        if not ok:
+            continue
+        cond = 4.0 * v[0] * v[2] - v[1] * v[1]
+        if cond <= 0.0:
+            continue
+        # algebraic cost a1^T M a1 / (a1^T C1 a1)
+        num = 0.0
+        for p in range(3):
+            for q in range(3):
+                num += v[p] * mm[p, q] * v[q]
+        cost = num / cond
+        if cost < best_cost:
+            best_cost = cost
+            found = True
+            out[0] = v[0]
+            out[1] = v[1]
+            out[2] = v[2]
+            for p in range(3):
+                acc = 0.0
+                for q in range(3):
+                    acc += t[p, q] * v[q]
+                out[3 + p] = acc
+    if not found:
+        return NOT_ELLIPSE
+    nrm = 0.0
+    for p in range(6):
+        nrm += out[p] * out[p]
+    nrm = math.sqrt(nrm)
+    for p in range(6):
+        out[p] /= nrm
+    return OK
+
+
+# ------------------------------------------------------------ Sampson distance LM
+@jit
+def _sampson_pass(c, x, y, w, loss, s2, res, jtj, g, want_jac):
+    """Residuals into res; cost; and (want_jac) J^T W J (upper) and J^T W r.
+
+    The normal-matrix sums are written out as scalars (hot loop: keeps them in
+    registers instead of a heap array).
+    """
+    c0, c1, c2, c3, c4, c5 = c[0], c[1], c[2], c[3], c[4], c[5]
+    cost = 0.0
+    g0 = 0.0
+    g1 = 0.0
+    g2 = 0.0
+    g3 = 0.0
+    g4 = 0.0
+    g5 = 0.0
+    h00 = 0.0
+    h01 = 0.0
+    h02 = 0.0
+    h03 = 0.0
+    h04 = 0.0
+    h05 = 0.0
+    h11 = 0.0
+    h12 = 0.0
+    h13 = 0.0
+    h14 = 0.0
+    h15 = 0.0
+    h22 = 0.0
+    h23 = 0.0
+    h24 = 0.0
+    h25 = 0.0
+    h33 = 0.0
+    h34 = 0.0
+    h35 = 0.0
+    h44 = 0.0
+    h45 = 0.0
+    h55 = 0.0
+    for i in range(x.shape[0]):
+        xi = x[i]
+        yi = y[i]
+        f = c0 * xi * xi + c1 * xi * yi + c2 * yi * yi + c3 * xi + c4 * yi + c5
+        fx = 2.0 * c0 * xi + c1 * yi + c3
+        fy = c1 * xi + 2.0 * c2 * yi + c4
+        gg = math.sqrt(fx * fx + fy * fy)
+        if gg < 1e-12:
+            gg = 1e-12
+        ig = 1.0 / gg
+        r = f * ig
+        res[i] = r
+        wi = w[i]
+        if wi == 0.0:
+            continue
+        rho, wt = _rho(loss, r * r / s2)
+        cost += wi * s2 * rho
+        if want_jac:
+            q = r * ig * ig
+            j0 = xi * xi * ig - q * (fx * 2.0 * xi)
+            j1 = xi * yi * ig - q * (fx * yi + fy * xi)
+            j2 = yi * yi * ig - q * (fy * 2.0 * yi)
+            j3 = xi * ig - q * fx
+            j4 = yi * ig - q * fy
+            j5 = ig
+            wt *= wi
+            wk = wt * j0
+            g0 += wk * r
+            h00 += wk * j0
+            h01 += wk * j1
+            h02 += wk * j2
+            h03 += wk * j3
+            h04 += wk * j4
+            h05 += wk * j5
+            wk = wt * j1
+            g1 += wk * r
+            h11 += wk * j1
+            h12 += wk * j2
+            h13 += wk * j3
+            h14 += wk * j4
+            h15 += wk * j5
+            wk = wt * j2
+            g2 += wk * r
+            h22 += wk * j2
+            h23 += wk * j3
+            h24 += wk * j4
+            h25 += wk * j5
+            wk = wt * j3
+            g3 += wk * r
+            h33 += wk * j3
+            h34 += wk * j4
+            h35 += wk * j5
+            wk = wt * j4
+            g4 += wk * r
+            h44 += wk * j4
+            h45 += wk * j5
+            wk = wt * j5
+            g5 += wk * r
+            h55 += wk * j5
+    if want_jac:
+        g[0] = g0
+        jtj[0, 0] = h00
+        jtj[0, 1] = h01
+        jtj[0, 2] = h02
+        jtj[0, 3] = h03
+        jtj[0, 4] = h04
+        jtj[0, 5] = h05
+        g[1] = g1
+        jtj[1, 1] = h11
+        jtj[1, 2] = h12
+        jtj[1, 3] = h13
+        jtj[1, 4] = h14
+        jtj[1, 5] = h15
+        g[2] = g2
+        jtj[2, 2] = h22
+        jtj[2, 3] = h23
+        jtj[2, 4] = h24
+        jtj[2, 5] = h25
+        g[3] = g3
+        jtj[3, 3] = h33
+        jtj[3, 4] = h34
+        jtj[3, 5] = h35
+        g[4] = g4
+        jtj[4, 4] = h44
+        jtj[4, 5] = h45
+        g[5] = g5
+        jtj[5, 5] = h55
+    return cost
+
+
+@jit
+def _conic_exact_pass(c, x, y, w, loss, s2, res, jtj, g):
+    """Exact signed distances to the conic ``c`` (an ellipse) and their Jacobian.
+
+    For the implicit curve ``F(x; c) = 0`` a change ``dc`` moves the curve along its
+    outward normal by ``-z(x_f) . dc / |grad F(x_f)|`` at the foot point ``x_f``
+    (``z = (x^2, xy, y^2, x, y, 1)``), so ``d(dist)/dc = z(x_f) / |grad F(x_f)|``: the
+    foot point itself is stationary. Returns the cost (inf when c is not an ellipse).
+    """
+    xc, yc, a, b, th, ok = conic_to_params(c)
+    if not ok:
+        return np.inf
+    sgn = 1.0 if c[0] + c[2] > 0.0 else -1.0  # F < 0 inside, F > 0 outside
+    c0, c1, c2, c3, c4 = sgn * c[0], sgn * c[1], sgn * c[2], sgn * c[3], sgn * c[4]
+    cth = math.cos(th)
+    sth = math.sin(th)
+    ia = 1.0 / a
+    ib = 1.0 / b
+    ib2 = ib * ib
+    r0 = a * a * ib2
+    rm1 = (a - b) * (a + b) * ib2
+    is_circle = a - b <= 1e-13 * a
+    cost = 0.0
+    g0 = 0.0
+    g1 = 0.0
+    g2 = 0.0
+    g3 = 0.0
+    g4 = 0.0
+    g5 = 0.0
+    h00 = 0.0
+    h01 = 0.0
+    h02 = 0.0
+    h03 = 0.0
+    h04 = 0.0
+    h05 = 0.0
+    h11 = 0.0
+    h12 = 0.0
+    h13 = 0.0
+    h14 = 0.0
+    h15 = 0.0
+    h22 = 0.0
+    h23 = 0.0
+    h24 = 0.0
+    h25 = 0.0
+    h33 = 0.0
+    h34 = 0.0
+    h35 = 0.0
+    h44 = 0.0
+    h45 = 0.0
+    h55 = 0.0
+    for i in range(x.shape[0]):
+        dx = x[i] - xc
+        dy = y[i] - yc
+        u = cth * dx + sth * dy
+        v = -sth * dx + cth * dy
+        fu, fv, r = foot_point_pre(a, b, ia, ib, r0, rm1, is_circle, u, v)
+        res[i] = r
+        wi = w[i]
+        if wi == 0.0:
+            continue
+        rho, wt = _rho(loss, r * r / s2)
+        cost += wi * s2 * rho
+        wt *= wi
+        xf = xc + cth * fu - sth * fv
+        yf = yc + sth * fu + cth * fv
+        gx = 2.0 * c0 * xf + c1 * yf + c3
+        gy = c1 * xf + 2.0 * c2 * yf + c4
+        ig = sgn / math.sqrt(gx * gx + gy * gy)
+        j0 = xf * xf * ig
+        j1 = xf * yf * ig
+        j2 = yf * yf * ig
+        j3 = xf * ig
+        j4 = yf * ig
+        j5 = ig
+        wk = wt * j0
+        g0 += wk * r
+        h00 += wk * j0
+        h01 += wk * j1
+        h02 += wk * j2
+        h03 += wk * j3
+        h04 += wk * j4
+        h05 += wk * j5
+        wk = wt * j1
+        g1 += wk * r
+        h11 += wk * j1
+        h12 += wk * j2
+        h13 += wk * j3
+        h14 += wk * j4
+        h15 += wk * j5
+        wk = wt * j2
+        g2 += wk * r
+        h22 += wk * j2
+        h23 += wk * j3
+        h24 += wk * j4
+        h25 += wk * j5
+        wk = wt * j3
+        g3 += wk * r
+        h33 += wk * j3
+        h34 += wk * j4
+        h35 += wk * j5
+        wk = wt * j4
+        g4 += wk * r
+        h44 += wk * j4
+        h45 += wk * j5
+        wk = wt * j5
+        g5 += wk * r
+        h55 += wk * j5
+    g[0] = g0
+    jtj[0, 0] = h00
+    jtj[0, 1] = h01
+    jtj[0, 2] = h02
+    jtj[0, 3] = h03
+    jtj[0, 4] = h04
+    jtj[0, 5] = h05
+    g[1] = g1
+    jtj[1, 1] = h11
+    jtj[1, 2] = h12
+    jtj[1, 3] = h13
+    jtj[1, 4] = h14
+    jtj[1, 5] = h15
+    g[2] = g2
+    jtj[2, 2] = h22
+    jtj[2, 3] = h23
+    jtj[2, 4] = h24
+    jtj[2, 5] = h25
+    g[3] = g3
+    jtj[3, 3] = h33
+    jtj[3, 4] = h34
+    jtj[3, 5] = h35
+    g[4] = g4
+    jtj[4, 4] = h44
+    jtj[4, 5] = h45
+    g[5] = g5
+    jtj[5, 5] = h55
+    return cost
+
+
+@jit
+def conic_lm(c, x, y, w, loss, s2, max_iter, ellipse_only, res, tol, exact, jtj):
+    """LM in conic coefficients on Sampson or (``exact``) orthogonal distances.
+
+    Returns (c, n_iter, cost, converged). The coefficients are kept at unit norm; the
+    gauge direction (c itself, along which the residuals do not change) is removed by
+    adding ``trace * c c^T`` to the normal matrix. With ``ellipse_only`` a step leaving
+    the ellipses is refused (exact distances exist for ellipses only, so ``exact``
+    implies it). Iteration stops when the predicted decrease is below ``tol`` residual
+    variances (a remaining step of ~sqrt(tol) standard errors). On return ``res`` and
+    ``jtj`` (upper triangle) belong to the returned c.
+    """
+    g = np.zeros(6)
+    jtj_n = np.zeros((6, 6))
+    g_n = np.zeros(6)
+    a = np.empty((6, 6))
+    cn = np.empty(6)
+    res_n = np.empty(res.shape[0])
+    m_w = 0
+    for i in range(w.shape[0]):
+        if w[i] > 0.0:
+            m_w += 1
+    tol_pred = tol / max(m_w - 5, 1)
+    mu = 1e-4
+    if exact:
+        cost = _conic_exact_pass(c, x, y, w, loss, s2, res, jtj, g)
+    else:
+        cost = _sampson_pass(c, x, y, w, loss, s2, res, jtj, g, True)
+    it = 0
+    converged = False
+    while it < max_iter:
+        it += 1
+        trace = 0.0
+        for k in range(6):
+            trace += jtj[k, k]
+        for k in range(6):
+            for l in range(k, 6):
+                v = jtj[k, l] + trace * c[k] * c[l]
+                a[k, l] = v
+                a[l, k] = v
+            a[k, k] += mu * (jtj[k, k] + 1e-12 * trace)
+        step, ok = _cholesky_solve(a, -g, 6)
+        if not ok:
+            mu *= 10.0
+            continue
+        pred = 0.0
+        for k in range(6):
+            acc = 0.0
+            for l in range(6):
+                jkl = jtj[k, l] if l >= k else jtj[l, k]
+                acc += jkl * step[l]
+            pred -= step[k] * (g[k] + 0.5 * acc)
+        if pred <= tol_pred * cost + 1e-300:
+            converged = True
+            break
+        nrm = 0.0
+        for k in range(6):
+            cn[k] = c[k] + step[k]
+            nrm += cn[k] * cn[k]
+        nrm = math.sqrt(nrm)
+        for k in range(6):
+            cn[k] /= nrm
+        if (ellipse_only or exact) and not _is_ellipse(cn):
+            mu *= 4.0
+            continue
+        if exact:
+            ncost = _conic_exact_pass(cn, x, y, w, loss, s2, res_n, jtj_n, g_n)
+        else:
+            ncost = _sampson_pass(cn, x, y, w, loss, s2, res_n, jtj_n, g_n, True)
+        if ncost <= cost:
+            rel = (cost - ncost) / max(cost, 1e-300)
+            c[:] = cn
+            res[:] = res_n
+            jtj[:, :] = jtj_n
+            g[:] = g_n
+            cost = ncost
+            mu = max(mu / 3.0, 1e-12)
+            if rel < 1e-13:
+                converged = True
+                break
+        else:
+            mu *= 4.0
+            if mu > 1e12:
+                converged = True  # no decrease possible: a minimum to working precision
+                break
+    return c, it, cost, converged
+
+
+# ---------------------------------------------------- exact distances, geometric LM
+@jit
+def _param_pass(p, x, y, w, loss, s2, kind, prior, res, jtj, g):
+    """Residuals, cost, J^T W J (upper) and J^T W r at p (prior terms included).
+
+    Orthogonal residuals are computed in the ellipse's canonical frame (major axis
+    first) with the per-ellipse constants hoisted out of the loop; the normal-matrix
+    sums are scalars (hot loop).
+    """
+    xc, yc, a, b, th = p[0], p[1], p[2], p[3], p[4]
+    cth = math.cos(th)
+    sth = math.sin(th)
+    swap = a < b
+    if swap:
+        aa, bb, cc, ss = b, a, -sth, cth
+    else:
+        aa, bb, cc, ss = a, b, cth, sth
+    ia = 1.0 / aa
+    ib = 1.0 / bb
+    ia2 = ia * ia
+    ib2 = ib * ib
+    r0 = aa * aa * ib2
+    rm1 = (aa - bb) * (aa + bb) * ib2
+    is_circle = aa - bb <= 1e-13 * aa
+    inv_a = 1.0 / a
+    inv_b = 1.0 / b
+    cost = 0.0
+    g0 = 0.0
+    g1 = 0.0
+    g2 = 0.0
+    g3 = 0.0
+    g4 = 0.0
+    h00 = 0.0
+    h01 = 0.0
+    h02 = 0.0
+    h03 = 0.0
+    h04 = 0.0
+    h11 = 0.0
+    h12 = 0.0
+    h13 = 0.0
+    h14 = 0.0
+    h22 = 0.0
+    h23 = 0.0
+    h24 = 0.0
+    h33 = 0.0
+    h34 = 0.0
+    h44 = 0.0
+    for i in range(x.shape[0]):
+        dx = x[i] - xc
+        dy = y[i] - yc
+        if kind == RES_ORTHOGONAL:
+            u = cc * dx + ss * dy
+            v = -ss * dx + cc * dy
+            fu, fv, r = foot_point_pre(aa, bb, ia, ib, r0, rm1, is_circle, u, v)
+            nu = fu * ia2
+            nv = fv * ib2
+            nn = math.sqrt(nu * nu + nv * nv)
+            if nn == 0.0:
+                nu, nv = 1.0, 0.0
+            else:
+                inn = 1.0 / nn
+                nu *= inn
+                nv *= inn
+            j0 = -(cc * nu - ss * nv)
+            j1 = -(ss * nu + cc * nv)
+            jaa = -nu * fu * ia
+            jbb = -nv * fv * ib
+            if swap:
+                j2, j3 = jbb, jaa
+            else:
+                j2, j3 = jaa, jbb
+            j4 = nu * fv - nv * fu
+        else:
+            u = cth * dx + sth * dy
+            v = -sth * dx + cth * dy
+            ua = u * inv_a
+            vb = v * inv_b
+            r = ua * ua + vb * vb - 1.0
+            j0 = -2.0 * (ua * cth * inv_a - vb * sth * inv_b)
+            j1 = -2.0 * (ua * sth * inv_a + vb * cth * inv_b)
+            j2 = -2.0 * ua * ua * inv_a
+            j3 = -2.0 * vb * vb * inv_b
+            j4 = 2.0 * u * v * (inv_a * inv_a - inv_b * inv_b)
+        res[i] = r
+        wi = w[i]
+        if wi == 0.0:
+            continue
+        rho, wt = _rho(loss, r * r / s2)
+        cost += wi * s2 * rho
+        wt *= wi
+        wk = wt * j0
+        g0 += wk * r
+        h00 += wk * j0
+        h01 += wk * j1
+        h02 += wk * j2
+        h03 += wk * j3
+        h04 += wk * j4
+        wk = wt * j1
+        g1 += wk * r
+        h11 += wk * j1
+        h12 += wk * j2
+        h13 += wk * j3
+        h14 += wk * j4
+        wk = wt * j2
+        g2 += wk * r
+        h22 += wk * j2
+        h23 += wk * j3
+        h24 += wk * j4
+        wk = wt * j3
+        g3 += wk * r
+        h33 += wk * j3
+        h34 += wk * j4
+        wk = wt * j4
+        g4 += wk * r
+        h44 += wk * j4
+    g[0] = g0
+    jtj[0, 0] = h00
+    jtj[0, 1] = h01
+    jtj[0, 2] = h02
+    jtj[0, 3] = h03
+    jtj[0, 4] = h04
+    g[1] = g1
+    jtj[1, 1] = h11
+    jtj[1, 2] = h12
+    jtj[1, 3] = h13
+    jtj[1, 4] = h14
+    g[2] = g2
+    jtj[2, 2] = h22
+    jtj[2, 3] = h23
+    jtj[2, 4] = h24
+    g[3] = g3
+    jtj[3, 3] = h33
+    jtj[3, 4] = h34
+    g[4] = g4
+    jtj[4, 4] = h44
+    # prior: prior = (a0, sd_a, b0, sd_b, weight); inactive where sd <= 0
+    for j in range(2):
+        sd = prior[2 * j + 1]
+        if sd > 0.0:
+            wpr = prior[4] / (sd * sd)
+            dev = p[2 + j] - prior[2 * j]
+            cost += wpr * dev * dev
+            g[2 + j] += wpr * dev
+            jtj[2 + j, 2 + j] += wpr
+    return cost
+
+
+@jit
+def param_lm(p, x, y, w, loss, s2, kind, max_iter, prior, bounds, res, jtj):
+    """LM in (xc, yc, a, b, theta) on orthogonal or algebraic residuals.
+
+    ``prior = (a0, sd_a, b0, sd_b, weight)`` adds ``weight ((a - a0)/sd_a)^2`` (and the
+    same for b); ``bounds = (lo, hi)`` box-constrains both semi-axes by projection.
+    On return ``res`` and ``jtj`` (full, symmetric) belong to the returned p.
+    Returns (p, n_iter, cost, converged).
+    """
+    g = np.zeros(5)
+    jtj_n = np.zeros((5, 5))
+    g_n = np.zeros(5)
+    a = np.empty((5, 5))
+    pn = np.empty(5)
+    res_n = np.empty(res.shape[0])
+    m_w = 0
+    for i in range(w.shape[0]):
+        if w[i] > 0.0:
+            m_w += 1
+    tol_pred = 1e-4 / max(m_w - 5, 1)
+    mu = 1e-4
+    cost = _param_pass(p, x, y, w, loss, s2, kind, prior, res, jtj, g)
+    it = 0
+    converged = False
+    while it < max_iter:
+        it += 1
+        trace = 0.0
+        for k in range(5):
+            trace += jtj[k, k]
+        for k in range(5):
+            for l in range(k, 5):
+                a[k, l] = jtj[k, l]
+                a[l, k] = jtj[k, l]
+            a[k, k] += mu * (jtj[k, k] + 1e-12 * trace) + 1e-15 * trace
+        step, ok = _cholesky_solve(a, -g, 5)
+        if not ok:
+            mu *= 10.0
+            continue
+        for k in range(5):
+            pn[k] = p[k] + step[k]
+        for k in range(2, 4):
+            if pn[k] < bounds[0]:
+                pn[k] = bounds[0]
+            if pn[k] > bounds[1]:
+                pn[k] = bounds[1]
+            step[k] = pn[k] - p[k]
+        pred = 0.0
+        for k in range(5):
+            acc = 0.0
+            for l in range(5):
+                jkl = jtj[k, l] if l >= k else jtj[l, k]
+                acc += jkl * step[l]
+            pred -= step[k] * (g[k] + 0.5 * acc)
+        # predicted decrease below 1e-4 residual variances: the remaining step is
+        # ~1e-2 standard errors (statistically converged; exact data iterate on to
+        # machine precision because their cost is ~0)
+        if pred <= tol_pred * cost + 1e-300:
+            converged = True
+            break
+        if not (pn[2] > 0.0 and pn[3] > 0.0):
+            mu *= 4.0
+            continue
+        ncost = _param_pass(pn, x, y, w, loss, s2, kind, prior, res_n, jtj_n, g_n)
+        if ncost <= cost:
+            rel = (cost - ncost) / max(cost, 1e-300)
+            p[:] = pn
+            res[:] = res_n
+            jtj[:, :] = jtj_n
+            g[:] = g_n
+            cost = ncost
+            mu = max(mu / 3.0, 1e-12)
+            if rel < 1e-13:
+                converged = True
+                break
+        else:
+            mu *= 4.0
+            if mu > 1e12:
+                converged = True  # no decrease possible: a minimum to working precision
+                break
+    for k in range(5):
+        for l in range(k):
+            jtj[k, l] = jtj[l, k]
+    return p, it, cost, converged
+
+
+# --------------------------------------------------------------- summary numbers
+@jit
+def covariance_from_normal(jtj, s2, cov):
+    """``cov = s2 * jtj^-1``; a parameter with no information (theta of a circle)
+    gets infinite variance and no covariance."""
+    cov[:, :] = 0.0
+    trace = 0.0
+    for k in range(5):
+        trace += jtj[k, k]
+    free_theta = jtj[4, 4] > 1e-10 * trace
+    nk = 5 if free_theta else 4
+    sub = np.empty((nk, nk))
+    for k in range(nk):
+        for l in range(nk):
+            sub[k, l] = jtj[k, l]
+    evals, evecs = np.linalg.eigh(sub)
+    emax = evals[nk - 1]
+    for k in range(nk):
+        for l in range(nk):
+            acc = 0.0
+            for e in range(nk):
+                if evals[e] > 1e-13 * emax:
+                    acc += evecs[k, e] * evecs[l, e] / evals[e]
+                elif k == l:
+                    acc = np.inf
+            cov[k, l] = s2 * acc
+    if not free_theta:
+        cov[4, 4] = np.inf
+
+
+@jit
+def _params_near(c, ref, out):
+    """(xc, yc, a, b, theta) of conic c with the labelling closest to ``ref``.
+
+    ``a`` is the semi-axis whose direction is nearest ``ref[4]``, and theta is taken
+    within pi/2 of it, so that the parameters vary smoothly with c (for derivatives).
+    """
+    xc, yc, a, b, th, ok = conic_to_params(c)
+    d = th - ref[4]
+    d = d - math.pi * math.floor(d / math.pi + 0.5)
+    if abs(d) > 0.25 * math.pi:
+        a, b = b, a
+        d = d + 0.5 * math.pi
+        d = d - math.pi * math.floor(d / math.pi + 0.5)
+    out[0] = xc
+    out[1] = yc
+    out[2] = a
+    out[3] = b
+    out[4] = ref[4] + d
+    return ok
+
+
+@jit
+def covariance_conic(c, jtj6, s2, p, cov):
+    """Covariance of (xc, yc, a, b, theta) from a fit in conic coefficients.
+
+    ``cov_c = s2 N^+`` on the unit sphere of coefficients, obtained as
+    ``(N + tr(N) c c^T)^-1`` (N c = 0: the gauge direction), mapped by the delta method
+    ``cov = G cov_c G^T`` with ``G = dp/dc`` by central differences; ``G c = 0`` (the
+    parameters do not depend on the scale of c) removes the gauge term exactly.
+    """
+    nmat = np.empty((6, 6))
+    tr = 0.0
+    for k in range(6):
+        tr += jtj6[k, k]
+    for k in range(6):
+        for l in range(k, 6):
+            v = jtj6[k, l] + tr * c[k] * c[l]
+            nmat[k, l] = v
+            nmat[l, k] = v
+    evals, evecs = np.linalg.eigh(nmat)
+    inv = np.zeros((6, 6))
+    emax = evals[5]
+    for e in range(6):
+        if evals[e] > 1e-14 * emax:
+            for k in range(6):
+                for l in range(6):
+                    inv[k, l] += evecs[k, e] * evecs[l, e] / evals[e]
+    gmat = np.empty((5, 6))
+    cp = np.empty(6)
+    pp = np.empty(5)
+    pm = np.empty(5)
+    h = 1e-6
+    for k in range(6):
+        cp[:] = c
+        cp[k] += h
+        _params_near(cp, p, pp)
+        cp[k] -= 2.0 * h
+        _params_near(cp, p, pm)
+        for j in range(5):
+            gmat[j, k] = (pp[j] - pm[j]) / (2.0 * h)
+    for i in range(5):
+        for j in range(5):
+            acc = 0.0
+            for k in range(6):
+                gk = gmat[i, k]
+                if gk == 0.0:
+                    continue
+                for l in range(6):
+                    acc += gk * inv[k, l] * gmat[j, l]
+            cov[i, j] = s2 * acc
+
+
+@jit
+def _pseudo_angle(v, u):
+    """Monotone stand-in for atan2(v, u) on [0, 4) (the 'diamond angle')."""
+    if v >= 0.0:
+        if u >= 0.0:
+            return v / (u + v) if u + v > 0.0 else 0.0
+        return 1.0 - u / (v - u)
+    if u < 0.0:
+        return 2.0 - v / (-u - v)
+    return 3.0 + u / (u - v)
+
+
+@jit
+def _pseudo_to_angle(q):
+    """Inverse of the diamond angle, in radians on [0, 2 pi)."""
+    if q < 1.0:
+        u, v = 1.0 - q, q
+    elif q < 2.0:
+        u, v = 1.0 - q, 2.0 - q
+    elif q < 3.0:
+        u, v = q - 3.0, 2.0 - q
+    else:
+        u, v = q - 3.0, q - 4.0
+    t = math.atan2(v, u)
+    return t + 2.0 * math.pi if t < 0.0 else t
+
+
+_N_BUCKETS = 512
+
+
+@jit
+def arc_span(p, x, y, w):
+    """Angular extent (radians) of the points along the ellipse.
+
+    Uses the eccentric anomaly of each point's projection through the centre (equal to
+    that of its foot point to first order for points near the curve). The largest
+    empty gap is found with buckets on the diamond angle (no sort, no atan2 per point):
+    the two widest gaps in that measure are converted to true angles and the wider one
+    taken. A gap narrower than one bucket (0.7 degree) is not resolved, which only
+    matters for data covering the whole ellipse.
+    """
+    c = math.cos(p[4])
+    s = math.sin(p[4])
+    ia = 1.0 / p[2]
+    ib = 1.0 / p[3]
+    lo = np.full(_N_BUCKETS, np.inf)
+    hi = np.full(_N_BUCKETS, -np.inf)
+    m = 0
+    for i in range(x.shape[0]):
+        if w[i] == 0.0:
+            continue
+        dx = x[i] - p[0]
+        dy = y[i] - p[1]
+        q = _pseudo_angle((-s * dx + c * dy) * ib, (c * dx + s * dy) * ia)
+        k = min(int(q * (_N_BUCKETS / 4.0)), _N_BUCKETS - 1)
+        if q < lo[k]:
+            lo[k] = q
+        if q > hi[k]:
+            hi[k] = q
+        m += 1
+    if m < 2:
+        return 0.0
+    # Gaps between consecutive occupied buckets and the wrap-around gap (last to
+    # first, shifted by a full turn of 4). The diamond angle's rate is within [1/2, 1]
+    # of the true angle's, so only gaps wider than half the widest (in pseudo-angle)
+    # can be the widest in angle: convert those.
+    widest = 0.0
+    best = 0.0
+    for sweep in range(2):
+        first = -1
+        prev = -1
+        for k in range(_N_BUCKETS + 1):
+            if k < _N_BUCKETS:
+                if lo[k] == np.inf:
+                    continue
+                if first < 0:
+                    first = k
+                    prev = k
+                    continue
+                g_lo = hi[prev]
+                g_hi = lo[k]
+                prev = k
+            else:
+                g_lo = hi[prev]
+                g_hi = lo[first] + 4.0
+            gap = g_hi - g_lo
+            if sweep == 0:
+                widest = max(widest, gap)
+            elif gap >= 0.5 * widest:
+                a0 = _pseudo_to_angle(g_lo)
+                if g_hi >= 4.0:
+                    a1 = _pseudo_to_angle(g_hi - 4.0) + 2.0 * math.pi
+                else:
+                    a1 = _pseudo_to_angle(g_hi)
+                if a1 < a0:
+                    a1 += 2.0 * math.pi
+                best = max(best, a1 - a0)
+    return 2.0 * math.pi - best
+
+
+# ------------------------------------------------------------------- one point set
+@jit
+def _trim(res, w, allmask):
+    """Keep points within 3 robust SD (w = 1), drop the rest (w = 0); returns count."""
+    thr = 3.0 * _robust_scale(res, allmask)
+    m_in = 0
+    for i in range(res.shape[0]):
+        if abs(res[i]) <= thr:
+            w[i] = 1.0
+            m_in += 1
+        else:
+            w[i] = 0.0
+    if m_in < 6:
+        for i in range(res.shape[0]):
+            w[i] = 1.0
+        m_in = res.shape[0]
+    return m_in
+
+
+@jit
+def fit_one(
+    x_in,
+    y_in,
+    method,
+    loss,
+    f_scale,
+    trim,
+    max_iter,
+    prior_in,
+    bounds_in,
+    params_out,
+    cov_out,
+    inlier_out,
+):
+    """Fit one point set. Returns (status, n_iter, rms, span, n_inliers, rms_all).
+
+    ``params_out`` receives (xc, yc, a, b, theta) in data units, canonical;
+    ``cov_out`` the 5x5 covariance; ``inlier_out`` the points used in the final fit.
+    ``f_scale <= 0`` means: estimate the robust scale from the data.
+    """
+    n = x_in.shape[0]
+    for k in range(5):
+        params_out[k] = np.nan
+    cov_out[:, :] = np.nan
+    inlier_out[:] = True
+    # --- normalise
+    mx = 0.0
+    my = 0.0
+    for i in range(n):
+        mx += x_in[i]
+        my += y_in[i]
+    mx /= n
+    my /= n
+    sxx = 0.0
+    syy = 0.0
+    sxy = 0.0
+    for i in range(n):
+        dx = x_in[i] - mx
+        dy = y_in[i] - my
+        sxx += dx * dx
+        syy += dy * dy
+        sxy += dx * dy
+    scale = math.sqrt((sxx + syy) / n)
+    if not scale > 0.0:
+        return TOO_FEW_DISTINCT, 0, np.nan, np.nan, 0, np.nan
+    x = np.empty(n)
+    y = np.empty(n)
+    for i in range(n):
+        x[i] = (x_in[i] - mx) / scale
+        y[i] = (y_in[i] - my) / scale
+    if not has_distinct(x, y, 1e-12, 5):
+        return TOO_FEW_DISTINCT, 0, np.nan, np.nan, 0, np.nan
+    # collinearity: smallest eigenvalue of the 2x2 scatter (normalised, trace = 1)
+    tr = (sxx + syy) / (n * scale * scale)
+    det = (sxx * syy - sxy * sxy) / (n * scale * scale) ** 2
+    lam_min = 0.5 * tr - math.sqrt(max(0.25 * tr * tr - det, 0.0))
+    if lam_min < 1e-12:
+        return COLLINEAR, 0, np.nan, np.nan, 0, np.nan
+    w = np.ones(n)
+    res = np.empty(n)
+    allmask = np.ones(n, dtype=np.bool_)
+    prior = np.zeros(5)
+    for k in range(4):
+        prior[k] = prior_in[k] / scale
+    bounds = np.empty(2)
+    bounds[0] = bounds_in[0] / scale
+    bounds[1] = bounds_in[1] / scale
+    robust = loss != LOSS_LINEAR
+    fixed_s2 = (f_scale / scale) ** 2 if f_scale > 0.0 else -1.0
+    n_iter = 0
+    # --- starting conics: direct fit, and (geometric) a robust circle
+    c_dir = np.zeros(6)
+    st_dir = direct_fit(x, y, w, c_dir)
+    ok_dir = st_dir == OK
+    c_circ = np.zeros(6)
+    ok_circ = False
+    if method == METHOD_GEOMETRIC:
+        cx, cy, r, ok_circ = _circle_kasa(x, y)
+        if ok_circ:
+            s2c = 1.0
+            if robust:
+                for i in range(n):
+                    dx = x[i] - cx
+                    dy = y[i] - cy
+                    res[i] = math.sqrt(dx * dx + dy * dy) - r
+                s2c = fixed_s2 if fixed_s2 > 0.0 else _robust_scale(res, allmask) ** 2
+            cx, cy, r = _circle_lm(x, y, w, cx, cy, r, loss, s2c, 4)
+            params_to_conic(cx, cy, r, r, 0.0, c_circ)
+            ok_circ = r > 0.0 and math.isfinite(r)
+    if not ok_dir and not ok_circ:
+        return st_dir, 0, np.nan, np.nan, 0, np.nan
+    # --- robust scale common to both candidates
+    s2 = 1.0
+    if robust:
+        if fixed_s2 > 0.0:
+            s2 = fixed_s2
+        else:
+            cref = c_circ if ok_circ else c_dir
+            _sampson_pass(
+                cref, x, y, w, LOSS_LINEAR, 1.0, res, np.empty((6, 6)), np.empty(6), False
+            )
+            s2 = _robust_scale(res, allmask) ** 2
+    c = np.empty(6)
+    dummy6 = np.empty((6, 6))
+    dummyg = np.empty(6)
+    if ok_dir and ok_circ:
+        cost_d = _sampson_pass(c_dir, x, y, w, loss, s2, res, dummy6, dummyg, False)
+        cost_c = _sampson_pass(c_circ, x, y, w, loss, s2, res, dummy6, dummyg, False)
+        c[:] = c_dir if cost_d <= cost_c else c_circ
+    elif ok_dir:
+        c[:] = c_dir
+    else:
+        c[:] = c_circ
+    c_start = c.copy()
+    # --- Sampson stage; it also checks (every method) that the best conic is an ellipse
+    jtj6 = np.zeros((6, 6))
+    cu = c.copy()
+    # with a robust loss only the inlier split depends on this stage: 0.3 SE suffices
+    cu, it1, _, _ = conic_lm(
+        cu, x, y, w, loss, s2, max_iter, False, res, 1e-1 if robust else 1e-4, False, jtj6
+    )
+    n_iter += it1
+    if not _is_ellipse(cu):
+        # the best conic is a hyperbola or parabola: is the best ellipse much worse?
+        typ_u = _median_abs(res, allmask)
+        ce = c_start.copy()
+        ce, it2, _, _ = conic_lm(
+            ce, x, y, w, loss, s2, max_iter, True, res, 1e-4, False, jtj6
+        )
+        n_iter += it2
+        typ_e = _median_abs(res, allmask)
+        if not _is_ellipse(ce) or typ_e > 2.0 * typ_u + 1e-9:
+            return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
+        cu = ce
+    if method == METHOD_GEOMETRIC:
+        c[:] = cu
+        if robust and trim:
+            _trim(res, w, allmask)
+            c, it2, _, _ = conic_lm(
+                c, x, y, w, LOSS_LINEAR, 1.0, max_iter, False, res, 1e-2, False, jtj6
+            )
+            n_iter += it2
+            if not _is_ellipse(c):
+                c[:] = cu
+    else:
+        if not ok_dir:
+            return st_dir, n_iter, np.nan, np.nan, 0, np.nan
+        c[:] = c_dir
+    xc, yc, a, b, th, ok = conic_to_params(c)
+    if not ok:
+        return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
+    p = np.empty(5)
+    p[0] = xc
+    p[1] = yc
+    p[2] = a
+    p[3] = b
+    p[4] = th
+    m_w = 0
+    for i in range(n):
+        if w[i] > 0.0:
+            m_w += 1
+    has_prior = prior[1] > 0.0 or prior[3] > 0.0
+    has_bounds = bounds[0] > 0.0 or bounds[1] < np.inf
+    conic_polish = method == METHOD_GEOMETRIC and not has_prior and not has_bounds
+    jtj = np.zeros((5, 5))
+    converged = True
+    final_loss = loss
+    final_s2 = s2
+    if method == METHOD_GEOMETRIC:
+        if robust and trim:
+            final_loss = LOSS_LINEAR
+            final_s2 = 1.0
+        if conic_polish:
+            # exact orthogonal distances, steps in conic coefficients (no valley)
+            c, it3, _, converged = conic_lm(
+                c, x, y, w, final_loss, final_s2, max_iter, True, res, 1e-4, True, jtj6
+            )
+            n_iter += it3
+            xc, yc, a, b, th, ok = conic_to_params(c)
+            if not ok:
+                return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
+            p[0] = xc
+            p[1] = yc
+            p[2] = a
+            p[3] = b
+            p[4] = th
+        else:
+            # priors and bounds act on the semi-axes: polish in (xc, yc, a, b, theta)
+            for k in range(2, 4):
+                p[k] = min(max(p[k], bounds[0]), bounds[1])
+            ss = 0.0
+            for i in range(n):
+                if w[i] > 0.0:
+                    ss += res[i] * res[i]
+            prior[4] = ss / max(m_w - 5, 1)  # prior weight: the data's noise variance
+            p, it3, _, converged = param_lm(
+                p,
+                x,
+                y,
+                w,
+                final_loss,
+                final_s2,
+                RES_ORTHOGONAL,
+                max_iter,
+                prior,
+                bounds,
+                res,
+                jtj,
+            )
+            n_iter += it3
+    elif method == METHOD_ALGEBRAIC:
+        p, it3, _, converged = param_lm(
+            p,
+            x,
+            y,
+            w,
+            loss,
+            s2 if robust else 1.0,
+            RES_ALGEBRAIC,
+            max_iter,
+            prior,
+            bounds,
+            res,
+            jtj,
+        )
+        n_iter += it3
+    for k in range(5):
+        if not math.isfinite(p[k]):
+            return NUMERICAL, n_iter, np.nan, np.nan, 0, np.nan
+    if max(p[2], p[3]) > _DIVERGE or min(p[2], p[3]) <= 0.0:
+        return DIVERGED, n_iter, np.nan, np.nan, 0, np.nan
+    status = OK if converged else MAX_ITER
+    plain = method == METHOD_GEOMETRIC and final_loss == LOSS_LINEAR
+    if not plain:
+        # orthogonal residuals and the unweighted normal matrix at the returned ellipse
+        g = np.zeros(5)
+        nopr = np.zeros(5)
+        _param_pass(p, x, y, w, LOSS_LINEAR, 1.0, RES_ORTHOGONAL, nopr, res, jtj, g)
+        for k in range(5):
+            for l in range(k):
+                jtj[k, l] = jtj[l, k]
+    ss = 0.0
+    ss_all = 0.0
+    for i in range(n):
+        r2 = res[i] * res[i]
+        ss_all += r2
+        if w[i] > 0.0:
+            ss += r2
+    rms = math.sqrt(ss / max(m_w, 1))
+    cov = np.empty((5, 5))
+    s2v = ss / max(m_w - 5, 1)
+    if plain and conic_polish:
+        covariance_conic(c, jtj6, s2v, p, cov)
+    else:
+        covariance_from_normal(jtj, s2v, cov)
+    span = arc_span(p, x, y, w)
+    # denormalise and canonicalise
+    xc = mx + scale * p[0]
+    yc = my + scale * p[1]
+    a = scale * p[2]
+    b = scale * p[3]
+    th = p[4]
+    perm = np.arange(5)
+    if b > a:
+        a, b = b, a
+        th += 0.5 * math.pi
+        perm[2] = 3
+        perm[3] = 2
+    params_out[0] = xc
+    params_out[1] = yc
+    params_out[2] = a
+    params_out[3] = b
+    params_out[4] = wrap_pi(th)
+    sc = np.array([scale, scale, scale, scale, 1.0])
+    for k in range(5):
+        for l in range(5):
+            cov_out[k, l] = cov[perm[k], perm[l]] * sc[k] * sc[l]
+    for i in range(n):
+        inlier_out[i] = w[i] > 0.0
+    return status, n_iter, rms * scale, span, m_w, math.sqrt(ss_all / n) * scale
+
+
+@jit
+def fit_batch(
+    xs,
+    ys,
+    offsets,
+    method,
+    loss,
+    f_scale,
+    trim,
+    max_iter,
+    prior,
+    bounds,
+    params,
+    covs,
+    status,
+    n_iter,
+    rms,
+    span,
+    n_in,
+    rms_all,
+    inliers,
+):
+    """Fit every set ``xs[offsets[k]:offsets[k+1]]`` (one core, sequential)."""
+    for k in range(offsets.shape[0] - 1):
+        lo = offsets[k]
+        hi = offsets[k + 1]
+        st, it, r, sp, m, ra = fit_one(
+            xs[lo:hi],
+            ys[lo:hi],
+            method,
+            loss,
+            f_scale,
+            trim,
+            max_iter,
+            prior,
+            bounds,
+            params[k],
+            covs[k],
+            inliers[lo:hi],
+        )
+        status[k] = st
+        n_iter[k] = it
+        rms[k] = r
+        span[k] = sp
+        n_in[k] = m
+        rms_all[k] = ra

@@ -1,0 +1,71 @@
+"""Small readers shared by the command line and the study runner."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from condyle._typing import FloatArray
+
+__all__ = ["read_points_csv"]
+
+
+def read_points_csv(path: str | Path) -> FloatArray:
+    """Read profile points from a CSV file: columns ``x, y`` or ``x, y, z``.
+
+    Columns are found by name (``x``, ``y``, ``z``, optionally with a unit suffix such
+    as ``x_mm``; case-insensitive); without such a header the first two or three
+    numeric columns are used. Lines starting with ``#`` are comments.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the file does not exist.
+    ValueError
+        If the file is empty, has fewer than two numeric columns, or non-numeric values.
+    """
+    import pandas as pd
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"points file not found: {path}")
+    try:
+        df = pd.read_csv(path, comment="#", skipinitialspace=True)
+    except pd.errors.EmptyDataError:
+        raise ValueError(f"{path}: the file is empty") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not a readable CSV file ({exc})") from None
+    names = {str(c).strip().lower(): c for c in df.columns}
+
+    def find(axis: str):
+        for key in (axis, f"{axis}_mm", f"{axis}_m", f"{axis} (mm)"):
+            if key in names:
+                return names[key]
+        return None
+
+    cols = [find("x"), find("y"), find("z")]
+    if cols[0] is not None and cols[1] is not None:
+        use = [c for c in cols if c is not None]
+        data = df[use]
+    else:
+        # no x/y header: is the header itself a data row?
+        try:
+            [float(c) for c in df.columns]
+            df = pd.read_csv(path, comment="#", header=None, skipinitialspace=True)
+        except ValueError:
+            pass
+        data = df.select_dtypes(include="number")
+        if data.shape[1] < 2:
+            raise ValueError(
+                f"{path}: need numeric columns x, y (and optionally z); "
+                f"found columns {list(df.columns)}"
+            )
+        data = data.iloc[:, : min(3, data.shape[1])]
+    try:
+        arr = data.to_numpy(dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{path}: non-numeric values in the coordinate columns"
+        ) from None
+    if arr.shape[0] == 0:
+        raise ValueError(f"{path}: no data rows")
+    return arr

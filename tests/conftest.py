@@ -1,0 +1,40 @@
+"""Shared test configuration: strict invariant checks, hypothesis profiles, Agg backend."""
+
+import os
+
+import matplotlib
+import pytest
+
+matplotlib.use("Agg")
+
+import condyle.config
+
+try:
+    from hypothesis import HealthCheck, settings
+
+    settings.register_profile(
+        "ci",
+        max_examples=50,
+        deadline=None,
+        print_blob=True,
+        suppress_health_check=[HealthCheck.too_slow],
+    )
+    settings.register_profile("dev", max_examples=300, deadline=None)
+    settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+except ImportError:  # hypothesis is a test extra; property tests skip without it
+    pass
+
+
+@pytest.fixture(autouse=True)
+def _strict_mode():
+    old = condyle.config.strict
+    condyle.config.strict = True
+    yield
+    condyle.config.strict = old
+
+
+@pytest.fixture
+def rng():
+    import numpy as np
+
+    return np.random.default_rng(12345)
