@@ -255,9 +255,12 @@ def main() -> None:
             batch = fit_ellipses(sets, loss="soft_l1")
             t_batch = min(t_batch, time.perf_counter() - t)
         rate = len(sets) / t_batch
+        # a capped fit (status 2: no finite least-squares ellipse exists) still has a
+        # curve; its accuracy counts like any other
+        has_curve = batch.success | (batch.status == 2)
         err = np.array(
             [
-                profile_error(c, batch.params[i]) if batch.success[i] else np.inf
+                profile_error(c, batch.params[i]) if has_curve[i] else np.inf
                 for i, c in enumerate(cases)
             ]
         )
@@ -355,7 +358,8 @@ def main() -> None:
         print(
             f"all {len(cases)} sets: condyle geometric gross rate {gross.mean():.4f}, "
             f"median error {np.median(err):.4f} mm, failed fits "
-            f"{int((~batch.success).sum())}, mean iterations {batch.n_iter.mean():.1f}, "
+            f"{int((~has_curve).sum())}, no finite LS ellipse (capped, status 2) "
+            f"{int((batch.status == 2).sum())}, mean iterations {batch.n_iter.mean():.1f}, "
             f"short_arc flagged {batch.short_arc.mean():.3f}; direct fit gross rate "
             f"{gross_d.mean():.4f}"
         )

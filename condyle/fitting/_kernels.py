@@ -34,6 +34,7 @@ from condyle.geometry._ellipse_kernels import foot_point_pre
 # status codes (messages in condyle.fitting._status)
 OK = 0
 MAX_ITER = 1
+BOUNDED = 2
 TOO_FEW_DISTINCT = -1
 COLLINEAR = -2
 NOT_ELLIPSE = -3
@@ -797,7 +798,9 @@ def _conic_exact_pass(c, x, y, w, loss, s2, res, jtj, g):
 
 
 @jit
-def conic_lm(c, x, y, w, loss, s2, max_iter, ellipse_only, res, tol, exact, jtj):
+def conic_lm(
+    c, x, y, w, loss, s2, max_iter, ellipse_only, res, tol, exact, jtj, max_axis=np.inf
+):
     """LM in conic coefficients on Sampson or (``exact``) orthogonal distances.
 
     Returns (c, n_iter, cost, converged). The coefficients are kept at unit norm; the
@@ -805,8 +808,10 @@ def conic_lm(c, x, y, w, loss, s2, max_iter, ellipse_only, res, tol, exact, jtj)
     adding ``trace * c c^T`` to the normal matrix. With ``ellipse_only`` a step leaving
     the ellipses is refused (exact distances exist for ellipses only, so ``exact``
     implies it). Iteration stops when the predicted decrease is below ``tol`` residual
-    variances (a remaining step of ~sqrt(tol) standard errors). On return ``res`` and
-    ``jtj`` (upper triangle) belong to the returned c.
+    variances (a remaining step of ~sqrt(tol) standard errors). A step that makes a
+    semi-axis exceed ``max_axis`` is refused (a trust region against the descent to
+    infinite ellipses). On return ``res`` and ``jtj`` (upper triangle) belong to the
+    returned c.
     """
     g = np.zeros(6)
     jtj_n = np.zeros((6, 6))
@@ -858,9 +863,13 @@ def conic_lm(c, x, y, w, loss, s2, max_iter, ellipse_only, res, tol, exact, jtj)
         nrm = math.sqrt(nrm)
         for k in range(6):
             cn[k] /= nrm
-        if (ellipse_only or exact) and not _is_ellipse(cn):
-            mu *= 4.0
-            continue
+        if ellipse_only or exact or max_axis < np.inf:
+            pk = conic_to_params(cn)
+            if not pk[5] or pk[2] > max_axis:
+                mu *= 4.0
+                if mu > 1e12:
+                    break
+                continue
         if exact:
             ncost = _conic_exact_pass(cn, x, y, w, loss, s2, res_n, jtj_n, g_n)
         else:
@@ -1503,6 +1512,7 @@ def fit_one(
     has_prior = prior[1] > 0.0 or prior[3] > 0.0
     has_bounds = bounds[0] > 0.0 or bounds[1] < np.inf
     conic_polish = method == METHOD_GEOMETRIC and not has_prior and not has_bounds
+    capped = False
     jtj = np.zeros((5, 5))
     converged = True
     final_loss = loss
@@ -1513,11 +1523,59 @@ def fit_one(
             final_s2 = 1.0
         if conic_polish:
             # exact orthogonal distances, steps in conic coefficients (no valley)
-            c, it3, _, converged = conic_lm(
+            c_pre = c.copy()
+            c, it3, cost3, converged = conic_lm(
                 c, x, y, w, final_loss, final_s2, max_iter, True, res, 1e-4, True, jtj6
             )
             n_iter += it3
             xc, yc, a, b, th, ok = conic_to_params(c)
+            if not ok or a > _DIVERGE:
+                # On short noisy arcs the least-squares problem can descend towards a
+                # parabola (its infimum lies at infinite size) while a finite local
+                # minimum exists near the data: look for it from the other starts.
+                best = np.inf
+                c_best = c.copy()
+                for k_start in range(3):
+                    if k_start == 0:
+                        cs = c_circ.copy()
+                        if not ok_circ:
+                            continue
+                    elif k_start == 1:
+                        cs = c_dir.copy()
+                        if not ok_dir:
+                            continue
+                    else:
+                        cs = c_pre.copy()
+                    cs, itk, costk, convk = conic_lm(
+                        cs,
+                        x,
+                        y,
+                        w,
+                        final_loss,
+                        final_s2,
+                        max_iter,
+                        True,
+                        res,
+                        1e-4,
+                        True,
+                        jtj6,
+                        _DIVERGE / 10.0,
+                    )
+                    n_iter += itk
+                    pk = conic_to_params(cs)
+                    if pk[5] and costk < best:
+                        best = costk
+                        c_best[:] = cs
+                        converged = convk
+                if best == np.inf:
+                    return DIVERGED, n_iter, np.nan, np.nan, 0, np.nan
+                c[:] = c_best
+                # recompute res and jtj6 at the chosen conic
+                _conic_exact_pass(c, x, y, w, final_loss, final_s2, res, jtj6, dummyg)
+                xc, yc, a, b, th, ok = conic_to_params(c)
+                # a minimum on the trust-region boundary is no finite minimum: the
+                # capped ellipse is returned, flagged (not a success)
+                capped = ok and a >= 0.09 * _DIVERGE
             if not ok:
                 return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
             p[0] = xc
@@ -1571,6 +1629,8 @@ def fit_one(
     if max(p[2], p[3]) > _DIVERGE or min(p[2], p[3]) <= 0.0:
         return DIVERGED, n_iter, np.nan, np.nan, 0, np.nan
     status = OK if converged else MAX_ITER
+    if conic_polish and capped:
+        status = BOUNDED
     plain = method == METHOD_GEOMETRIC and final_loss == LOSS_LINEAR
     if not plain:
         # orthogonal residuals and the unweighted normal matrix at the returned ellipse

@@ -348,7 +348,11 @@ class EllipseFitBatch(Sequence[EllipseFit]):
             raise IndexError(i)
         ok = bool(self.success[i])
         st = int(self.status[i])
-        ellipse = Ellipse.from_params(self.params[i]) if ok or st == _k.MAX_ITER else None
+        ellipse = (
+            Ellipse.from_params(self.params[i])
+            if ok or st in (_k.MAX_ITER, _k.BOUNDED)
+            else None
+        )
         return EllipseFit(
             ellipse=ellipse,
             success=ok,

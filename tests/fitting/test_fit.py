@@ -308,13 +308,14 @@ class TestErrors:
             (four, {-1}),
             (collinear, {-2}),
             (hyperbola, {-3}),
-            (parabola, {-3, -4}),
+            (parabola, {-3, -4, 2}),  # 2: capped, "no finite ellipse"
         ]:
             for method in ("geometric", "direct", "algebraic"):
                 fit = fit_ellipse(pts, method=method)
                 assert not fit
                 assert fit.status in codes, (method, fit.status, fit.message)
-                assert fit.ellipse is None and math.isnan(fit.a)
+                if fit.status < 0:
+                    assert fit.ellipse is None and math.isnan(fit.a)
                 assert fit.message == STATUS_MESSAGES[fit.status]
 
     def test_noisy_hyperbola_arc_is_not_reported_as_ellipse(self):
