@@ -74,3 +74,75 @@ def ellipse_strategy(
         return Ellipse(xc=xc, yc=yc, a=a, b=b, theta=theta)
 
     return build()
+
+
+def _ellipsoid_mesh(centre, a, b, c, theta, subdivisions=5):
+    """Closed triangle mesh of an ellipsoid: sagittal semi-axes a (along theta in the
+    x-y plane) and b, mediolateral semi-axis c (along z)."""
+    import trimesh
+
+    s = trimesh.creation.icosphere(subdivisions=subdivisions)
+    v = np.asarray(s.vertices) * np.array([a, b, c])
+    ct, st = np.cos(theta), np.sin(theta)
+    rot = np.array([[ct, -st, 0.0], [st, ct, 0.0], [0.0, 0.0, 1.0]])
+    return v @ rot.T + np.asarray(centre, dtype=float), np.asarray(s.faces)
+
+
+def synthetic_femur(
+    *,
+    medial: tuple[float, float, float] = (26.0, 22.0, 0.10),
+    lateral: tuple[float, float, float] = (25.0, 21.0, -0.05),
+    c_mm: float = 12.0,
+    half_spacing_mm: float = 22.0,
+    side: str = "right",
+):
+    """A distal femur made of known ellipsoids, in its anatomical frame (mm).
+
+    Medial and lateral condyles are ellipsoids with sagittal semi-axes ``(a, b)`` and
+    rotation ``theta`` (rad) and mediolateral semi-axis ``c_mm``, centred on
+    ``z = -/+ half_spacing_mm`` (right knee: medial at -z) with the same posterior
+    extent and the medial condyle reaching 4 mm further distally. A trochlear ellipsoid
+    joins them anteriorly and a capped cylindrical shaft rises above; the parts overlap
+    (no boolean union is needed: sections and outlines see their union).
+
+    Returns ``(BoneMesh, truth)`` where ``truth[name]`` holds the centre (x, y, z) and
+    ``(a, b, theta, c)`` of each condyle.
+    """
+    import trimesh
+
+    from condyle.anatomy.mesh import mesh_from_arrays
+
+    parts = []
+    truth = {}
+    zsign = (
+        {"medial": -1.0, "lateral": 1.0}
+        if side == "right"
+        else {"medial": 1.0, "lateral": -1.0}
+    )
+    for name, (a, b, th), drop in (("medial", medial, 4.0), ("lateral", lateral, 0.0)):
+        # place the centre so that the posterior extent is x = -25 for both condyles and
+        # the distal extent is y = -20 - drop
+        ct, st = np.cos(th), np.sin(th)
+        half_x = np.hypot(a * ct, b * st)  # extent of the rotated ellipse along x
+        half_y = np.hypot(a * st, b * ct)
+        centre = np.array(
+            [-25.0 + half_x, -20.0 - drop + half_y, zsign[name] * half_spacing_mm]
+        )
+        v, f = _ellipsoid_mesh(centre, a, b, c_mm, th)
+        parts.append((v, f))
+        truth[name] = {"centre": centre, "a": a, "b": b, "theta": th, "c": c_mm}
+    v, f = _ellipsoid_mesh([12.0, 2.0, 0.0], 14.0, 16.0, 30.0, 0.0)
+    parts.append((v, f))
+    shaft = trimesh.creation.cylinder(radius=14.0, height=80.0, sections=96)
+    sv = np.asarray(shaft.vertices)[:, [0, 2, 1]] + np.array([5.0, 50.0, 0.0])
+    sf = np.asarray(shaft.faces)[:, ::-1]
+    parts.append((sv, sf))
+    verts, faces, off = [], [], 0
+    for v, f in parts:
+        verts.append(v)
+        faces.append(f + off)
+        off += len(v)
+    mesh = mesh_from_arrays(
+        np.concatenate(verts), np.concatenate(faces), units="mm", source="synthetic femur"
+    )
+    return mesh, truth

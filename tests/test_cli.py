@@ -85,3 +85,55 @@ def test_demo(tmp_path, capsys):
 
 def test_no_command_prints_help(capsys):
     assert main([]) == 1
+
+
+def test_extract_writes_geometry_and_figure(tmp_path, capsys):
+    out = tmp_path / "knee.json"
+    png = tmp_path / "knee.png"
+    rc = main(
+        [
+            "extract",
+            "meshes/mskt_setB_R_tibia_bone.ply",
+            "meshes/mskt_setB_R_tibia_bone.ply",
+            "--out",
+            str(out),
+        ]
+    )
+    assert rc == 1  # a tibia is not a femur
+    assert "femur" in capsys.readouterr().err
+    rc = main(
+        [
+            "extract",
+            "meshes/mskt_kneeA_R_femur_bone.ply",
+            "meshes/mskt_setB_R_tibia_bone.ply",
+            "--menisci",
+            "meshes/mskt_setB_R_meniscus_medial.ply",
+            "meshes/mskt_setB_R_meniscus_lateral.ply",
+            "--out",
+            str(out),
+            "--plot",
+            str(png),
+        ]
+    )
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "right knee (side inferred)" in text and "flexion-facet r=" in text
+    data = json.loads(out.read_text())
+    assert data["horn_method"] == "menisci"
+    assert png.stat().st_size > 30_000
+
+
+def test_extract_errors(tmp_path, capsys):
+    assert (
+        main(
+            [
+                "extract",
+                str(tmp_path / "f.stl"),
+                str(tmp_path / "t.stl"),
+                "--out",
+                str(tmp_path / "k.json"),
+            ]
+        )
+        == 1
+    )
+    assert "mesh file not found" in capsys.readouterr().err

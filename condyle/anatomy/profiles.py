@@ -73,8 +73,10 @@ def section_contours(
     if sec is None:
         return []
     out = []
-    for line in sec.discrete:
-        p = np.asarray(line, dtype=float)[:, :2]
+    # every entity, open or closed: an open mesh (a segment without a cap) gives open
+    # section curves, which ``Path3D.discrete`` leaves out
+    for ent in sec.entities:
+        p = np.asarray(ent.discrete(sec.vertices), dtype=float)[:, :2]
         if p.shape[0] < 2:
             continue
         seg = np.diff(p, axis=0)

@@ -1524,7 +1524,7 @@ def fit_one(
         if conic_polish:
             # exact orthogonal distances, steps in conic coefficients (no valley)
             c_pre = c.copy()
-            c, it3, cost3, converged = conic_lm(
+            c, it3, _cost3, converged = conic_lm(
                 c, x, y, w, final_loss, final_s2, max_iter, True, res, 1e-4, True, jtj6
             )
             n_iter += it3

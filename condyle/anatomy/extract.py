@@ -1,0 +1,360 @@
+"""From a femur and a tibia mesh to the knee geometry the model consumes.
+
+:func:`extract_knee` builds the anatomical frames (:mod:`condyle.anatomy.frames`), takes
+each condyle's sagittal articular profile and fits an ellipse to it
+(:mod:`condyle.anatomy.profiles`, :mod:`condyle.fitting`), estimates the condyle's
+mediolateral semi-axis from its frontal curvature, and places the four meniscal horn
+points (:mod:`condyle.anatomy.tibia`). The result, :class:`KneeGeometry`, is saved as
+JSON.
+
+Condyle numbers (femoral frame, mm; theta in degrees)
+    ``a_mm, b_mm, xc_mm, yc_mm, theta_deg``: the geometric least-squares ellipse of the
+    profile (``a`` along ``theta``, ``a >= b``) with standard errors and covariance;
+    ``plane_z_mm`` the sagittal plane; ``rms_mm`` the orthogonal residual;
+    ``short_arc`` the fitter's flag (a and b individually poorly determined).
+    ``posterior_radius_mm``: the flexion-facet circle, fitted to the profile points with
+    polar angle 10-120 degrees: the facet that articulates from about 10-20 to 120
+    degrees of flexion, circular in sagittal section (Iwaki et al. 2000, J Bone Joint
+    Surg Br 82:1189-1195; Freeman & Pinskerova 2005, J Biomech 38:197-208). Published
+    flexion-facet radii are about 19-23 mm (``condyle_geometry_literature.csv``); the
+    shipped MRI and atlas femurs give 19.0-21.9 mm. (Narrower arcs such as 45-120
+    degrees give 18.3-19.9 mm, the whole -20..120 degree arc 21.4-24.3 mm: the profile
+    is not exactly circular, so the arc is part of the definition.)
+    ``c_mm``: the mediolateral semi-axis of the condyle ellipsoid, chosen so that the
+    ellipsoid's frontal curvature at the distal-most point of the fitted ellipse equals
+    the measured one (``frontal_radius_mm``, a circle through the condyle's distal
+    outline in the coronal plane through the profile's circle centre, over the middle
+    60% of the condyle's width, at most +-8 mm about the sagittal plane). For the ellipsoid ``(u/a)^2 + (v/b)^2 + (w/c)^2 = 1`` the frontal
+    radius at an in-plane point ``(u, v)`` is ``c^2 |(u/a^2, v/b^2)|``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from condyle._typing import FloatArray
+from condyle.anatomy.frames import AnatomyError, femur_frame, tibia_frame
+from condyle.anatomy.mesh import BoneMesh, load_mesh
+from condyle.anatomy.profiles import SagittalProfile, _circle_lsq, sagittal_profile
+from condyle.anatomy.tibia import HORNS, horns_from_menisci, horns_from_rule
+from condyle.fitting import fit_ellipse
+from condyle.geometry.frames import RigidTransform
+
+__all__ = ["CondyleGeometry", "KneeGeometry", "extract_knee", "load_knee_geometry"]
+
+FORMAT = "condyle.KneeGeometry/1"
+POSTERIOR_ARC_DEG = (10.0, 120.0)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CondyleGeometry:
+    """One condyle's fitted geometry (femoral frame)."""
+
+    a_mm: float
+    b_mm: float
+    xc_mm: float
+    yc_mm: float
+    theta_deg: float
+    plane_z_mm: float
+    c_mm: float
+    frontal_radius_mm: float
+    posterior_radius_mm: float
+    rms_mm: float
+    se_a_mm: float
+    se_b_mm: float
+    se_xc_mm: float
+    se_yc_mm: float
+    se_theta_deg: float
+    cov: list[list[float]]
+    short_arc: bool
+    arc_span_deg: float
+    n_points: int
+    profile_arc_deg: tuple[float, float]
+    circle_centre_mm: tuple[float, float]
+    circle_radius_mm: float
+    posterior_centre_mm: tuple[float, float]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class KneeGeometry:
+    """Everything the knee model needs from the meshes.
+
+    Frames are 4x4 matrices mapping mesh coordinates (mm) into the femoral and tibial
+    anatomical frames. ``tibia_in_femur`` is the pose of the tibial frame in the femoral
+    frame in the meshes' common coordinates: meaningful only when both meshes come from
+    one scan (``joint_consistent``), otherwise a starting guess at best.
+    """
+
+    side: str
+    condyles: dict[str, CondyleGeometry]
+    horns_mm: dict[str, tuple[float, float, float]]
+    horn_method: str
+    plateau_centres_mm: dict[str, tuple[float, float, float]]
+    femur_frame: list[list[float]]
+    tibia_frame: list[list[float]]
+    tibia_in_femur: list[list[float]]
+    sources: dict[str, str] = field(default_factory=dict)
+    units: dict[str, str] = field(default_factory=dict)
+    side_inferred: bool = False
+    notes: list[str] = field(default_factory=list)
+    format: str = FORMAT
+
+    def to_dict(self) -> dict:
+        """Plain-data form (JSON-ready)."""
+        return asdict(self)
+
+    def to_json(self, path: str | Path) -> Path:
+        """Write the record as JSON (atomically) and return the path."""
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        tmp = p.with_suffix(p.suffix + ".tmp")
+        tmp.write_text(json.dumps(self.to_dict(), indent=2, allow_nan=False))
+        tmp.replace(p)
+        return p
+
+    @classmethod
+    def from_dict(cls, d: dict) -> KneeGeometry:
+        """Inverse of :meth:`to_dict` (validates the format and required keys)."""
+        if d.get("format") != FORMAT:
+            raise ValueError(
+                f"not a condyle knee geometry (format {d.get('format')!r}, "
+                f"expected {FORMAT!r})"
+            )
+        try:
+            condyles = {}
+            for k in ("medial", "lateral"):
+                c = dict(d["condyles"][k])
+                c["profile_arc_deg"] = tuple(c["profile_arc_deg"])
+                c["circle_centre_mm"] = tuple(c["circle_centre_mm"])
+                c["posterior_centre_mm"] = tuple(c["posterior_centre_mm"])
+                condyles[k] = CondyleGeometry(**c)
+            horns = {k: tuple(float(v) for v in d["horns_mm"][k]) for k in HORNS}
+            return cls(
+                side=d["side"],
+                condyles=condyles,
+                horns_mm=horns,
+                horn_method=d["horn_method"],
+                plateau_centres_mm={
+                    k: tuple(v) for k, v in d["plateau_centres_mm"].items()
+                },
+                femur_frame=d["femur_frame"],
+                tibia_frame=d["tibia_frame"],
+                tibia_in_femur=d["tibia_in_femur"],
+                sources=d.get("sources", {}),
+                units=d.get("units", {}),
+                side_inferred=d.get("side_inferred", False),
+                notes=d.get("notes", []),
+            )
+        except (KeyError, TypeError) as exc:
+            raise ValueError(
+                f"knee geometry is missing or has a malformed field: {exc}"
+            ) from None
+
+
+def load_knee_geometry(path: str | Path) -> KneeGeometry:
+    """Read a :class:`KneeGeometry` JSON file (clear errors for missing/malformed)."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"knee geometry file not found: {p}")
+    try:
+        d = json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{p}: not valid JSON ({exc})") from None
+    return KneeGeometry.from_dict(d)
+
+
+def _frontal_radius(
+    local: FloatArray, faces, centre_x: float, plane_z: float, half_width: float
+) -> float:
+    from condyle.anatomy.frames import _section_points
+    from condyle.anatomy.mesh import mesh_from_arrays
+
+    m = mesh_from_arrays(local, faces, units="mm")
+    pts = _section_points(m, np.array([centre_x, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
+    sel = np.abs(pts[:, 2] - plane_z) < half_width
+    pts = pts[sel]
+    if len(pts) < 10:
+        return float("nan")
+    # the distal outline: lowest point per 1 mm bin of z (a bin the outline skips would
+    # pick up other bone above: such points are dropped by the residual test below)
+    bins = np.floor((pts[:, 2] - plane_z) / 1.0).astype(int)
+    order = np.lexsort((pts[:, 1], bins))
+    first = np.r_[True, bins[order][1:] != bins[order][:-1]]
+    out = pts[order][first][:, 1:]
+    for _ in range(3):
+        if len(out) < 6:
+            return float("nan")
+        c, r = _circle_lsq(out)
+        res = np.abs(np.linalg.norm(out - c, axis=1) - r)
+        keep = res <= 0.3 + 3.0 * np.median(res)
+        if keep.all():
+            break
+        out = out[keep]
+    return float(r)
+
+
+def _condyle(
+    local: FloatArray, faces, prof: SagittalProfile, lobe: tuple[float, float]
+) -> CondyleGeometry:
+    fit = fit_ellipse(prof.points_mm)
+    if not fit:
+        raise AnatomyError(
+            f"ellipse fit of the condyle profile at z = "
+            f"{prof.plane_z_mm:.1f} mm failed: {fit.message}"
+        )
+    se = fit.stderr
+    post = (prof.phi_deg >= POSTERIOR_ARC_DEG[0]) & (prof.phi_deg <= POSTERIOR_ARC_DEG[1])
+    if post.sum() >= 10:
+        c_post, r_post = _circle_lsq(prof.points_mm[post])
+    else:
+        c_post, r_post = np.full(2, np.nan), float("nan")
+    # frontal curvature -> mediolateral semi-axis
+    e = fit.ellipse
+    t = np.linspace(0, 2 * np.pi, 3600)
+    pts = e.points(t)
+    k = int(np.argmin(pts[:, 1]))
+    u = math.cos(t[k]) * e.a
+    v = math.sin(t[k]) * e.b
+    g = math.hypot(u / e.a**2, v / e.b**2)
+    half = min(8.0, 0.3 * (lobe[1] - lobe[0]))
+    r_front = _frontal_radius(
+        local, faces, float(prof.centre_mm[0]), prof.plane_z_mm, half
+    )
+    c = math.sqrt(r_front / g) if math.isfinite(r_front) and r_front > 0 else float("nan")
+    cov = [[float(x) for x in row] for row in fit.cov]
+    return CondyleGeometry(
+        a_mm=fit.a,
+        b_mm=fit.b,
+        xc_mm=fit.xc,
+        yc_mm=fit.yc,
+        theta_deg=math.degrees(fit.theta),
+        plane_z_mm=prof.plane_z_mm,
+        c_mm=c,
+        frontal_radius_mm=r_front,
+        posterior_radius_mm=r_post,
+        rms_mm=fit.rms,
+        se_a_mm=float(se[2]),
+        se_b_mm=float(se[3]),
+        se_xc_mm=float(se[0]),
+        se_yc_mm=float(se[1]),
+        se_theta_deg=math.degrees(se[4]),
+        cov=cov,
+        short_arc=fit.short_arc,
+        arc_span_deg=fit.arc_span_deg,
+        n_points=fit.n_points,
+        profile_arc_deg=(float(prof.phi_deg.min()), float(prof.phi_deg.max())),
+        circle_centre_mm=(float(prof.centre_mm[0]), float(prof.centre_mm[1])),
+        circle_radius_mm=prof.radius_mm,
+        posterior_centre_mm=(float(c_post[0]), float(c_post[1])),
+    )
+
+
+def extract_knee(
+    femur: BoneMesh | str | Path,
+    tibia: BoneMesh | str | Path,
+    *,
+    menisci: tuple[BoneMesh | str | Path, BoneMesh | str | Path] | None = None,
+    side: str | None = None,
+    plane_z_mm: dict[str, float] | None = None,
+    units: str = "auto",
+    return_profiles: bool = False,
+):
+    """Knee geometry from a femur and a tibia mesh (and optionally the menisci).
+
+    Parameters
+    ----------
+    femur, tibia : BoneMesh or path
+        Distal femur and proximal tibia (or whole bones), any pose, mm/cm/m.
+    menisci : (medial, lateral), optional
+        Meniscus meshes in the tibia's coordinates; without them the horn points follow
+        :data:`condyle.anatomy.tibia.HORN_RULE`.
+    side : {"right", "left"}, optional
+        Inferred from the femur when omitted.
+    plane_z_mm : {"medial": z, "lateral": z}, optional
+        Override the automatic sagittal planes (femoral frame, mm).
+    return_profiles : bool
+        Also return ``{"medial": SagittalProfile, "lateral": ...}`` and the tibial frame
+        (for figures).
+
+    Raises
+    ------
+    FileNotFoundError, ValueError, AnatomyError
+        Missing or unreadable files, ambiguous units, or meshes that are not a distal
+        femur / proximal tibia (the message says which check failed).
+    """
+    fm = femur if isinstance(femur, BoneMesh) else load_mesh(femur, units=units)
+    tm = tibia if isinstance(tibia, BoneMesh) else load_mesh(tibia, units=units)
+    try:
+        ff = femur_frame(fm, side=side, plane_z_mm=plane_z_mm)
+    except AnatomyError as exc:
+        raise AnatomyError(f"femur {fm.source}: {exc}") from None
+    try:
+        tf = tibia_frame(tm, side=ff.side)
+    except AnatomyError as exc:
+        raise AnatomyError(f"tibia {tm.source}: {exc}") from None
+    local = ff.transform.apply(fm.vertices_mm)
+    profiles = {
+        k: sagittal_profile(local, fm.faces, ff.plane_z_mm[k])
+        for k in ("medial", "lateral")
+    }
+    condyles = {
+        k: _condyle(local, fm.faces, p, ff.lobe_z_mm[k]) for k, p in profiles.items()
+    }
+    notes = []
+    if menisci is not None:
+        men = [
+            m if isinstance(m, BoneMesh) else load_mesh(m, units=tm.units)
+            for m in menisci
+        ]
+        horns = horns_from_menisci(tf, men[0], men[1])
+    else:
+        horns = horns_from_rule(tf)
+        notes.append(
+            "horn points placed by the rule of condyle.anatomy.tibia.HORN_RULE "
+            "(fractions measured on the mskt set-B menisci)"
+        )
+    for k, c in condyles.items():
+        if c.short_arc:
+            notes.append(
+                f"{k} condyle: short arc - a and b individually poorly "
+                "determined (the curve is well determined)"
+            )
+    tib_in_fem = ff.transform @ tf.transform.inverse()
+    record = KneeGeometry(
+        side=ff.side,
+        condyles=condyles,
+        horns_mm={k: tuple(float(x) for x in v) for k, v in horns.points_mm.items()},
+        horn_method=horns.method,
+        plateau_centres_mm={
+            k: tuple(float(x) for x in v) for k, v in tf.compartment_centres_mm.items()
+        },
+        femur_frame=ff.transform.to_list(),
+        tibia_frame=tf.transform.to_list(),
+        tibia_in_femur=tib_in_fem.to_list(),
+        sources={
+            "femur": fm.source,
+            "tibia": tm.source,
+            **({"menisci": ", ".join(str(m) for m in menisci)} if menisci else {}),
+        },
+        units={"femur": fm.units, "tibia": tm.units},
+        side_inferred=ff.side_inferred,
+        notes=notes,
+    )
+    if return_profiles:
+        return record, {
+            "profiles": profiles,
+            "femur_frame": ff,
+            "tibia_frame": tf,
+            "femur_local": local,
+            "femur_faces": fm.faces,
+        }
+    return record
+
+
+def _tibia_in_femur(record: KneeGeometry) -> RigidTransform:
+    return RigidTransform.from_matrix(record.tibia_in_femur)
