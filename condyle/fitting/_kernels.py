@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from condyle._numba import jit
-from condyle.geometry._ellipse_kernels import foot_point_pre
+from condyle.geometry._ellipse_kernels import foot_points_batch
 
 # status codes (messages in condyle.fitting._status)
 OK = 0
@@ -53,6 +53,11 @@ RES_ORTHOGONAL = 0
 RES_ALGEBRAIC = 1
 
 _DIVERGE = 1.0e3  # semi-axis in units of the data's RMS radius
+
+# The passes over the points accumulate normal matrices: letting LLVM reassociate those
+# sums lets it vectorise them. Results stay deterministic (same code, same order) but
+# are not bit-identical to a strictly sequential sum.
+_FAST_SUMS = {"reassoc", "contract", "nsz"}
 
 
 # --------------------------------------------------------------------------- helpers
@@ -534,7 +539,7 @@ def direct_fit(x, y, w, out):
 
 
 # ------------------------------------------------------------ Sampson distance LM
-@jit
+@jit(fastmath=_FAST_SUMS)
 def _sampson_pass(c, x, y, w, loss, s2, res, jtj, g, want_jac):
     """Residuals into res; cost; and (want_jac) J^T W J (upper) and J^T W r.
 
@@ -660,7 +665,7 @@ def _sampson_pass(c, x, y, w, loss, s2, res, jtj, g, want_jac):
     return cost
 
 
-@jit
+@jit(fastmath=_FAST_SUMS)
 def _conic_exact_pass(c, x, y, w, loss, s2, res, jtj, g):
     """Exact signed distances to the conic ``c`` (an ellipse) and their Jacobian.
 
@@ -676,12 +681,17 @@ def _conic_exact_pass(c, x, y, w, loss, s2, res, jtj, g):
     c0, c1, c2, c3, c4 = sgn * c[0], sgn * c[1], sgn * c[2], sgn * c[3], sgn * c[4]
     cth = math.cos(th)
     sth = math.sin(th)
-    ia = 1.0 / a
-    ib = 1.0 / b
-    ib2 = ib * ib
-    r0 = a * a * ib2
-    rm1 = (a - b) * (a + b) * ib2
-    is_circle = a - b <= 1e-13 * a
+    n = x.shape[0]
+    uu = np.empty(n)
+    vv = np.empty(n)
+    for i in range(n):
+        dx = x[i] - xc
+        dy = y[i] - yc
+        uu[i] = cth * dx + sth * dy
+        vv[i] = -sth * dx + cth * dy
+    fus = np.empty(n)
+    fvs = np.empty(n)
+    foot_points_batch(a, b, uu, vv, fus, fvs, res)
     cost = 0.0
     g0 = 0.0
     g1 = 0.0
@@ -710,19 +720,16 @@ def _conic_exact_pass(c, x, y, w, loss, s2, res, jtj, g):
     h44 = 0.0
     h45 = 0.0
     h55 = 0.0
-    for i in range(x.shape[0]):
-        dx = x[i] - xc
-        dy = y[i] - yc
-        u = cth * dx + sth * dy
-        v = -sth * dx + cth * dy
-        fu, fv, r = foot_point_pre(a, b, ia, ib, r0, rm1, is_circle, u, v)
-        res[i] = r
+    for i in range(n):
+        r = res[i]
         wi = w[i]
         if wi == 0.0:
             continue
         rho, wt = _rho(loss, r * r / s2)
         cost += wi * s2 * rho
         wt *= wi
+        fu = fus[i]
+        fv = fvs[i]
         xf = xc + cth * fu - sth * fv
         yf = yc + sth * fu + cth * fv
         gx = 2.0 * c0 * xf + c1 * yf + c3
@@ -894,7 +901,7 @@ def conic_lm(
 
 
 # ---------------------------------------------------- exact distances, geometric LM
-@jit
+@jit(fastmath=_FAST_SUMS)
 def _param_pass(p, x, y, w, loss, s2, kind, prior, res, jtj, g):
     """Residuals, cost, J^T W J (upper) and J^T W r at p (prior terms included).
 
@@ -914,9 +921,18 @@ def _param_pass(p, x, y, w, loss, s2, kind, prior, res, jtj, g):
     ib = 1.0 / bb
     ia2 = ia * ia
     ib2 = ib * ib
-    r0 = aa * aa * ib2
-    rm1 = (aa - bb) * (aa + bb) * ib2
-    is_circle = aa - bb <= 1e-13 * aa
+    n = x.shape[0]
+    fus = np.empty(n)
+    fvs = np.empty(n)
+    if kind == RES_ORTHOGONAL:
+        uu = np.empty(n)
+        vv = np.empty(n)
+        for i in range(n):
+            dx = x[i] - xc
+            dy = y[i] - yc
+            uu[i] = cc * dx + ss * dy
+            vv[i] = -ss * dx + cc * dy
+        foot_points_batch(aa, bb, uu, vv, fus, fvs, res)
     inv_a = 1.0 / a
     inv_b = 1.0 / b
     cost = 0.0
@@ -944,9 +960,9 @@ def _param_pass(p, x, y, w, loss, s2, kind, prior, res, jtj, g):
         dx = x[i] - xc
         dy = y[i] - yc
         if kind == RES_ORTHOGONAL:
-            u = cc * dx + ss * dy
-            v = -ss * dx + cc * dy
-            fu, fv, r = foot_point_pre(aa, bb, ia, ib, r0, rm1, is_circle, u, v)
+            fu = fus[i]
+            fv = fvs[i]
+            r = res[i]
             nu = fu * ia2
             nv = fv * ib2
             nn = math.sqrt(nu * nu + nv * nv)

@@ -168,59 +168,105 @@ def foot_point_canonical(a: float, b: float, u: float, v: float):
 
 
 @jit
-def foot_points_kernel(px, py, xc, yc, a, b, theta, out_x, out_y, out_d, out_t):
-    """Foot points of many points on one ellipse (any a, b > 0), in global coordinates."""
+def foot_points_batch(a, b, u, v, fu, fv, d):
+    """Foot points of many points (canonical frame, a >= b > 0) into fu, fv, d.
+
+    Two Halley steps from sigma = 1 for every point, branch-free so that the loop
+    vectorises; a point is accepted when its second step is below 1e-5 sigma (then the
+    root is exact to ~1e-15, as in :func:`_root_sigma`). Points on an axis, far from the
+    curve, and circles go through the general per-point routine.
+    """
+    n = u.shape[0]
+    ia = 1.0 / a
+    ib = 1.0 / b
+    r0 = a * a * ib * ib
+    rm1 = (a - b) * (a + b) * ib * ib
+    is_circle = a - b <= 1e-13 * a
+    ok = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        y0 = abs(u[i])
+        y1 = abs(v[i])
+        z0 = y0 * ia
+        z1 = y1 * ib
+        n0 = r0 * z0
+        sg = 1.0
+        step = 0.0
+        for _ in range(2):
+            i0 = 1.0 / (sg + rm1)
+            i1 = 1.0 / sg
+            t0 = n0 * i0
+            t1 = z1 * i1
+            t0 *= t0
+            t1 *= t1
+            f = t0 + t1 - 1.0
+            a0 = t0 * i0
+            a1 = t1 * i1
+            df = -2.0 * (a0 + a1)
+            d2f = 6.0 * (a0 * i0 + a1 * i1)
+            step = 2.0 * f * df / (2.0 * df * df - f * d2f)
+            sg = max(sg - step, z1)
+        x0 = r0 * y0 / (sg + rm1)
+        x1 = y1 / sg
+        dx = x0 - y0
+        dy = x1 - y1
+        dd = math.sqrt(dx * dx + dy * dy)
+        d[i] = -dd if z0 * z0 + z1 * z1 < 1.0 else dd
+        fu[i] = x0 if u[i] >= 0.0 else -x0
+        fv[i] = x1 if v[i] >= 0.0 else -x1
+        ok[i] = (abs(step) <= 1e-5 * sg) & (y0 > 0.0) & (y1 > 0.0)
+    for i in range(n):
+        if is_circle or not ok[i]:
+            xu, xv, dd = foot_point_pre(a, b, ia, ib, r0, rm1, is_circle, u[i], v[i])
+            fu[i] = xu
+            fv[i] = xv
+            d[i] = dd
+
+
+@jit
+def _canonical_coords(px, py, xc, yc, a, b, theta):
+    """Coordinates in the canonical frame (major axis first) and the frame's data."""
     c = math.cos(theta)
     s = math.sin(theta)
     swap = a < b
     if swap:
-        aa = b
-        bb = a
-        c2 = -s
-        s2 = c
+        aa, bb, c2, s2 = b, a, -s, c
     else:
-        aa = a
-        bb = b
-        c2 = c
-        s2 = s
-    for i in range(px.shape[0]):
+        aa, bb, c2, s2 = a, b, c, s
+    n = px.shape[0]
+    u = np.empty(n)
+    v = np.empty(n)
+    for i in range(n):
         dx = px[i] - xc
         dy = py[i] - yc
-        u = c2 * dx + s2 * dy
-        v = -s2 * dx + c2 * dy
-        fu, fv, d, t = foot_point_canonical(aa, bb, u, v)
-        out_x[i] = xc + c2 * fu - s2 * fv
-        out_y[i] = yc + s2 * fu + c2 * fv
-        out_d[i] = d
+        u[i] = c2 * dx + s2 * dy
+        v[i] = -s2 * dx + c2 * dy
+    return u, v, aa, bb, c2, s2, swap
+
+
+@jit
+def foot_points_kernel(px, py, xc, yc, a, b, theta, out_x, out_y, out_d, out_t):
+    """Foot points of many points on one ellipse (any a, b > 0), in global coordinates."""
+    u, v, aa, bb, c2, s2, swap = _canonical_coords(px, py, xc, yc, a, b, theta)
+    n = px.shape[0]
+    fu = np.empty(n)
+    fv = np.empty(n)
+    foot_points_batch(aa, bb, u, v, fu, fv, out_d)
+    for i in range(n):
+        out_x[i] = xc + c2 * fu[i] - s2 * fv[i]
+        out_y[i] = yc + s2 * fu[i] + c2 * fv[i]
         if swap:
             # parameter with respect to the caller's (a along theta) parameterisation
-            out_t[i] = math.atan2(fu / aa, -fv / bb)
+            out_t[i] = math.atan2(fu[i] / aa, -fv[i] / bb)
         else:
-            out_t[i] = t
+            out_t[i] = math.atan2(fv[i] / bb, fu[i] / aa)
 
 
 @jit
 def signed_distances_kernel(px, py, xc, yc, a, b, theta, out_d):
     """Signed orthogonal distances (negative inside) of many points to one ellipse."""
-    c = math.cos(theta)
-    s = math.sin(theta)
-    swap = a < b
-    if swap:
-        aa = b
-        bb = a
-        c2 = -s
-        s2 = c
-    else:
-        aa = a
-        bb = b
-        c2 = c
-        s2 = s
-    for i in range(px.shape[0]):
-        dx = px[i] - xc
-        dy = py[i] - yc
-        u = c2 * dx + s2 * dy
-        v = -s2 * dx + c2 * dy
-        out_d[i] = foot_point_canonical(aa, bb, u, v)[2]
+    u, v, aa, bb, _, _, _ = _canonical_coords(px, py, xc, yc, a, b, theta)
+    n = px.shape[0]
+    foot_points_batch(aa, bb, u, v, np.empty(n), np.empty(n), out_d)
 
 
 def _ensure_compiled() -> None:
