@@ -12,6 +12,8 @@ import logging
 import sys
 from pathlib import Path
 
+import numpy as np
+
 __all__ = ["main"]
 
 log = logging.getLogger("condyle")
@@ -126,6 +128,93 @@ def _cmd_extract(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- solve
+def parse_flexion(spec: str):
+    """``start:stop:step`` (inclusive of stop) or a comma list, in degrees."""
+    import numpy as np
+
+    try:
+        if ":" in spec:
+            parts = [float(v) for v in spec.split(":")]
+            if len(parts) != 3 or parts[2] == 0:
+                raise ValueError
+            start, stop, step = parts
+            n = int(np.floor((stop - start) / step + 1e-9)) + 1
+            if n < 1:
+                raise ValueError
+            return start + step * np.arange(n)
+        return np.array([float(v) for v in spec.split(",")])
+    except ValueError:
+        raise CliError(
+            f"--flexion {spec!r}: expected START:STOP:STEP or a comma "
+            "list of angles in degrees"
+        ) from None
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    from condyle.model import load_model
+    from condyle.solver import solve
+
+    try:
+        model = load_model(args.model)
+    except (FileNotFoundError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    flex = parse_flexion(args.flexion)
+    try:
+        kin = solve(model, flex)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    df = kin.to_dataframe()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    df.to_csv(out, index=False)
+    n_ok = int(kin.converged.sum())
+    n_stable = int(kin.stable.sum())
+    print(
+        f"{model.name} ({model.side} knee): {len(flex)} frames, {n_ok} converged, "
+        f"{n_stable} stable"
+    )
+    ok = kin.converged
+    if ok.any():
+        print(
+            f"  internal rotation {np.nanmin(kin.internal_rotation_deg):.2f} .. "
+            f"{np.nanmax(kin.internal_rotation_deg):.2f} deg, adduction "
+            f"{np.nanmin(kin.adduction_deg):.2f} .. {np.nanmax(kin.adduction_deg):.2f} deg"
+        )
+    bad = [
+        (f, m) for f, m, c in zip(flex, kin.messages, kin.converged, strict=True) if not c
+    ]
+    for f, m in bad[:5]:
+        print(f"  {f:g} deg: {m}")
+    if len(bad) > 5:
+        print(f"  ... {len(bad) - 5} more failed frames")
+    unstable = [
+        f
+        for f, c, st in zip(flex, kin.converged, kin.stable, strict=True)
+        if c and not st
+    ]
+    if unstable:
+        print(
+            f"  warning: {len(unstable)} frames are unstable equilibria (saddles), from "
+            f"{unstable[0]:g} deg: see the 'stable' column"
+        )
+    print(f"wrote {out}")
+    if args.plot:
+        from condyle.plots import paper_style, use_agg_if_headless
+        from condyle.plots.kinematics import plot_kinematics
+
+        use_agg_if_headless()
+        import matplotlib.pyplot as plt
+
+        with paper_style():
+            fig = plot_kinematics(kin, title=f"{model.name} ({model.side} knee)")
+            Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
+            fig.savefig(args.plot)
+            plt.close(fig)
+        print(f"wrote {args.plot}")
+    return 0 if (not args.strict or kin.converged.all()) else 2
+
+
 # ---------------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     from condyle.demo import run_demo
@@ -197,6 +286,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="knee geometry JSON to write")
     p.add_argument("--plot", metavar="OUT.png", help="figure of sections and plateau")
     p.set_defaults(func=_cmd_extract)
+
+    p = sub.add_parser(
+        "solve", help="secondary motions of a knee model along a flexion path"
+    )
+    p.add_argument("model", help="model file (.toml or .json; a KneeGeometry JSON works)")
+    p.add_argument("--flexion", default="0:120:1", help="START:STOP:STEP or a,b,c (deg)")
+    p.add_argument(
+        "--out", required=True, help="CSV of the kinematics (one row per frame)"
+    )
+    p.add_argument(
+        "--plot", metavar="OUT.png", help="rotations and translations vs flexion"
+    )
+    p.add_argument("--strict", action="store_true", help="exit 2 if any frame fails")
+    p.set_defaults(func=_cmd_solve)
 
     p = sub.add_parser("demo", help="fit the condyle profiles of a shipped femur mesh")
     p.add_argument("--out", default="results/demo", help="output folder")

@@ -146,3 +146,65 @@ def synthetic_femur(
         np.concatenate(verts), np.concatenate(faces), units="mm", source="synthetic femur"
     )
     return mesh, truth
+
+
+def symmetric_model(
+    *,
+    rigid: bool = False,
+    ml_stiffness: float = 50.0,
+    load_n: float = 700.0,
+    side: str = "right",
+    a_mm: float = 26.0,
+    b_mm: float = 22.0,
+    theta_deg: float = 5.0,
+    spacing_mm: float = 22.0,
+):
+    """A mirror-symmetric toy knee: identical condyles and horns either side of z = 0.
+
+    The exact answer is zero adduction, zero rotation and zero mediolateral shift at
+    every flexion angle (by symmetry).
+    """
+    from condyle.model import Condyle, ContactPoint, JointLoad, KneeModel, MLRestraint
+
+    k = np.inf if rigid else 1000.0
+    sm = -1.0 if side == "right" else 1.0
+    cond = {
+        n: Condyle(
+            a_mm=a_mm,
+            b_mm=b_mm,
+            xc_mm=3.0,
+            yc_mm=-2.0,
+            theta_deg=theta_deg,
+            z_mm=s * spacing_mm,
+            c_mm=20.0,
+        )
+        for n, s in (("medial", sm), ("lateral", -sm))
+    }
+    horns = {}
+    for n, s in (("medial", sm), ("lateral", -sm)):
+        horns[f"{n}_anterior"] = ContactPoint(
+            x_mm=16.0,
+            y_mm=-2.0,
+            z_mm=s * spacing_mm,
+            stiffness_x_n_per_mm=k,
+            stiffness_y_n_per_mm=k,
+            stiffness_z_n_per_mm=k,
+        )
+        horns[f"{n}_posterior"] = ContactPoint(
+            x_mm=-14.0,
+            y_mm=-2.0,
+            z_mm=s * spacing_mm,
+            stiffness_x_n_per_mm=k,
+            stiffness_y_n_per_mm=k,
+            stiffness_z_n_per_mm=k,
+        )
+    return KneeModel(
+        side=side,
+        medial=cond["medial"],
+        lateral=cond["lateral"],
+        horns=horns,
+        ml_restraint=MLRestraint(stiffness_n_per_mm=ml_stiffness),
+        load=JointLoad.compressive(load_n),
+        reference_translation_mm=(0.0, -17.0, 0.0),
+        name="symmetric toy",
+    )

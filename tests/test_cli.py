@@ -137,3 +137,53 @@ def test_extract_errors(tmp_path, capsys):
         == 1
     )
     assert "mesh file not found" in capsys.readouterr().err
+
+
+def test_solve_command(tmp_path, capsys):
+    out = tmp_path / "kin.csv"
+    png = tmp_path / "rot.png"
+    rc = main(
+        [
+            "solve",
+            "studies/models/knee_a.toml",
+            "--flexion",
+            "0:60:10",
+            "--out",
+            str(out),
+            "--plot",
+            str(png),
+        ]
+    )
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "7 frames, 7 converged, 7 stable" in text
+    import pandas as pd
+
+    df = pd.read_csv(out)
+    assert list(df["flexion_deg"]) == [0, 10, 20, 30, 40, 50, 60]
+    assert {"adduction_deg", "internal_rotation_deg", "tx_mm", "converged"} <= set(
+        df.columns
+    )
+    assert png.stat().st_size > 20_000
+
+
+def test_solve_command_errors(tmp_path, capsys):
+    assert (
+        main(["solve", str(tmp_path / "none.toml"), "--out", str(tmp_path / "k.csv")])
+        == 1
+    )
+    assert "model file not found" in capsys.readouterr().err
+    assert (
+        main(
+            [
+                "solve",
+                "studies/models/knee_a.toml",
+                "--flexion",
+                "0:x",
+                "--out",
+                str(tmp_path / "k.csv"),
+            ]
+        )
+        == 1
+    )
+    assert "--flexion" in capsys.readouterr().err

@@ -1,0 +1,298 @@
+"""Knee models to and from TOML and JSON, and from an extracted KneeGeometry."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+
+from condyle.model.model import (
+    HORN_NAMES,
+    Condyle,
+    ContactPoint,
+    JointLoad,
+    KneeModel,
+    Ligament,
+    MLRestraint,
+)
+
+__all__ = [
+    "load_model",
+    "model_from_dict",
+    "model_from_geometry",
+    "model_to_dict",
+    "save_model",
+]
+
+
+def model_to_dict(m: KneeModel) -> dict:
+    """Nested plain-data form (the TOML/JSON layout)."""
+    d: dict = {
+        "name": m.name,
+        "side": m.side,
+        "reference_translation_mm": list(m.reference_translation_mm),
+    }
+    for n in ("medial", "lateral"):
+        d[n] = {f.name: getattr(getattr(m, n), f.name) for f in fields(Condyle)}
+    d["horns"] = {
+        h: {f.name: getattr(p, f.name) for f in fields(ContactPoint)}
+        for h, p in m.horns.items()
+    }
+    d["ml_restraint"] = {
+        f.name: getattr(m.ml_restraint, f.name) for f in fields(MLRestraint)
+    }
+    d["load"] = {
+        "force_n": list(m.load.force_n),
+        "point_mm": list(m.load.point_mm),
+        "adduction_moment_nmm": m.load.adduction_moment_nmm,
+        "internal_rotation_moment_nmm": m.load.internal_rotation_moment_nmm,
+    }
+    d["ligaments"] = [
+        {
+            f.name: (
+                list(getattr(lg, f.name))
+                if isinstance(getattr(lg, f.name), tuple)
+                else getattr(lg, f.name)
+            )
+            for f in fields(Ligament)
+        }
+        for lg in m.ligaments
+    ]
+    return d
+
+
+def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
+    """Build a :class:`KneeModel` from the nested layout; errors name the key."""
+    if not isinstance(d, dict):
+        raise ValueError(f"{source}: a model must be a table/object")
+    known = {
+        "name",
+        "side",
+        "reference_translation_mm",
+        "medial",
+        "lateral",
+        "horns",
+        "ml_restraint",
+        "load",
+        "ligaments",
+    }
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise ValueError(f"{source}: unknown model keys {unknown}")
+    for key in ("side", "medial", "lateral", "horns"):
+        if key not in d:
+            raise ValueError(f"{source}: missing key {key!r}")
+
+    def build(cls, key, val):
+        if not isinstance(val, dict):
+            raise ValueError(f"{source}: [{key}] must be a table")
+        names = {f.name for f in fields(cls)}
+        bad = sorted(set(val) - names)
+        if bad:
+            raise ValueError(
+                f"{source}: [{key}] has unknown keys {bad} (allowed: {sorted(names)})"
+            )
+        try:
+            return cls(**val)
+        except TypeError as exc:
+            raise ValueError(f"{source}: [{key}]: {exc}") from None
+        except ValueError as exc:
+            raise ValueError(f"{source}: [{key}]: {exc}") from None
+
+    horns_in = d["horns"]
+    if not isinstance(horns_in, dict):
+        raise ValueError(f"{source}: [horns] must be a table of the four horns")
+    try:
+        return KneeModel(
+            name=str(d.get("name", "knee")),
+            side=d["side"],
+            medial=build(Condyle, "medial", d["medial"]),
+            lateral=build(Condyle, "lateral", d["lateral"]),
+            horns={h: build(ContactPoint, f"horns.{h}", v) for h, v in horns_in.items()},
+            ml_restraint=build(MLRestraint, "ml_restraint", d.get("ml_restraint", {})),
+            load=build(JointLoad, "load", d.get("load", {})),
+            ligaments=tuple(
+                build(Ligament, f"ligaments[{i}]", v)
+                for i, v in enumerate(d.get("ligaments", []))
+            ),
+            reference_translation_mm=tuple(d.get("reference_translation_mm", (0, 0, 0))),
+        )
+    except ValueError as exc:
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        f = float(v)
+        if math.isinf(f):
+            return "inf" if f > 0 else "-inf"
+        return repr(f)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def to_toml(d: dict) -> str:
+    """TOML text of the nested model layout (tables, arrays of tables, scalars)."""
+    lines = []
+
+    def scalars(table: dict) -> list[str]:
+        return [
+            f"{k} = {_toml_value(v)}"
+            for k, v in table.items()
+            if not isinstance(v, dict)
+            and not (isinstance(v, list) and v and isinstance(v[0], dict))
+        ]
+
+    lines += scalars(d)
+
+    def tables(table: dict, prefix: str) -> None:
+        for k, v in table.items():
+            if isinstance(v, dict):
+                name = f"{prefix}{k}"
+                body = scalars(v)
+                if body or not any(isinstance(x, dict) for x in v.values()):
+                    lines.append("")
+                    lines.append(f"[{name}]")
+                    lines.extend(body)
+                tables(v, name + ".")
+            elif isinstance(v, list) and v and isinstance(v[0], dict):
+                for item in v:
+                    lines.append("")
+                    lines.append(f"[[{prefix}{k}]]")
+                    lines.extend(scalars(item))
+
+    tables(d, "")
+    return "\n".join(lines) + "\n"
+
+
+def save_model(m: KneeModel, path: str | Path) -> Path:
+    """Write the model as TOML (``.toml``) or JSON (``.json``)."""
+    p = Path(path)
+    d = model_to_dict(m)
+    if p.suffix == ".toml":
+        text = (
+            "# condyle knee model (units in the names; frames: x anterior, y proximal, "
+            "z right)\n" + to_toml(d)
+        )
+    elif p.suffix == ".json":
+        text = json.dumps(d, indent=2)
+    else:
+        raise ValueError(f"{p}: model files are .toml or .json")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_suffix(p.suffix + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(p)
+    return p
+
+
+def load_model(path: str | Path) -> KneeModel:
+    """Read a model file (TOML or JSON); a KneeGeometry JSON is converted."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"model file not found: {p}")
+    text = p.read_text()
+    if p.suffix == ".toml":
+        try:
+            d = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{p}: not valid TOML ({exc})") from None
+        if "model" in d and isinstance(d["model"], dict) and "side" not in d:
+            d = d["model"]
+    elif p.suffix == ".json":
+        try:
+            d = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{p}: not valid JSON ({exc})") from None
+        if isinstance(d, dict) and str(d.get("format", "")).startswith(
+            "condyle.KneeGeometry"
+        ):
+            from condyle.anatomy.extract import KneeGeometry
+
+            return model_from_geometry(KneeGeometry.from_dict(d))
+    else:
+        raise ValueError(f"{p}: model files are .toml or .json")
+    return model_from_dict(d, source=str(p))
+
+
+def model_from_geometry(
+    geometry,
+    *,
+    meniscus_stiffness_n_per_mm: float | tuple[float, float, float] | None = None,
+    joint_consistent: bool = False,
+    load: JointLoad | None = None,
+    ml_restraint: MLRestraint | None = None,
+    name: str | None = None,
+) -> KneeModel:
+    """A knee model from a :class:`condyle.anatomy.KneeGeometry`.
+
+    The condyles and horn points are the extracted ones. With ``joint_consistent``
+    (both meshes from one scan) the tibia's scanned position in the femoral frame is the
+    reference translation and the neutral position of the mediolateral restraint;
+    otherwise the tibial origin starts under the femoral origin, at the height where the
+    horns meet the condyles.
+    """
+    conds = {}
+    for n in ("medial", "lateral"):
+        c = geometry.condyles[n]
+        c_mm = c.c_mm if math.isfinite(c.c_mm) and c.c_mm > 0 else 20.0
+        conds[n] = Condyle(
+            a_mm=c.a_mm,
+            b_mm=c.b_mm,
+            xc_mm=c.xc_mm,
+            yc_mm=c.yc_mm,
+            theta_deg=c.theta_deg,
+            z_mm=c.plane_z_mm,
+            c_mm=c_mm,
+        )
+    if meniscus_stiffness_n_per_mm is None:
+        ks: tuple[float, float, float] = ContactPoint(x_mm=0, y_mm=0, z_mm=0).stiffness
+    elif isinstance(meniscus_stiffness_n_per_mm, int | float):
+        ks = (float(meniscus_stiffness_n_per_mm),) * 3
+    else:
+        ks = tuple(float(k) for k in meniscus_stiffness_n_per_mm)
+    horns = {
+        h: ContactPoint(
+            x_mm=p[0],
+            y_mm=p[1],
+            z_mm=p[2],
+            stiffness_x_n_per_mm=ks[0],
+            stiffness_y_n_per_mm=ks[1],
+            stiffness_z_n_per_mm=ks[2],
+        )
+        for h, p in geometry.horns_mm.items()
+        if h in HORN_NAMES
+    }
+    if joint_consistent:
+        t = np.asarray(geometry.tibia_in_femur, dtype=float)[:3, 3]
+        ref = tuple(float(v) for v in t)
+        neutral = ref[2]
+    else:
+        # distal-most points of the condyle ellipses vs the horns' mean height
+        ys = []
+        for c in conds.values():
+            th = math.radians(c.theta_deg)
+            ys.append(c.yc_mm - math.hypot(c.a_mm * math.sin(th), c.b_mm * math.cos(th)))
+        hy = float(np.mean([p.y_mm for p in horns.values()]))
+        ref = (0.0, float(np.mean(ys)) - hy, 0.0)
+        neutral = 0.0
+    mlr = ml_restraint or MLRestraint(neutral_mm=neutral)
+    return KneeModel(
+        name=name or "knee",
+        side=geometry.side,
+        medial=conds["medial"],
+        lateral=conds["lateral"],
+        horns=horns,
+        ml_restraint=mlr,
+        load=load or JointLoad(),
+        reference_translation_mm=ref,
+    )

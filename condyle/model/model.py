@@ -1,0 +1,393 @@
+"""The knee model: immutable, validated parameter dataclasses.
+
+Geometry (femoral frame for the condyles, tibial frame for the contact points; frames
+and signs in :mod:`condyle.geometry.frames`):
+
+``Condyle``
+    An ellipsoid whose mid-sagittal section (plane ``z = z_mm``) is the fitted ellipse:
+    semi-axes ``a_mm`` along ``theta_deg`` and ``b_mm`` in the sagittal plane, centre
+    ``(xc_mm, yc_mm)``, and the mediolateral semi-axis ``c_mm``.
+``ContactPoint``
+    A tibial contact point at a meniscal horn, ``(x_mm, y_mm, z_mm)`` in the tibial
+    frame, on an elastic meniscus: a linear spring with stiffness per tibial direction
+    (``stiffness_x/y/z_n_per_mm``; ``inf`` = rigid). The contact force ``lambda`` along
+    the condyle's surface normal ``n`` displaces the point by ``delta = C lambda n``
+    (``C`` the compliance, tibial frame; DESIGN.md writes it with the tibial normal).
+``Ligament``
+    A spring between a femoral and a tibial insertion with the force law of Blankevoort
+    et al. (1991, J Biomech Eng 113:263-269): ``f = 0`` for ``eps < 0``,
+    ``k eps^2 / (4 eps_l)`` for ``0 <= eps <= 2 eps_l``, ``k (eps - eps_l)`` above, with
+    ``eps = (L - L0) / L0``; the slack length is ``L0 = L_ref / (1 + reference_strain)``
+    with ``L_ref`` the length in the reference pose. ``isometric=True`` makes it a
+    distance constraint instead (an isometric fibre: Wilson & O'Connor's
+    one-degree-of-freedom knee, 1997, J Biomech 30:1203-1212).
+``MLRestraint``
+    A linear spring on the mediolateral position of the tibial origin (femoral z),
+    standing in for the collateral ligaments and tibial spines. Four point contacts under
+    a compressive load alone leave the tibia free to slide mediolaterally while tilting,
+    and that equilibrium is a saddle (DESIGN.md). The default ``200 N/mm`` is a modelling
+    choice, not a measurement: on the shipped MRI knee under 700 N the four-contact
+    equilibrium is a saddle at every flexion without it (minimum reduced stiffness -45 to
+    -62 N/mm), has no equilibrium near the reference pose at 50 N/mm, folds beyond about
+    70 degrees at 100 N/mm, and is stable from 0 to 120 degrees at 200 N/mm (margin about
+    90 N/mm); see ``tests/solver/test_solver.py``.
+``JointLoad``
+    A force on the tibia, ``force_n`` in the tibial frame *of the flexed reference pose*
+    (no ab/adduction, no rotation) at ``point_mm`` (tibial frame), held fixed in the
+    femoral frame within a frame so that the load is conservative; plus generalised
+    moments conjugate to the adduction and internal-rotation angles. The default is
+    700 N of compression along the tibial axis (about one body weight; a modelling
+    choice), at the tibial origin.
+``KneeModel``
+    All of the above plus the side and the reference translation (starting guess of the
+    tibial origin in the femoral frame at zero flexion).
+
+Every dataclass is frozen and validated on construction (``ValueError`` naming the
+field). ``KneeModel.to_flat_dict`` / ``from_flat_dict`` use dotted names
+(``lateral.a_mm``, ``medial.theta_deg``, ``horns.medial_anterior.stiffness_y_n_per_mm``,
+``load.force_n``, ``ml_restraint.stiffness_n_per_mm``): the names studies vary.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+from condyle._typing import FloatArray
+
+__all__ = [
+    "HORN_NAMES",
+    "Condyle",
+    "ContactPoint",
+    "JointLoad",
+    "KneeModel",
+    "Ligament",
+    "MLRestraint",
+]
+
+HORN_NAMES = (
+    "medial_anterior",
+    "medial_posterior",
+    "lateral_anterior",
+    "lateral_posterior",
+)
+DEFAULT_MENISCUS_STIFFNESS_N_PER_MM = 1000.0
+
+
+def _finite(
+    obj,
+    name: str,
+    *,
+    positive: bool = False,
+    nonneg: bool = False,
+    allow_inf: bool = False,
+) -> float:
+    v = getattr(obj, name)
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{type(obj).__name__}.{name} must be a number, got {v!r}"
+        ) from None
+    if math.isnan(v) or (math.isinf(v) and not allow_inf):
+        raise ValueError(f"{type(obj).__name__}.{name} must be finite, got {v}")
+    if positive and not v > 0:
+        raise ValueError(f"{type(obj).__name__}.{name} must be > 0, got {v}")
+    if nonneg and v < 0:
+        raise ValueError(f"{type(obj).__name__}.{name} must be >= 0, got {v}")
+    object.__setattr__(obj, name, v)
+    return v
+
+
+def _vec3(obj, name: str) -> tuple[float, float, float]:
+    v = getattr(obj, name)
+    try:
+        t = tuple(float(x) for x in v)
+    except TypeError:
+        raise ValueError(
+            f"{type(obj).__name__}.{name} must be 3 numbers, got {v!r}"
+        ) from None
+    if len(t) != 3 or not all(math.isfinite(x) for x in t):
+        raise ValueError(
+            f"{type(obj).__name__}.{name} must be 3 finite numbers, got {v!r}"
+        )
+    object.__setattr__(obj, name, t)
+    return t
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Condyle:
+    """A femoral condyle: ellipsoid with a fitted mid-sagittal ellipse (femoral frame)."""
+
+    a_mm: float
+    b_mm: float
+    xc_mm: float
+    yc_mm: float
+    theta_deg: float
+    z_mm: float
+    c_mm: float = 20.0
+
+    def __post_init__(self) -> None:
+        for n in ("a_mm", "b_mm", "c_mm"):
+            _finite(self, n, positive=True)
+        for n in ("xc_mm", "yc_mm", "theta_deg", "z_mm"):
+            _finite(self, n)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ContactPoint:
+    """A tibial contact point (meniscal horn) on an elastic meniscus (tibial frame)."""
+
+    x_mm: float
+    y_mm: float
+    z_mm: float
+    stiffness_x_n_per_mm: float = DEFAULT_MENISCUS_STIFFNESS_N_PER_MM
+    stiffness_y_n_per_mm: float = DEFAULT_MENISCUS_STIFFNESS_N_PER_MM
+    stiffness_z_n_per_mm: float = DEFAULT_MENISCUS_STIFFNESS_N_PER_MM
+
+    def __post_init__(self) -> None:
+        for n in ("x_mm", "y_mm", "z_mm"):
+            _finite(self, n)
+        for n in ("stiffness_x_n_per_mm", "stiffness_y_n_per_mm", "stiffness_z_n_per_mm"):
+            _finite(self, n, positive=True, allow_inf=True)
+
+    @property
+    def rigid(self) -> bool:
+        """True when every direction is infinitely stiff."""
+        return all(math.isinf(k) for k in self.stiffness)
+
+    @property
+    def stiffness(self) -> tuple[float, float, float]:
+        """(kx, ky, kz), N/mm."""
+        return (
+            self.stiffness_x_n_per_mm,
+            self.stiffness_y_n_per_mm,
+            self.stiffness_z_n_per_mm,
+        )
+
+    @property
+    def compliance(self) -> tuple[float, float, float]:
+        """(1/kx, 1/ky, 1/kz), mm/N (0 for a rigid direction)."""
+        return tuple(0.0 if math.isinf(k) else 1.0 / k for k in self.stiffness)
+
+    @property
+    def position(self) -> FloatArray:
+        """(x, y, z) in mm."""
+        return np.array([self.x_mm, self.y_mm, self.z_mm])
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Ligament:
+    """A ligament bundle between a femoral and a tibial insertion."""
+
+    name: str
+    femur_mm: tuple[float, float, float]
+    tibia_mm: tuple[float, float, float]
+    stiffness_n: float = 5000.0
+    reference_strain: float = 0.03
+    linear_strain: float = 0.03
+    isometric: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(
+                f"Ligament.name must be a non-empty string, got {self.name!r}"
+            )
+        _vec3(self, "femur_mm")
+        _vec3(self, "tibia_mm")
+        _finite(self, "stiffness_n", positive=True)
+        _finite(self, "reference_strain")
+        if self.reference_strain <= -1.0:
+            raise ValueError(
+                f"Ligament.reference_strain must be > -1, got {self.reference_strain}"
+            )
+        _finite(self, "linear_strain", positive=True)
+        object.__setattr__(self, "isometric", bool(self.isometric))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MLRestraint:
+    """Mediolateral spring on the tibial origin (femoral z direction)."""
+
+    stiffness_n_per_mm: float = 200.0
+    neutral_mm: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite(self, "stiffness_n_per_mm", nonneg=True)
+        _finite(self, "neutral_mm")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class JointLoad:
+    """Joint load on the tibia (see the module docstring for its frame)."""
+
+    force_n: tuple[float, float, float] = (0.0, 700.0, 0.0)
+    point_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    adduction_moment_nmm: float = 0.0
+    internal_rotation_moment_nmm: float = 0.0
+
+    def __post_init__(self) -> None:
+        _vec3(self, "force_n")
+        _vec3(self, "point_mm")
+        _finite(self, "adduction_moment_nmm")
+        _finite(self, "internal_rotation_moment_nmm")
+
+    @classmethod
+    def compressive(cls, force_n: float, **kw) -> JointLoad:
+        """A compressive force of ``force_n`` along the tibial axis."""
+        return cls(force_n=(0.0, float(force_n), 0.0), **kw)
+
+
+def _default_horns() -> dict[str, ContactPoint]:
+    return {}
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class KneeModel:
+    """The knee model (see the module docstring)."""
+
+    side: str
+    medial: Condyle
+    lateral: Condyle
+    horns: dict[str, ContactPoint] = field(default_factory=_default_horns)
+    ligaments: tuple[Ligament, ...] = ()
+    ml_restraint: MLRestraint = field(default_factory=MLRestraint)
+    load: JointLoad = field(default_factory=JointLoad)
+    reference_translation_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    name: str = "knee"
+
+    def __post_init__(self) -> None:
+        if self.side not in ("right", "left"):
+            raise ValueError(
+                f"KneeModel.side must be 'right' or 'left', got {self.side!r}"
+            )
+        for n in ("medial", "lateral"):
+            if not isinstance(getattr(self, n), Condyle):
+                raise ValueError(f"KneeModel.{n} must be a Condyle")
+        horns = dict(self.horns)
+        missing = [h for h in HORN_NAMES if h not in horns]
+        extra = [h for h in horns if h not in HORN_NAMES]
+        if missing or extra:
+            raise ValueError(
+                f"KneeModel.horns needs exactly {list(HORN_NAMES)}; "
+                f"missing {missing}, unknown {extra}"
+            )
+        for h, p in horns.items():
+            if not isinstance(p, ContactPoint):
+                raise ValueError(f"KneeModel.horns[{h!r}] must be a ContactPoint")
+        object.__setattr__(self, "horns", {h: horns[h] for h in HORN_NAMES})
+        ligs = tuple(self.ligaments)
+        for lg in ligs:
+            if not isinstance(lg, Ligament):
+                raise ValueError("KneeModel.ligaments must hold Ligament objects")
+        names = [lg.name for lg in ligs]
+        if len(set(names)) != len(names):
+            raise ValueError(f"KneeModel.ligaments: duplicate names {names}")
+        object.__setattr__(self, "ligaments", ligs)
+        _vec3(self, "reference_translation_mm")
+        # a condyle must sit on its own side: medial at -z for a right knee
+        sm = -1.0 if self.side == "right" else 1.0
+        if not (sm * self.medial.z_mm > 0 and -sm * self.lateral.z_mm > 0):
+            raise ValueError(
+                f"KneeModel: for a {self.side} knee the medial condyle must be at "
+                f"{'-' if sm < 0 else '+'}z and the lateral at the other side; got medial "
+                f"z={self.medial.z_mm}, lateral z={self.lateral.z_mm}"
+            )
+        for h, p in self.horns.items():
+            want = sm if h.startswith("medial") else -sm
+            if not want * p.z_mm > 0:
+                raise ValueError(
+                    f"KneeModel.horns[{h!r}].z_mm = {p.z_mm} is on the wrong "
+                    f"side for a {self.side} knee"
+                )
+
+    # ---- flat dotted parameters ------------------------------------------------
+    def to_flat_dict(self) -> dict[str, object]:
+        """All parameters under dotted names (the names studies use)."""
+        d: dict[str, object] = {"side": self.side, "name": self.name}
+        for n in ("medial", "lateral"):
+            for f in fields(Condyle):
+                d[f"{n}.{f.name}"] = getattr(getattr(self, n), f.name)
+        for h, p in self.horns.items():
+            for f in fields(ContactPoint):
+                d[f"horns.{h}.{f.name}"] = getattr(p, f.name)
+        for f in fields(MLRestraint):
+            d[f"ml_restraint.{f.name}"] = getattr(self.ml_restraint, f.name)
+        load = self.load
+        d["load.force_n"] = list(load.force_n)
+        d["load.point_mm"] = list(load.point_mm)
+        d["load.adduction_moment_nmm"] = load.adduction_moment_nmm
+        d["load.internal_rotation_moment_nmm"] = load.internal_rotation_moment_nmm
+        d["reference_translation_mm"] = list(self.reference_translation_mm)
+        for lg in self.ligaments:
+            for f in fields(Ligament):
+                if f.name == "name":
+                    continue
+                v = getattr(lg, f.name)
+                d[f"ligaments.{lg.name}.{f.name}"] = (
+                    list(v) if isinstance(v, tuple) else v
+                )
+        return d
+
+    @classmethod
+    def from_flat_dict(cls, d: dict[str, object]) -> KneeModel:
+        """Inverse of :meth:`to_flat_dict` (unknown keys raise ``ValueError``)."""
+        d = dict(d)
+        try:
+            side = d.pop("side")
+        except KeyError:
+            raise ValueError("flat model parameters need 'side'") from None
+        name = d.pop("name", "knee")
+        groups: dict[str, dict[str, object]] = {}
+        ligs: dict[str, dict[str, object]] = {}
+        horns: dict[str, dict[str, object]] = {}
+        top: dict[str, object] = {}
+        for key, val in d.items():
+            parts = key.split(".")
+            if (
+                parts[0] in ("medial", "lateral", "ml_restraint", "load")
+                and len(parts) == 2
+            ):
+                groups.setdefault(parts[0], {})[parts[1]] = val
+            elif parts[0] == "horns" and len(parts) == 3:
+                horns.setdefault(parts[1], {})[parts[2]] = val
+            elif parts[0] == "ligaments" and len(parts) == 3:
+                ligs.setdefault(parts[1], {})[parts[2]] = val
+            elif len(parts) == 1 and key == "reference_translation_mm":
+                top[key] = val
+            else:
+                raise ValueError(f"unknown model parameter {key!r}")
+        try:
+            kw = {
+                "side": side,
+                "name": name,
+                "medial": Condyle(**groups.get("medial", {})),
+                "lateral": Condyle(**groups.get("lateral", {})),
+                "horns": {h: ContactPoint(**v) for h, v in horns.items()},
+                "ml_restraint": MLRestraint(**groups.get("ml_restraint", {})),
+                "load": JointLoad(**groups.get("load", {})),
+                "ligaments": tuple(Ligament(name=n, **v) for n, v in ligs.items()),
+            }
+        except TypeError as exc:
+            raise ValueError(f"bad model parameter: {exc}") from None
+        kw.update(top)
+        return cls(**kw)
+
+    def with_params(self, **dotted: float) -> KneeModel:
+        """A copy with some dotted parameters changed: ``m.with_params(**{"lateral.a_mm":
+        27.0})``."""
+        flat = self.to_flat_dict()
+        for k, v in dotted.items():
+            if k not in flat:
+                raise ValueError(
+                    f"unknown model parameter {k!r}; known: "
+                    f"{sorted(x for x in flat if '.' in x)[:12]} ..."
+                )
+            flat[k] = v
+        return KneeModel.from_flat_dict(flat)
+
+    def replace(self, **kw) -> KneeModel:
+        """``dataclasses.replace`` for the top-level fields."""
+        return replace(self, **kw)

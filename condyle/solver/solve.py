@@ -1,0 +1,444 @@
+"""Imposed flexion to secondary motions: ``solve`` and ``solve_batch``.
+
+See :mod:`condyle.solver._kernels` for the equations. Left knees are solved as their
+mirror image (z -> -z), which leaves the anatomical angles unchanged; translations,
+contact points and displacements are mirrored back, so every output is in the knee's
+own frames (x anterior, y proximal, z right).
+
+Frame status (``status`` column; ``converged`` is True for the first two):
+
+==== ============== ===========================================================
+ 0   ok             converged, stable equilibrium
+ 1   unstable       converged to an equilibrium that is NOT stable (a saddle: the
+                    reduced Hessian on the tangent space of the active contacts has a
+                    negative eigenvalue); reported, never passed off as the answer
+-1   no_convergence Newton's method did not converge at this flexion
+-2   fold           no equilibrium: the branch ends (a limit point) or could only be
+                    continued by jumping to another branch
+-3   active_set     contacts kept lifting off and touching down; no settled active set
+-4   lost_contact   contacts lifted off and the rest cannot hold the tibia
+-5   not_reached    not solved: the path ended at an earlier frame
+-6   bad_start      no equilibrium near the reference pose to start from
+==== ============== ===========================================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from condyle._typing import ArrayLike, FloatArray
+from condyle.geometry.frames import jcs_from_rotation, jcs_rotation
+from condyle.model.model import HORN_NAMES, KneeModel
+from condyle.solver import _kernels as K
+
+__all__ = [
+    "STATUS",
+    "Kinematics",
+    "KinematicsBatch",
+    "pack_model",
+    "solve",
+    "solve_batch",
+]
+
+STATUS: dict[int, tuple[str, str]] = {
+    K.ST_OK: ("ok", "converged; stable equilibrium"),
+    K.ST_UNSTABLE: (
+        "unstable",
+        "converged to an unstable equilibrium (saddle): the "
+        "reduced Hessian has a negative eigenvalue",
+    ),
+    K.ST_NO_CONVERGENCE: ("no_convergence", "Newton's method did not converge"),
+    K.ST_FOLD: (
+        "fold",
+        "no equilibrium: the equilibrium branch ends here (limit point) "
+        "or continues only by jumping to another branch",
+    ),
+    K.ST_ACTIVE_SET: ("active_set", "the contact active set did not settle"),
+    K.ST_LOST_CONTACT: (
+        "lost_contact",
+        "contacts lifted off and the remaining ones cannot hold the tibia",
+    ),
+    K.ST_AFTER_FOLD: (
+        "not_reached",
+        "not solved: the flexion path ended at an earlier "
+        "frame (fold, lift-off or active-set failure)",
+    ),
+    K.ST_BAD_START: (
+        "bad_start",
+        "no equilibrium near the reference pose to start the flexion path from",
+    ),
+}
+
+_M = np.diag([1.0, 1.0, -1.0])
+
+
+def pack_model(model: KneeModel) -> FloatArray:
+    """The packed parameter vector of the compiled solver (right-knee convention)."""
+    left = model.side == "left"
+    zs = -1.0 if left else 1.0
+    n_lig = len(model.ligaments)
+    p = np.zeros(K.P_LIG + K.LIG_SIZE * n_lig)
+    for k, c in enumerate((model.medial, model.lateral)):
+        o = K.P_COND + K.COND_SIZE * k
+        p[o : o + K.COND_SIZE] = (
+            c.xc_mm,
+            c.yc_mm,
+            zs * c.z_mm,
+            c.a_mm,
+            c.b_mm,
+            c.c_mm,
+            math.radians(c.theta_deg),
+        )
+    for k, h in enumerate(HORN_NAMES):
+        cp = model.horns[h]
+        comp = cp.compliance
+        if not (all(c > 0 for c in comp) or all(c == 0 for c in comp)):
+            raise ValueError(
+                f"horns.{h}: meniscus stiffness must be finite in every "
+                "direction or infinite (rigid) in every direction"
+            )
+        o = K.P_HORN + K.HORN_SIZE * k
+        p[o : o + K.HORN_SIZE] = (cp.x_mm, cp.y_mm, zs * cp.z_mm, *comp)
+    f = model.load.force_n
+    a = model.load.point_mm
+    p[K.P_LOAD : K.P_LOAD + 8] = (
+        f[0],
+        f[1],
+        zs * f[2],
+        a[0],
+        a[1],
+        zs * a[2],
+        model.load.adduction_moment_nmm,
+        model.load.internal_rotation_moment_nmm,
+    )
+    p[K.P_ML] = model.ml_restraint.stiffness_n_per_mm
+    p[K.P_ML + 1] = zs * model.ml_restraint.neutral_mm
+    t0 = np.array(model.reference_translation_mm) * np.array([1.0, 1.0, zs])
+    p[K.P_REF : K.P_REF + 3] = t0
+    p[K.P_NLIG] = n_lig
+    for i, lg in enumerate(model.ligaments):
+        o = K.P_LIG + K.LIG_SIZE * i
+        fm = np.array(lg.femur_mm) * np.array([1.0, 1.0, zs])
+        tb = np.array(lg.tibia_mm) * np.array([1.0, 1.0, zs])
+        l_ref = float(np.linalg.norm(fm - (tb + t0)))
+        if l_ref <= 0:
+            raise ValueError(f"ligament {lg.name}: zero length in the reference pose")
+        p[o : o + K.LIG_SIZE] = (
+            *fm,
+            *tb,
+            lg.stiffness_n,
+            lg.linear_strain,
+            l_ref / (1.0 + lg.reference_strain),
+            float(lg.isometric),
+            l_ref,
+        )
+    return p
+
+
+def _flexion_rad(flexion_deg: ArrayLike) -> FloatArray:
+    f = np.atleast_1d(np.asarray(flexion_deg, dtype=float))
+    if f.ndim != 1 or f.size == 0:
+        raise ValueError("flexion_deg must be a non-empty 1-D sequence of angles")
+    if not np.all(np.isfinite(f)):
+        raise ValueError("flexion_deg contains NaN or inf")
+    if np.any(np.abs(f) > 170.0):
+        raise ValueError("flexion_deg must be within -170..170 degrees")
+    return np.radians(f)
+
+
+@dataclass(frozen=True, slots=True)
+class _Options:
+    max_step_deg: float = 2.0
+    min_step_deg: float = 1.0 / 64.0
+    jump_mm: float = 1.0
+    jump_mm_per_deg: float = 1.5
+
+
+def _run(params_all: FloatArray, alphas: FloatArray, n_iso_max: int, opts: _Options):
+    n_m, n_f = params_all.shape[0], alphas.shape[0]
+    o = {
+        "q": np.full((n_m, n_f, 5), np.nan),
+        "lam": np.full((n_m, n_f, 4), np.nan),
+        "mu": np.full((n_m, n_f, max(n_iso_max, 1)), np.nan),
+        "delta": np.full((n_m, n_f, 4, 3), np.nan),
+        "x": np.full((n_m, n_f, 4, 3), np.nan),
+        "g": np.full((n_m, n_f, 4), np.nan),
+        "active": np.zeros((n_m, n_f, 4), bool),
+        "status": np.zeros((n_m, n_f), np.int64),
+        "iter": np.zeros((n_m, n_f), np.int64),
+        "res": np.full((n_m, n_f), np.nan),
+        "stable": np.zeros((n_m, n_f), bool),
+        "kmin": np.full((n_m, n_f), np.nan),
+    }
+    K.solve_batch(
+        params_all,
+        alphas,
+        math.radians(opts.max_step_deg),
+        math.radians(opts.min_step_deg),
+        opts.jump_mm,
+        opts.jump_mm_per_deg * 180.0 / math.pi,
+        o["q"],
+        o["lam"],
+        o["mu"],
+        o["delta"],
+        o["x"],
+        o["g"],
+        o["active"],
+        o["status"],
+        o["iter"],
+        o["res"],
+        o["stable"],
+        o["kmin"],
+    )
+    return o
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Kinematics:
+    """Secondary motions, contact forces and meniscus displacements per frame.
+
+    Arrays have one row per flexion frame; ``horn`` axes follow
+    :data:`condyle.model.HORN_NAMES`. Angles in degrees, lengths in mm, forces in N.
+    Translations: ``translation_mm`` is the tibial origin in the femoral frame; the
+    Grood & Suntay components are ``lateral_shift_mm`` (along the femoral
+    mediolateral axis, + lateral), ``anterior_drawer_mm`` (floating axis) and
+    ``compression_mm`` (along the tibial axis, + proximal). Failed frames hold NaN.
+    """
+
+    side: str
+    flexion_deg: FloatArray
+    adduction_deg: FloatArray
+    internal_rotation_deg: FloatArray
+    translation_mm: FloatArray
+    lateral_shift_mm: FloatArray
+    anterior_drawer_mm: FloatArray
+    compression_mm: FloatArray
+    contact_points_mm: FloatArray
+    contact_forces_n: FloatArray
+    meniscus_displacement_mm: FloatArray
+    gaps_mm: FloatArray
+    active: np.ndarray
+    isometric_tension_n: FloatArray
+    status: np.ndarray
+    converged: np.ndarray
+    stable: np.ndarray
+    stiffness_min_n_per_mm: FloatArray
+    n_iter: np.ndarray
+    residual_norm: FloatArray
+
+    @property
+    def messages(self) -> list[str]:
+        """One message per frame."""
+        return [STATUS[int(s)][1] for s in self.status]
+
+    def to_dataframe(self):
+        """Tidy table, one row per frame."""
+        import pandas as pd
+
+        d = {
+            "flexion_deg": self.flexion_deg,
+            "adduction_deg": self.adduction_deg,
+            "internal_rotation_deg": self.internal_rotation_deg,
+            "tx_mm": self.translation_mm[:, 0],
+            "ty_mm": self.translation_mm[:, 1],
+            "tz_mm": self.translation_mm[:, 2],
+            "lateral_shift_mm": self.lateral_shift_mm,
+            "anterior_drawer_mm": self.anterior_drawer_mm,
+            "compression_mm": self.compression_mm,
+        }
+        for k, h in enumerate(HORN_NAMES):
+            d[f"force_{h}_n"] = self.contact_forces_n[:, k]
+        for k, h in enumerate(HORN_NAMES):
+            for i, ax in enumerate("xyz"):
+                d[f"delta_{h}_{ax}_mm"] = self.meniscus_displacement_mm[:, k, i]
+        for k, h in enumerate(HORN_NAMES):
+            for i, ax in enumerate("xyz"):
+                d[f"contact_{h}_{ax}_mm"] = self.contact_points_mm[:, k, i]
+        for k, h in enumerate(HORN_NAMES):
+            d[f"active_{h}"] = self.active[:, k]
+        d.update(
+            {
+                "converged": self.converged,
+                "stable": self.stable,
+                "stiffness_min_n_per_mm": self.stiffness_min_n_per_mm,
+                "status": [STATUS[int(s)][0] for s in self.status],
+                "n_iter": self.n_iter,
+                "residual_norm": self.residual_norm,
+            }
+        )
+        return pd.DataFrame(d)
+
+
+def _kinematics(
+    side: str, flexion_deg: FloatArray, o: dict, m: int, n_iso: int
+) -> Kinematics:
+    left = side == "left"
+    mz = np.array([1.0, 1.0, -1.0]) if left else np.ones(3)
+    q = o["q"][m]
+    status = o["status"][m]
+    conv = (status == K.ST_OK) | (status == K.ST_UNSTABLE)
+    n = len(flexion_deg)
+    add = np.degrees(q[:, 0])
+    rot = np.degrees(q[:, 1])
+    t = q[:, 2:5] * mz
+    shift = np.full(n, np.nan)
+    drawer = np.full(n, np.nan)
+    comp = np.full(n, np.nan)
+    for f in range(n):
+        if not conv[f]:
+            continue
+        r = jcs_rotation(
+            math.radians(flexion_deg[f]), math.radians(add[f]), math.radians(rot[f]), side
+        )
+        e1 = np.array([0.0, 0.0, 1.0])
+        e3 = r[:, 1]
+        e2 = np.cross(e3, e1)
+        e2 /= np.linalg.norm(e2)
+        shift[f] = (t[f] @ e1) * (-1.0 if left else 1.0)
+        drawer[f] = t[f] @ e2
+        comp[f] = t[f] @ e3
+    bad = ~conv
+
+    def mask(a):
+        a = a.copy()
+        a[bad] = np.nan
+        return a
+
+    return Kinematics(
+        side=side,
+        flexion_deg=flexion_deg,
+        adduction_deg=mask(add),
+        internal_rotation_deg=mask(rot),
+        translation_mm=mask(t),
+        lateral_shift_mm=shift,
+        anterior_drawer_mm=drawer,
+        compression_mm=comp,
+        contact_points_mm=mask(o["x"][m] * mz),
+        contact_forces_n=mask(o["lam"][m]),
+        meniscus_displacement_mm=mask(o["delta"][m] * mz),
+        gaps_mm=mask(o["g"][m]),
+        active=o["active"][m] & conv[:, None],
+        isometric_tension_n=mask(o["mu"][m][:, :n_iso]),
+        status=status.copy(),
+        converged=conv,
+        stable=o["stable"][m] & conv,
+        stiffness_min_n_per_mm=mask(o["kmin"][m]),
+        n_iter=o["iter"][m].copy(),
+        residual_norm=o["res"][m].copy(),
+    )
+
+
+def solve(
+    model: KneeModel,
+    flexion_deg: ArrayLike,
+    *,
+    max_step_deg: float = 2.0,
+    min_step_deg: float = 1.0 / 64.0,
+) -> Kinematics:
+    """Solve the knee along imposed flexion angles.
+
+    Parameters
+    ----------
+    model : KneeModel
+    flexion_deg : sequence of float
+        The flexion path (degrees), solved in the order given by continuation from the
+        reference pose at zero flexion.
+    max_step_deg, min_step_deg : float
+        Continuation step control (steps are halved on failure or on a jump).
+
+    Returns
+    -------
+    Kinematics
+        Never raises on a frame that fails: its status says why (see the module
+        docstring); ``ValueError`` only for invalid arguments.
+
+    Examples
+    --------
+    >>> from condyle.testing import symmetric_model
+    >>> kin = solve(symmetric_model(), [0.0, 30.0, 60.0])
+    >>> [round(abs(float(v)), 9) for v in kin.internal_rotation_deg]
+    [0.0, 0.0, 0.0]
+    """
+    if not isinstance(model, KneeModel):
+        raise TypeError("solve() needs a KneeModel")
+    batch = solve_batch(
+        [model], flexion_deg, max_step_deg=max_step_deg, min_step_deg=min_step_deg
+    )
+    return batch[0]
+
+
+class KinematicsBatch(Sequence[Kinematics]):
+    """Results of :func:`solve_batch`: raw arrays (model, frame, ...) and per-model
+    :class:`Kinematics` by indexing."""
+
+    def __init__(self, models, flexion_deg, raw, n_iso):
+        self.models = list(models)
+        self.flexion_deg = flexion_deg
+        self.raw = raw
+        self.n_iso = n_iso
+
+    def __len__(self) -> int:
+        return len(self.models)
+
+    def __getitem__(self, i):  # type: ignore[override]
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        i = int(i)
+        if i < 0:
+            i += len(self)
+        return _kinematics(
+            self.models[i].side, self.flexion_deg, self.raw, i, self.n_iso[i]
+        )
+
+    @property
+    def status(self) -> np.ndarray:
+        """(n_models, n_frames) status codes."""
+        return self.raw["status"]
+
+
+def solve_batch(
+    models: Sequence[KneeModel],
+    flexion_deg: ArrayLike,
+    *,
+    max_step_deg: float = 2.0,
+    min_step_deg: float = 1.0 / 64.0,
+) -> KinematicsBatch:
+    """Solve many models on the same flexion grid with the compiled batch kernel.
+
+    Same answers as :func:`solve` one model at a time (the same kernel runs each
+    model's path).
+    """
+    models = list(models)
+    if not models:
+        raise ValueError("solve_batch needs at least one model")
+    alphas = _flexion_rad(flexion_deg)
+    if not (0 < min_step_deg <= max_step_deg):
+        raise ValueError("need 0 < min_step_deg <= max_step_deg")
+    packed = [pack_model(m) for m in models]
+    width = max(len(p) for p in packed)
+    params = np.zeros((len(models), width))
+    for i, p in enumerate(packed):
+        params[i, : len(p)] = p
+    n_iso = [sum(1 for lg in m.ligaments if lg.isometric) for m in models]
+    raw = _run(params, alphas, max(n_iso), _Options(max_step_deg, min_step_deg))
+    # report the flexion angles exactly as given (not via radians and back)
+    flex_deg = np.atleast_1d(np.asarray(flexion_deg, dtype=float)).copy()
+    return KinematicsBatch(models, flex_deg, raw, n_iso)
+
+
+def pose_from_kinematics(kin: Kinematics, frame: int):
+    """(R, t) of the tibial frame in the femoral frame at one frame."""
+    r = jcs_rotation(
+        math.radians(kin.flexion_deg[frame]),
+        math.radians(kin.adduction_deg[frame]),
+        math.radians(kin.internal_rotation_deg[frame]),
+        kin.side,
+    )
+    return r, kin.translation_mm[frame]
+
+
+_ = jcs_from_rotation  # re-exported for users of this module

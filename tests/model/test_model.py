@@ -1,0 +1,111 @@
+"""Model dataclasses: validation, flat names, TOML/JSON round trips, from geometry."""
+
+import math
+
+import numpy as np
+import pytest
+
+from condyle.model import (
+    Condyle,
+    ContactPoint,
+    KneeModel,
+    Ligament,
+    load_model,
+    model_from_geometry,
+    save_model,
+)
+from condyle.testing import symmetric_model
+
+
+def test_flat_dict_round_trip():
+    m = symmetric_model()
+    lig = Ligament(name="LCL", femur_mm=(0.0, 10.0, 40.0), tibia_mm=(-15.0, -30.0, 38.0))
+    m = m.replace(ligaments=(lig,))
+    flat = m.to_flat_dict()
+    assert (
+        flat["lateral.a_mm"] == 26.0
+        and "horns.medial_anterior.stiffness_y_n_per_mm" in flat
+    )
+    assert flat["ligaments.LCL.stiffness_n"] == 5000.0
+    assert KneeModel.from_flat_dict(flat) == m
+    m2 = m.with_params(**{"lateral.a_mm": 28.5, "medial.theta_deg": -3.0})
+    assert (
+        m2.lateral.a_mm == 28.5 and m2.medial.theta_deg == -3.0 and m2.medial.a_mm == 26.0
+    )
+    with pytest.raises(ValueError, match=r"unknown model parameter 'lateral\.d_mm'"):
+        m.with_params(**{"lateral.d_mm": 1.0})
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".json"])
+def test_file_round_trip(tmp_path, suffix):
+    m = symmetric_model(rigid=True)  # inf stiffness must survive TOML and JSON
+    m = m.replace(
+        ligaments=(
+            Ligament(
+                name="ACL", femur_mm=(-5, 10, 5), tibia_mm=(8, -2, -3), isometric=True
+            ),
+        )
+    )
+    p = save_model(m, tmp_path / f"knee{suffix}")
+    back = load_model(p)
+    assert back == m
+    assert math.isinf(back.horns["medial_anterior"].stiffness_x_n_per_mm)
+
+
+def test_validation_messages():
+    with pytest.raises(ValueError, match=r"Condyle.a_mm must be > 0"):
+        Condyle(a_mm=0.0, b_mm=20, xc_mm=0, yc_mm=0, theta_deg=0, z_mm=-20)
+    with pytest.raises(ValueError, match=r"ContactPoint.x_mm must be finite"):
+        ContactPoint(x_mm=np.nan, y_mm=0, z_mm=0)
+    with pytest.raises(ValueError, match="stiffness_y_n_per_mm must be > 0"):
+        ContactPoint(x_mm=0, y_mm=0, z_mm=0, stiffness_y_n_per_mm=-1)
+    m = symmetric_model()
+    with pytest.raises(ValueError, match="needs exactly"):
+        m.replace(horns={k: v for k, v in list(m.horns.items())[:3]})
+    with pytest.raises(ValueError, match="medial condyle must be at -z"):
+        m.replace(medial=m.lateral, lateral=m.medial)
+    with pytest.raises(ValueError, match="side must be"):
+        m.replace(side="middle")
+
+
+def test_malformed_files(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("side = 'right'\n[medial\n")
+    with pytest.raises(ValueError, match="not valid TOML"):
+        load_model(bad)
+    save_model(symmetric_model(), bad)
+    text = bad.read_text().replace("[lateral]", "[lateral]\nd_mm = 3.0")
+    bad.write_text(text)
+    with pytest.raises(ValueError, match=r"\[lateral\] has unknown keys \['d_mm'\]"):
+        load_model(bad)
+    bad.write_text(
+        bad.read_text().replace("d_mm = 3.0\n", "").replace('side = "right"\n', "")
+    )
+    with pytest.raises(ValueError, match="missing key 'side'"):
+        load_model(bad)
+    with pytest.raises(FileNotFoundError):
+        load_model(tmp_path / "none.toml")
+    (tmp_path / "m.yaml").write_text("x")
+    with pytest.raises(ValueError, match=r"\.toml or \.json"):
+        load_model(tmp_path / "m.yaml")
+
+
+def test_from_geometry_and_geometry_json(tmp_path):
+    from condyle.anatomy import extract_knee
+
+    g = extract_knee(
+        "meshes/mskt_kneeA_R_femur_bone.ply", "meshes/mskt_kneeA_R_tibia_bone.ply"
+    )
+    m = model_from_geometry(g)
+    assert m.side == "right"
+    assert m.lateral.a_mm == pytest.approx(g.condyles["lateral"].a_mm)
+    assert m.horns["medial_anterior"].x_mm == pytest.approx(
+        g.horns_mm["medial_anterior"][0]
+    )
+    jc = model_from_geometry(g, joint_consistent=True, meniscus_stiffness_n_per_mm=np.inf)
+    assert jc.reference_translation_mm == pytest.approx(
+        np.asarray(g.tibia_in_femur)[:3, 3]
+    )
+    assert jc.horns["lateral_posterior"].rigid
+    path = g.to_json(tmp_path / "knee.json")
+    assert load_model(path) == m
