@@ -215,6 +215,59 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     return 0 if (not args.strict or kin.converged.all()) else 2
 
 
+# --------------------------------------------------------------------------- study
+def _cmd_study_run(args: argparse.Namespace) -> int:
+    from condyle.study import StudyError, load_study, plot_study, run_study, study_status
+
+    try:
+        spec = load_study(args.study, output=args.out)
+    except StudyError as exc:
+        raise CliError(str(exc)) from None
+    try:
+        res = run_study(
+            spec, progress=not args.quiet, workers=args.workers, scheduler=args.scheduler
+        )
+    except StudyError as exc:
+        raise CliError(str(exc)) from None
+    st = study_status(res.folder)
+    print(
+        f"{spec.name}: {res.n_cases} cases x {len(spec.flexion_deg)} frames in "
+        f"{res.seconds:.2f} s ({res.batches_run} batches run, {res.batches_skipped} "
+        f"already done); {st['failed']} cases with failed frames or errors"
+    )
+    if not args.no_plot:
+        written = plot_study(res.folder)
+        print(f"figures and tables in {res.folder / 'figures'} ({len(written)} items)")
+    print(f"results in {res.folder}")
+    return 2 if (args.strict and st["failed"]) else 0
+
+
+def _cmd_study_status(args: argparse.Namespace) -> int:
+    from condyle.study import study_status
+
+    try:
+        st = study_status(args.folder)
+    except FileNotFoundError as exc:
+        raise CliError(str(exc)) from None
+    print(
+        f"{st['name']}: {st['done']} done, {st['failed']} failed (of the done), "
+        f"{st['remaining']} remaining, of {st['n_cases']} cases"
+    )
+    return 0
+
+
+def _cmd_study_plot(args: argparse.Namespace) -> int:
+    from condyle.study import plot_study
+
+    try:
+        written = plot_study(args.folder, meniscus_flexion_deg=args.meniscus_flexion)
+    except FileNotFoundError as exc:
+        raise CliError(str(exc)) from None
+    for k, paths in written.items():
+        print(f"  {k}: {', '.join(str(p) for p in paths)}")
+    return 0
+
+
 # ---------------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     from condyle.demo import run_demo
@@ -301,6 +354,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--strict", action="store_true", help="exit 2 if any frame fails")
     p.set_defaults(func=_cmd_solve)
 
+    ps = sub.add_parser("study", help="parameter studies: run, status, plot")
+    ssub = ps.add_subparsers(dest="study_command", metavar="STUDY_COMMAND", required=True)
+    p = ssub.add_parser("run", help="run (or resume) a study file")
+    p.add_argument("study", help="study TOML file")
+    p.add_argument("--out", default=None, help="results folder (default: the study's)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local processes (default: all cores; 1 runs in this process)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler address tcp://host:port, or 'local' for a LocalCluster",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-plot", action="store_true", help="skip the figures")
+    p.add_argument("--strict", action="store_true", help="exit 2 if any case failed")
+    p.set_defaults(func=_cmd_study_run)
+    p = ssub.add_parser("status", help="done / failed / remaining cases of a folder")
+    p.add_argument("folder")
+    p.set_defaults(func=_cmd_study_status)
+    p = ssub.add_parser("plot", help="figures and tables of a study folder")
+    p.add_argument("folder")
+    p.add_argument(
+        "--meniscus-flexion",
+        type=float,
+        default=None,
+        help="flexion (deg) of the meniscus diagram (default 11.459)",
+    )
+    p.set_defaults(func=_cmd_study_plot)
+
     p = sub.add_parser("demo", help="fit the condyle profiles of a shipped femur mesh")
     p.add_argument("--out", default="results/demo", help="output folder")
     p.add_argument("--mesh", default=None, help="femur mesh (default: the shipped knee)")
@@ -322,6 +408,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except CliError as exc:
+        print(f"condyle {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except ImportError as exc:  # an optional extra that is not installed
         print(f"condyle {args.command}: error: {exc}", file=sys.stderr)
         return 1
 

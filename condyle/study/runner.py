@@ -1,0 +1,549 @@
+"""Running a study: batches of cases over any ``concurrent.futures.Executor``, results
+streamed to Parquet part files, resumable.
+
+Results folder::
+
+    manifest.json      study hash, resolved study, seed, package versions, git revision
+    study.toml         a copy of the study file
+    parts/part-NNNNNN.parquet   one file per batch of cases, written atomically
+
+The case list is cut into batches of ``batch_size`` consecutive cases (a property of the
+study, not of the machine), so batch ``k`` always holds the same cases: a part file
+present means its cases are done. Running a study into a folder that holds the same
+study resumes it (finished batches are skipped); a different study is refused.
+
+Results are a tidy long table, one row per case and flexion frame: ``case_id``,
+``param_<dotted name>`` for each varied parameter, ``varied_parameter`` and ``level``
+(one-at-a-time designs), ``case_seed``, ``flexion_deg`` (and ``time_s`` for a measured
+trajectory), the kinematic outputs with units, ``status`` (of the frame) and
+``case_status`` / ``error`` (``"error"`` with the exception text when the case could not
+be built or solved; such a case never stops the study).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import logging
+import math
+import os
+import platform
+import shutil
+import subprocess
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from condyle.model.model import HORN_NAMES, KneeModel
+from condyle.study.designs import Design, make_design
+from condyle.study.spec import StudyError, StudySpec
+
+__all__ = ["StudyResult", "load_results", "run_study", "study_status"]
+
+log = logging.getLogger(__name__)
+
+FORMAT = "condyle.study/1"
+STATUS_NAMES = {
+    0: "ok",
+    1: "unstable",
+    -1: "no_convergence",
+    -2: "fold",
+    -3: "active_set",
+    -4: "lost_contact",
+    -5: "not_reached",
+    -6: "bad_start",
+}
+
+
+SERIAL_FRAMES = 100_000  # at ~100k frames/s: a second of work
+
+
+def default_batch_size(n_cases: int) -> int:
+    """Cases per batch when the study does not say: about 16 batches, 1..256 cases."""
+    return int(min(256, max(1, math.ceil(n_cases / 16))))
+
+
+# ------------------------------------------------------------------------- the task
+def _columns(case_ids, names, values, varied, level, seeds, flex, time_s, raw, n_rows):
+    """Columns of the tidy table for the solved cases (vectorised over cases x frames)."""
+    n_c = len(case_ids)
+    n_f = len(flex)
+    cols: dict[str, np.ndarray] = {
+        "case_id": np.repeat(np.asarray(case_ids, np.int64), n_f)
+    }
+    if time_s is not None:
+        cols["time_s"] = np.tile(np.asarray(time_s, float), n_c)
+    cols["flexion_deg"] = np.tile(np.asarray(flex, float), n_c)
+    for j, nm in enumerate(names):
+        cols[f"param_{nm}"] = np.repeat(values[:, j], n_f)
+    cols["varied_parameter"] = np.repeat(np.asarray(varied, dtype=object), n_f)
+    cols["level"] = np.repeat(np.asarray(level, np.int64), n_f)
+    cols["case_seed"] = np.repeat(np.asarray(seeds, np.int64), n_f)
+    if raw is None:
+        return cols
+    status = raw["status"].reshape(-1)
+    conv = (status == 0) | (status == 1)
+    q = raw["q"].reshape(-1, 5).copy()
+    q[~conv] = np.nan
+    sides = raw["side_sign"]  # +1 right, -1 left (per case)
+    zs = np.repeat(sides, n_f)
+    alpha = np.radians(cols["flexion_deg"])
+    beta = q[:, 0]
+    t = q[:, 2:5]
+    cols["adduction_deg"] = np.degrees(beta)
+    cols["internal_rotation_deg"] = np.degrees(q[:, 1])
+    cols["tx_mm"] = t[:, 0]
+    cols["ty_mm"] = t[:, 1]
+    cols["tz_mm"] = t[:, 2] * zs
+    # Grood & Suntay translations (right-knee convention of the kernel; the same
+    # anatomical numbers for a mirrored left knee): e2 = (cos a, -sin a, 0),
+    # e3 = (sin a cos b, cos a cos b, sin b)
+    cols["lateral_shift_mm"] = t[:, 2]
+    cols["anterior_drawer_mm"] = t[:, 0] * np.cos(alpha) - t[:, 1] * np.sin(alpha)
+    cols["compression_mm"] = (
+        t[:, 0] * np.sin(alpha) * np.cos(beta)
+        + t[:, 1] * np.cos(alpha) * np.cos(beta)
+        + t[:, 2] * np.sin(beta)
+    )
+    lam = raw["lam"].reshape(-1, 4).copy()
+    lam[~conv] = np.nan
+    delta = raw["delta"].reshape(-1, 4, 3).copy()
+    delta[~conv] = np.nan
+    delta[:, :, 2] *= zs[:, None]
+    for k, h in enumerate(HORN_NAMES):
+        cols[f"force_{h}_n"] = lam[:, k]
+    for k, h in enumerate(HORN_NAMES):
+        for i, ax in enumerate("xyz"):
+            cols[f"delta_{h}_{ax}_mm"] = delta[:, k, i]
+    cols["converged"] = conv
+    cols["stable"] = raw["stable"].reshape(-1) & conv
+    km = raw["kmin"].reshape(-1).copy()
+    km[~conv] = np.nan
+    cols["stiffness_min_n_per_mm"] = km
+    cols["status"] = np.array(
+        [STATUS_NAMES.get(int(s), str(s)) for s in status], dtype=object
+    )
+    cols["n_iter"] = raw["iter"].reshape(-1).astype(np.int64)
+    cols["residual_norm"] = raw["res"].reshape(-1)
+    return cols
+
+
+OUTPUT_FLOATS = (
+    [
+        "adduction_deg",
+        "internal_rotation_deg",
+        "tx_mm",
+        "ty_mm",
+        "tz_mm",
+        "lateral_shift_mm",
+        "anterior_drawer_mm",
+        "compression_mm",
+    ]
+    + [f"force_{h}_n" for h in HORN_NAMES]
+    + [f"delta_{h}_{ax}_mm" for h in HORN_NAMES for ax in "xyz"]
+    + ["stiffness_min_n_per_mm", "residual_norm"]
+)
+
+
+def solve_cases(base: dict, names, values, case_ids, varied, level, seeds, flex, time_s):
+    """Solve a batch of cases (a top-level, picklable task). Returns a DataFrame.
+
+    ``base`` is the base model's flat dict. A case whose model cannot be built (e.g. a
+    non-positive semi-axis) or whose solve raises is recorded as ``case_status =
+    "error"`` with the reason; the other cases of the batch are unaffected.
+    """
+    import pandas as pd
+
+    from condyle.solver.solve import solve_batch
+
+    base_model = KneeModel.from_flat_dict(base)
+    models, ok_idx, errors = [], [], {}
+    for i in range(len(case_ids)):
+        try:
+            models.append(
+                base_model.with_params(
+                    **{n: float(values[i, j]) for j, n in enumerate(names)}
+                )
+            )
+            ok_idx.append(i)
+        except Exception as exc:  # a bad case is data, not a crash
+            errors[i] = f"{type(exc).__name__}: {exc}"
+    frames = []
+    n_f = len(flex)
+    if models:
+        try:
+            batch = solve_batch(models, flex)
+            raw = {k: v for k, v in batch.raw.items()}
+            raw["side_sign"] = np.array(
+                [-1.0 if m.side == "left" else 1.0 for m in models]
+            )
+            sel = np.array(ok_idx)
+            cols = _columns(
+                [case_ids[i] for i in sel],
+                names,
+                values[sel],
+                [varied[i] for i in sel],
+                level[sel],
+                seeds[sel],
+                flex,
+                time_s,
+                raw,
+                len(sel) * n_f,
+            )
+            cols["case_status"] = np.full(len(sel) * n_f, "ok", dtype=object)
+            cols["error"] = np.full(len(sel) * n_f, "", dtype=object)
+            frames.append(pd.DataFrame(cols))
+        except Exception:
+            tb = traceback.format_exc(limit=3)
+            for i in ok_idx:
+                errors[i] = f"solver raised: {tb}"
+    if errors:
+        sel = np.array(sorted(errors))
+        cols = _columns(
+            [case_ids[i] for i in sel],
+            names,
+            values[sel],
+            [varied[i] for i in sel],
+            level[sel],
+            seeds[sel],
+            flex,
+            time_s,
+            None,
+            len(sel) * n_f,
+        )
+        df = pd.DataFrame(cols)
+        for c in OUTPUT_FLOATS:
+            df[c] = np.nan
+        df["converged"] = False
+        df["stable"] = False
+        df["status"] = "error"
+        df["n_iter"] = 0
+        df["case_status"] = "error"
+        df["error"] = np.repeat([errors[i] for i in sel], n_f)
+        frames.append(df)
+    out = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
+    return out.sort_values(["case_id", "flexion_deg"], kind="stable", ignore_index=True)
+
+
+# ------------------------------------------------------------------ results folder
+def _versions() -> dict:
+    import importlib.metadata as md
+
+    out = {"python": platform.python_version()}
+    for pkg in ("condyle", "numpy", "scipy", "pandas", "pyarrow", "numba", "trimesh"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def _git_revision() -> str | None:
+    try:
+        r = subprocess.run(
+            ["git", "describe", "--always", "--dirty", "--tags"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            cwd=Path(__file__).resolve().parents[2],
+        )
+        return r.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _prepare_folder(spec: StudySpec, out: Path, design: Design, batch_size: int) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "parts").mkdir(exist_ok=True)
+    for stale in (out / "parts").glob("part-*.parquet.tmp*"):  # from a killed run
+        stale.unlink(missing_ok=True)
+    man_path = out / "manifest.json"
+    h = spec.study_hash()
+    if man_path.exists():
+        try:
+            old = json.loads(man_path.read_text())
+        except json.JSONDecodeError:
+            raise StudyError(
+                f"{man_path}: unreadable manifest; move the folder away"
+            ) from None
+        if old.get("study_hash") != h:
+            raise StudyError(
+                f"{out} holds a different study ({old.get('name')!r}, hash "
+                f"{str(old.get('study_hash'))[:12]}); refusing to mix results: choose "
+                "another output folder"
+            )
+        return old
+    manifest = {
+        "format": FORMAT,
+        "name": spec.name,
+        "study_hash": h,
+        "seed": spec.seed,
+        "n_cases": design.n_cases,
+        "n_frames": len(spec.flexion_deg),
+        "batch_size": batch_size,
+        "n_batches": int(math.ceil(design.n_cases / batch_size)),
+        "parameters": list(design.names),
+        "design": spec.design,
+        "versions": _versions(),
+        "git": _git_revision(),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "report": spec.report,
+        "study": spec.resolved(),
+    }
+    tmp = man_path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(manifest, indent=2, default=str))
+    tmp.replace(man_path)
+    if spec.source_file and Path(spec.source_file).is_file():
+        shutil.copyfile(spec.source_file, out / "study.toml")
+    return manifest
+
+
+def _part_path(out: Path, k: int) -> Path:
+    return out / "parts" / f"part-{k:06d}.parquet"
+
+
+def _write_part(df, path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)  # atomic: a part file is complete or absent
+
+
+def load_results(folder: str | Path, columns: list[str] | None = None):
+    """All results of a study folder as one DataFrame (sorted by case and frame)."""
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    parts = sorted((Path(folder) / "parts").glob("part-*.parquet"))
+    if not parts:
+        raise FileNotFoundError(f"{folder}: no results (no parts/part-*.parquet)")
+    frames = [pq.read_table(p, columns=columns).to_pandas() for p in parts]
+    df = pd.concat(frames, ignore_index=True)
+    return df.sort_values(["case_id", "flexion_deg"], kind="stable", ignore_index=True)
+
+
+def study_status(folder: str | Path) -> dict:
+    """Done / failed / remaining cases of a study folder."""
+    import pyarrow.parquet as pq
+
+    folder = Path(folder)
+    man_path = folder / "manifest.json"
+    if not man_path.is_file():
+        raise FileNotFoundError(f"{folder}: not a study folder (no manifest.json)")
+    man = json.loads(man_path.read_text())
+    done = 0
+    failed = 0
+    frames_failed = 0
+    for p in sorted((folder / "parts").glob("part-*.parquet")):
+        t = pq.read_table(p, columns=["case_id", "converged", "case_status"]).to_pandas()
+        g = t.groupby("case_id")
+        done += g.ngroups
+        bad = g.apply(
+            lambda x: (x["case_status"] != "ok").any() or not x["converged"].all(),
+            include_groups=False,
+        )
+        failed += int(bad.sum())
+        frames_failed += int((~t["converged"]).sum())
+    return {
+        "name": man["name"],
+        "n_cases": man["n_cases"],
+        "done": done,
+        "failed": failed,
+        "remaining": man["n_cases"] - done,
+        "frames_failed": frames_failed,
+        "n_batches": man["n_batches"],
+    }
+
+
+# ------------------------------------------------------------------------- running
+@dataclass
+class StudyResult:
+    """What :func:`run_study` did."""
+
+    folder: Path
+    n_cases: int
+    n_batches: int
+    batches_run: int
+    batches_skipped: int
+    seconds: float
+
+    def dataframe(self, columns: list[str] | None = None):
+        """The full results table."""
+        return load_results(self.folder, columns)
+
+
+def _pin_threads() -> None:
+    for v in (
+        "OMP_NUM_THREADS",
+        "OPENBLAS_NUM_THREADS",
+        "MKL_NUM_THREADS",
+        "NUMBA_NUM_THREADS",
+    ):
+        os.environ.setdefault(v, "1")
+
+
+def make_executor(workers: int | None = None, scheduler: str | None = None):
+    """A process pool (``workers`` processes) or a Dask executor for ``scheduler``
+    (``"local"`` for a LocalCluster on this machine, or ``tcp://host:port``). Returns
+    ``(executor, closer)``."""
+    if scheduler:
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise ImportError(
+                "running on Dask needs dask.distributed: pip install 'condyle[dask]'"
+            ) from None
+        if scheduler == "local":
+            cluster = LocalCluster(
+                n_workers=workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            )
+            client = Client(cluster)
+
+            def close():
+                client.close()
+                cluster.close()
+        else:
+            client = Client(scheduler)
+
+            def close():
+                client.close()
+
+        return client.get_executor(), close
+    _pin_threads()
+    ex = cf.ProcessPoolExecutor(
+        max_workers=workers or os.cpu_count() or 1, initializer=_pin_threads
+    )
+    return ex, lambda: ex.shutdown(wait=True, cancel_futures=True)
+
+
+def run_study(
+    spec: StudySpec,
+    executor: cf.Executor | None = None,
+    progress=None,
+    *,
+    output: str | Path | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> StudyResult:
+    """Run (or resume) a study.
+
+    Parameters
+    ----------
+    spec : StudySpec
+        From :func:`condyle.study.load_study`.
+    executor : concurrent.futures.Executor, optional
+        Where batches run. Default: a local process pool (``workers`` processes, all
+        cores by default), or Dask when ``scheduler`` is given; a study of at most
+        100,000 frames (about a second of work) runs in this process unless ``workers``
+        is given, as does ``workers=1``.
+    progress : bool or callable, optional
+        True for a progress bar (cases done, rate, ETA) on stderr; a callable is called
+        as ``progress(done_cases, total_cases)`` after each batch.
+    output : path, optional
+        Results folder (default: the study's ``output``, else ``results/<name>``).
+    """
+    design = make_design(spec)
+    out = Path(output or spec.output or Path("results") / spec.name)
+    bs = spec.batch_size or default_batch_size(design.n_cases)
+    manifest = _prepare_folder(spec, out, design, bs)
+    n_batches = int(manifest["n_batches"])
+    todo = [k for k in range(n_batches) if not _part_path(out, k).exists()]
+    skipped = n_batches - len(todo)
+    base = spec.base_model.to_flat_dict()
+    flex = np.asarray(spec.flexion_deg, float)
+
+    def payload(k):
+        lo, hi = k * bs, min((k + 1) * bs, design.n_cases)
+        return (
+            base,
+            list(design.names),
+            design.values[lo:hi],
+            list(range(lo, hi)),
+            list(design.varied[lo:hi]),
+            design.level[lo:hi],
+            design.seeds[lo:hi],
+            flex,
+            spec.time_s,
+        )
+
+    def cases_in(k):
+        return min((k + 1) * bs, design.n_cases) - k * bs
+
+    bar = None
+    done_cases = sum(cases_in(k) for k in range(n_batches) if k not in set(todo))
+    if progress is True:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=design.n_cases,
+            initial=done_cases,
+            unit="case",
+            desc=spec.name,
+            dynamic_ncols=True,
+        )
+
+    def report(k):
+        nonlocal done_cases
+        done_cases += cases_in(k)
+        if bar is not None:
+            bar.update(cases_in(k))
+        elif callable(progress):
+            progress(done_cases, design.n_cases)
+
+    t0 = time.perf_counter()
+    close = None
+    try:
+        # small studies run in this process unless workers are asked for: starting a
+        # pool (and loading the compiled kernels in every worker) costs ~1-2 s
+        small = sum(cases_in(k) for k in todo) * len(flex) <= SERIAL_FRAMES
+        serial = (
+            executor is None
+            and scheduler is None
+            and (
+                workers == 1
+                or len(todo) <= 1
+                or (workers or os.cpu_count() or 1) == 1
+                or (workers is None and small)
+            )
+        )
+        if serial:
+            for k in todo:
+                _write_part(solve_cases(*payload(k)), _part_path(out, k))
+                report(k)
+        else:
+            if executor is None:
+                executor, close = make_executor(workers, scheduler)
+            limit = 2 * max(1, workers or os.cpu_count() or 1)
+            pending: dict[cf.Future, int] = {}
+            queue = list(todo)
+            while queue or pending:
+                while queue and len(pending) < limit:
+                    k = queue.pop(0)
+                    pending[executor.submit(solve_cases, *payload(k))] = k
+                finished, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
+                for fut in finished:
+                    k = pending.pop(fut)
+                    _write_part(fut.result(), _part_path(out, k))
+                    report(k)
+    finally:
+        if bar is not None:
+            bar.close()
+        if close is not None:
+            close()
+    return StudyResult(
+        folder=out,
+        n_cases=design.n_cases,
+        n_batches=n_batches,
+        batches_run=len(todo),
+        batches_skipped=skipped,
+        seconds=time.perf_counter() - t0,
+    )

@@ -1,0 +1,469 @@
+"""Study files: TOML -> a validated, resolved :class:`StudySpec`.
+
+A study file::
+
+    name = "paper_oat"             # results go to results/<name> unless output is set
+    seed = 20261213
+    output = "results/paper_oat"   # optional
+
+    [model]                        # the base model: a model file ...
+    file = "studies/models/knee_a.toml"
+    # ... or meshes to extract (condyle.anatomy.extract_knee):
+    # femur = "meshes/..."  tibia = "meshes/..."  menisci = ["...", "..."]  side = "right"
+    [model.set]                    # optional overrides by dotted name
+    "ml_restraint.stiffness_n_per_mm" = 200.0
+
+    [flexion]                      # one of:
+    range_deg = [0, 90, 1]         # start, stop (inclusive), step
+    # values_deg = [0, 10, 20]
+    # file = "gait.csv"  column = "flexion_deg"  (CSV, or OpenSim .mot/.sto)
+    # time_column = "time"  (optional, kept as time_s)
+
+    [design]
+    kind = "oat"                   # oat | grid | lhs | sobol | morris | sobol_indices
+    # n = 1000 (lhs, sobol; N of SALib's samplers), levels = 4 (morris)
+
+    [parameters]                   # dotted model parameter names
+    "lateral.a_mm" = { delta = 2.5, levels = 11 }     # baseline +- delta, 11 levels
+    "lateral.b_mm" = { levels = [20.0, 22.0, 24.0] }  # explicit levels
+    "medial.theta_deg" = { range = [-5.0, 15.0] }     # bounds (sampling designs)
+
+    [run]
+    batch_size = 100               # cases per task (default: chosen from the size)
+
+Every problem is reported before anything runs, as ``StudyError`` naming the key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from condyle.model.model import KneeModel
+
+__all__ = ["DESIGNS", "ParameterSpec", "StudyError", "StudySpec", "load_study"]
+
+DESIGNS = ("oat", "grid", "lhs", "sobol", "morris", "sobol_indices")
+SA_DESIGNS = ("morris", "sobol_indices")
+
+
+class StudyError(ValueError):
+    """A malformed study file (the message names the key and the problem)."""
+
+
+@dataclass(frozen=True, slots=True)
+class ParameterSpec:
+    """One varied parameter: explicit levels (oat, grid) and bounds (sampling designs)."""
+
+    name: str
+    levels: tuple[float, ...]
+    low: float
+    high: float
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StudySpec:
+    """A resolved study (everything needed to run it, and nothing else)."""
+
+    name: str
+    seed: int
+    base_model: KneeModel
+    model_source: dict
+    flexion_deg: np.ndarray
+    time_s: np.ndarray | None
+    flexion_source: dict
+    design: str
+    design_options: dict
+    parameters: tuple[ParameterSpec, ...]
+    batch_size: int | None
+    output: Path | None
+    report: dict = field(default_factory=dict)
+    source_file: str = ""
+
+    def resolved(self) -> dict:
+        """Plain-data form that identifies the study (hashed into the manifest)."""
+        from condyle.model.io import model_to_dict
+
+        return {
+            "name": self.name,
+            "seed": self.seed,
+            "base_model": model_to_dict(self.base_model),
+            "model_source": self.model_source,
+            "flexion_deg": [float(v) for v in self.flexion_deg],
+            "time_s": None if self.time_s is None else [float(v) for v in self.time_s],
+            "design": self.design,
+            "design_options": self.design_options,
+            "parameters": [
+                {"name": p.name, "levels": list(p.levels), "low": p.low, "high": p.high}
+                for p in self.parameters
+            ],
+            "batch_size": self.batch_size,
+        }
+
+    def study_hash(self) -> str:
+        """SHA-256 of the resolved study (what makes two studies 'the same')."""
+        text = json.dumps(self.resolved(), sort_keys=True, default=_json_default)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _json_default(o):
+    if isinstance(o, float) and math.isinf(o):
+        return "inf" if o > 0 else "-inf"
+    raise TypeError(type(o).__name__)
+
+
+def _err(src: str, key: str, msg: str) -> StudyError:
+    return StudyError(f"{src}: {key}: {msg}")
+
+
+def _num(src, key, v) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise _err(src, key, f"expected a finite number, got {v!r}")
+    return float(v)
+
+
+def read_flexion_file(path: Path, column: str, time_column: str | None, src: str):
+    """Flexion (and time) from a CSV or an OpenSim .mot/.sto file."""
+    import pandas as pd
+
+    if not path.is_file():
+        raise _err(src, "[flexion] file", f"file not found: {path}")
+    in_degrees = True
+    if path.suffix.lower() in (".mot", ".sto"):
+        lines = path.read_text().splitlines()
+        try:
+            end = next(
+                i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader"
+            )
+        except StopIteration:
+            raise _err(
+                src,
+                "[flexion] file",
+                f"{path}: no 'endheader' line (not an OpenSim .mot/.sto file)",
+            ) from None
+        for ln in lines[:end]:
+            if ln.strip().lower().startswith("indegrees"):
+                in_degrees = ln.split("=")[-1].strip().lower() in ("yes", "true", "1")
+        from io import StringIO
+
+        df = pd.read_csv(StringIO("\n".join(lines[end + 1 :])), sep=r"\s+")
+    else:
+        try:
+            df = pd.read_csv(path, comment="#")
+        except Exception as exc:
+            raise _err(src, "[flexion] file", f"{path}: cannot read ({exc})") from None
+    if column not in df.columns:
+        raise _err(
+            src,
+            "[flexion] column",
+            f"{column!r} is not a column of {path} (columns: {list(df.columns)[:12]})",
+        )
+    flex = pd.to_numeric(df[column], errors="coerce").to_numpy(dtype=float)
+    if not in_degrees:
+        flex = np.degrees(flex)
+    t = None
+    if time_column is not None:
+        if time_column not in df.columns:
+            raise _err(
+                src, "[flexion] time_column", f"{time_column!r} is not a column of {path}"
+            )
+        t = pd.to_numeric(df[time_column], errors="coerce").to_numpy(dtype=float)
+    if not np.all(np.isfinite(flex)):
+        raise _err(
+            src,
+            "[flexion] column",
+            f"{column!r} in {path} has missing or non-numeric values",
+        )
+    return flex, t
+
+
+def _flexion(d, src, base_dir: Path):
+    if not isinstance(d, dict):
+        raise _err(src, "[flexion]", "must be a table")
+    keys = {"range_deg", "values_deg", "file"} & set(d)
+    if len(keys) != 1:
+        raise _err(src, "[flexion]", "give exactly one of range_deg, values_deg or file")
+    allowed = {"range_deg", "values_deg", "file", "column", "time_column"}
+    bad = sorted(set(d) - allowed)
+    if bad:
+        raise _err(src, "[flexion]", f"unknown keys {bad}")
+    t = None
+    if "range_deg" in d:
+        r = d["range_deg"]
+        if not isinstance(r, list) or len(r) != 3:
+            raise _err(src, "[flexion] range_deg", "expected [start, stop, step]")
+        a, b, s = (_num(src, "[flexion] range_deg", v) for v in r)
+        if s == 0 or (b - a) / s < 0:
+            raise _err(
+                src, "[flexion] range_deg", f"step {s} does not go from {a} to {b}"
+            )
+        n = int(math.floor((b - a) / s + 1e-9)) + 1
+        flex = a + s * np.arange(n)
+        source = {"range_deg": [a, b, s]}
+    elif "values_deg" in d:
+        v = d["values_deg"]
+        if not isinstance(v, list) or not v:
+            raise _err(src, "[flexion] values_deg", "expected a non-empty list of angles")
+        flex = np.array([_num(src, "[flexion] values_deg", x) for x in v])
+        source = {"values_deg": [float(x) for x in flex]}
+    else:
+        path = Path(d["file"])
+        if not path.is_absolute() and not path.exists():
+            path = base_dir / path
+        column = d.get("column", "flexion_deg")
+        flex, t = read_flexion_file(path, column, d.get("time_column"), src)
+        source = {
+            "file": str(d["file"]),
+            "column": column,
+            "time_column": d.get("time_column"),
+        }
+    if flex.size == 0:
+        raise _err(src, "[flexion]", "no flexion angles")
+    if np.any(np.abs(flex) > 170):
+        raise _err(src, "[flexion]", "angles must be within -170..170 degrees")
+    return flex.astype(float), t, source
+
+
+def _model(d, src, base_dir: Path):
+    from condyle.model.io import load_model, model_from_geometry
+
+    if not isinstance(d, dict):
+        raise _err(src, "[model]", "must be a table")
+    allowed = {"file", "femur", "tibia", "menisci", "side", "set", "joint_consistent"}
+    bad = sorted(set(d) - allowed)
+    if bad:
+        raise _err(src, "[model]", f"unknown keys {bad}")
+
+    def path_of(key):
+        p = Path(d[key])
+        if not p.is_absolute() and not p.exists() and (base_dir / p).exists():
+            p = base_dir / p
+        return p
+
+    if "file" in d:
+        try:
+            model = load_model(path_of("file"))
+        except (FileNotFoundError, ValueError) as exc:
+            raise _err(src, "[model] file", str(exc)) from None
+        source = {"file": str(d["file"])}
+    elif "femur" in d and "tibia" in d:
+        from condyle.anatomy import AnatomyError, extract_knee
+
+        men = d.get("menisci")
+        if men is not None and (not isinstance(men, list) or len(men) != 2):
+            raise _err(src, "[model] menisci", "expected [medial, lateral] mesh paths")
+        try:
+            geo = extract_knee(
+                path_of("femur"),
+                path_of("tibia"),
+                menisci=None
+                if men is None
+                else tuple(
+                    base_dir / m if not Path(m).exists() else Path(m) for m in men
+                ),
+                side=d.get("side"),
+            )
+        except (FileNotFoundError, AnatomyError, ValueError) as exc:
+            raise _err(src, "[model]", f"mesh extraction failed: {exc}") from None
+        model = model_from_geometry(geo, joint_consistent=bool(d.get("joint_consistent")))
+        source = {
+            "femur": str(d["femur"]),
+            "tibia": str(d["tibia"]),
+            "menisci": men,
+            "side": d.get("side"),
+        }
+    else:
+        raise _err(src, "[model]", "give file = ... or femur = ... and tibia = ...")
+    overrides = d.get("set", {})
+    if not isinstance(overrides, dict):
+        raise _err(src, "[model.set]", "must be a table of dotted parameter names")
+    if overrides:
+        try:
+            model = model.with_params(**overrides)
+        except ValueError as exc:
+            raise _err(src, "[model.set]", str(exc)) from None
+        source["set"] = overrides
+    return model, source
+
+
+def _parameters(d, src, model: KneeModel, design: str):
+    if not isinstance(d, dict) or not d:
+        raise _err(src, "[parameters]", "give at least one parameter to vary")
+    flat = model.to_flat_dict()
+    out = []
+    for name, spec in d.items():
+        key = f"[parameters] {name!r}"
+        if (
+            name not in flat
+            or not isinstance(flat[name], int | float)
+            or isinstance(flat[name], bool)
+        ):
+            known = sorted(
+                k for k, v in flat.items() if isinstance(v, float) and "." in k
+            )
+            raise _err(src, key, f"not a numeric model parameter (e.g. {known[:6]} ...)")
+        base = float(flat[name])
+        if not isinstance(spec, dict):
+            raise _err(
+                src,
+                key,
+                "expected a table like {delta = 2.0, levels = 11}, "
+                "{levels = [...]} or {range = [lo, hi]}",
+            )
+        bad = sorted(set(spec) - {"levels", "delta", "range"})
+        if bad:
+            raise _err(src, key, f"unknown keys {bad}")
+        levels_v = spec.get("levels")
+        low = high = None
+        if "range" in spec:
+            r = spec["range"]
+            if not isinstance(r, list) or len(r) != 2:
+                raise _err(src, key, "range must be [low, high]")
+            low, high = (_num(src, key, v) for v in r)
+            if not low < high:
+                raise _err(src, key, f"range must have low < high, got {r}")
+        if "delta" in spec:
+            dlt = _num(src, key, spec["delta"])
+            if dlt <= 0:
+                raise _err(src, key, "delta must be > 0")
+            if low is not None:
+                raise _err(src, key, "give delta or range, not both")
+            low, high = base - dlt, base + dlt
+        if isinstance(levels_v, list):
+            if not levels_v:
+                raise _err(src, key, "levels is empty")
+            levels = tuple(_num(src, key, v) for v in levels_v)
+            if low is None:
+                low, high = min(levels), max(levels)
+        else:
+            if low is None:
+                raise _err(src, key, "needs levels = [...], delta or range")
+            n = 11 if levels_v is None else levels_v
+            if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+                raise _err(
+                    src, key, f"levels must be a list or an integer >= 2, got {n!r}"
+                )
+            levels = tuple(float(v) for v in np.linspace(low, high, n))
+        if design in ("lhs", "sobol", "morris", "sobol_indices") and not low < high:
+            raise _err(src, key, f"design {design!r} needs a range with low < high")
+        out.append(
+            ParameterSpec(name=name, levels=levels, low=float(low), high=float(high))
+        )
+    return tuple(out)
+
+
+def load_study(path: str | Path, *, output: str | Path | None = None) -> StudySpec:
+    """Read and validate a study file (``StudyError`` names the key and the problem)."""
+    p = Path(path)
+    src = str(p)
+    if not p.is_file():
+        raise StudyError(f"study file not found: {p}")
+    try:
+        d = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise StudyError(f"{src}: not valid TOML ({exc})") from None
+    return study_from_dict(d, src=src, base_dir=p.parent, output=output)
+
+
+def study_from_dict(
+    d: dict,
+    *,
+    src: str = "study",
+    base_dir: Path | None = None,
+    output: str | Path | None = None,
+) -> StudySpec:
+    """Validate a parsed study (see :func:`load_study`)."""
+    base_dir = base_dir or Path.cwd()
+    allowed = {
+        "name",
+        "seed",
+        "output",
+        "model",
+        "flexion",
+        "design",
+        "parameters",
+        "run",
+        "report",
+    }
+    bad = sorted(set(d) - allowed)
+    if bad:
+        raise StudyError(
+            f"{src}: unknown top-level keys {bad} (allowed: {sorted(allowed)})"
+        )
+    for req in ("model", "flexion", "design", "parameters"):
+        if req not in d:
+            raise StudyError(f"{src}: missing [{req}]")
+    name = d.get("name", Path(src).stem)
+    if not isinstance(name, str) or not name or any(c in name for c in "/\\"):
+        raise _err(src, "name", f"must be a plain non-empty string, got {name!r}")
+    seed = d.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise _err(src, "seed", f"must be a non-negative integer, got {seed!r}")
+    design_d = d["design"]
+    if not isinstance(design_d, dict) or "kind" not in design_d:
+        raise _err(src, "[design]", "needs kind = one of " + ", ".join(DESIGNS))
+    kind = design_d["kind"]
+    if kind not in DESIGNS:
+        raise _err(
+            src,
+            "[design] kind",
+            f"unknown design {kind!r} (choose from {', '.join(DESIGNS)})",
+        )
+    options = {k: v for k, v in design_d.items() if k != "kind"}
+    allowed_opts = {
+        "oat": set(),
+        "grid": set(),
+        "lhs": {"n"},
+        "sobol": {"n"},
+        "morris": {"n", "levels"},
+        "sobol_indices": {"n"},
+    }[kind]
+    bad = sorted(set(options) - allowed_opts)
+    if bad:
+        raise _err(src, "[design]", f"unknown options {bad} for kind {kind!r}")
+    if kind in ("lhs", "sobol", "morris", "sobol_indices"):
+        n = options.get("n")
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise _err(src, "[design] n", f"design {kind!r} needs n = a positive integer")
+    if kind == "morris":
+        lv = options.get("levels", 4)
+        if isinstance(lv, bool) or not isinstance(lv, int) or lv < 2 or lv % 2:
+            raise _err(
+                src, "[design] levels", "Morris levels must be an even integer >= 2"
+            )
+        options["levels"] = lv
+    model, msrc = _model(d["model"], src, base_dir)
+    flex, t, fsrc = _flexion(d["flexion"], src, base_dir)
+    params = _parameters(d["parameters"], src, model, kind)
+    run = d.get("run", {})
+    if not isinstance(run, dict) or sorted(set(run) - {"batch_size"}):
+        raise _err(src, "[run]", "only batch_size is allowed")
+    bs = run.get("batch_size")
+    if bs is not None and (isinstance(bs, bool) or not isinstance(bs, int) or bs < 1):
+        raise _err(src, "[run] batch_size", f"must be a positive integer, got {bs!r}")
+    report = d.get("report", {})
+    if not isinstance(report, dict):
+        raise _err(src, "[report]", "must be a table")
+    out = output if output is not None else d.get("output")
+    return StudySpec(
+        name=name,
+        seed=int(seed),
+        base_model=model,
+        model_source=msrc,
+        flexion_deg=flex,
+        time_s=t,
+        flexion_source=fsrc,
+        design=kind,
+        design_options=options,
+        parameters=params,
+        batch_size=bs,
+        output=Path(out) if out else None,
+        report=report,
+        source_file=src,
+    )
