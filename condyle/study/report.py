@@ -215,7 +215,7 @@ def plot_oat(df, names, output: str, *, fig=None, ncols: int = 5):
     import matplotlib.pyplot as plt
 
     n = len(names)
-    nrows = int(math.ceil(n / ncols))
+    nrows = math.ceil(n / ncols)
     ncols = min(ncols, n)
     if fig is None:
         fig = plt.figure(figsize=(3.3 * ncols, 2.8 * nrows + 0.6), layout="constrained")

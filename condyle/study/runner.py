@@ -284,7 +284,7 @@ def _prepare_folder(spec: StudySpec, out: Path, design: Design, batch_size: int)
         "n_cases": design.n_cases,
         "n_frames": len(spec.flexion_deg),
         "batch_size": batch_size,
-        "n_batches": int(math.ceil(design.n_cases / batch_size)),
+        "n_batches": math.ceil(design.n_cases / batch_size),
         "parameters": list(design.names),
         "design": spec.design,
         "versions": _versions(),

@@ -203,7 +203,7 @@ def _flexion(d, src, base_dir: Path):
             raise _err(
                 src, "[flexion] range_deg", f"step {s} does not go from {a} to {b}"
             )
-        n = int(math.floor((b - a) / s + 1e-9)) + 1
+        n = math.floor((b - a) / s + 1e-9) + 1
         flex = a + s * np.arange(n)
         source = {"range_deg": [a, b, s]}
     elif "values_deg" in d:
