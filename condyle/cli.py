@@ -268,6 +268,100 @@ def _cmd_study_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+# ----------------------------------------------------------------------------- run
+def _cmd_run(args: argparse.Namespace) -> int:
+    from condyle.pipeline import PaperStudyError, run_paper_study
+    from condyle.study import StudyError
+
+    try:
+        res = run_paper_study(args.study, output=args.out, progress=not args.quiet)
+    except (PaperStudyError, StudyError, FileNotFoundError) as exc:
+        raise CliError(str(exc)) from None
+    st = res["summary"]["stance"]
+    print(f"stance: rotation excursion model {st['ir_excursion_model_deg']:.2f} deg vs in "
+          f"vivo {st['ir_excursion_invivo_deg']:.2f} deg; adduction {st['add_excursion_model_deg']:.2f}"
+          f" vs {st['add_excursion_invivo_deg']:.2f} deg")
+    print(f"report: {res['report']}")
+    return 0
+
+
+# ----------------------------------------------------------------------- calibrate
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from condyle.calibration import calibrate
+    from condyle.model import load_model
+    from condyle.pipeline import PaperStudyError, load_gait
+
+    try:
+        model = load_model(args.model)
+    except (FileNotFoundError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    if args.target == "gray2019":
+        from condyle._paths import find_shipped
+
+        try:
+            gait = load_gait(find_shipped("studies/data/gray2019_biplane_tibiofemoral_gait_mean_sd.csv"))
+        except (FileNotFoundError, PaperStudyError) as exc:
+            raise CliError(str(exc)) from None
+        flex = gait["flexion_deg"].to_numpy()
+        target = {"internal_rotation_deg": gait["internal_rotation_deg"].to_numpy(),
+                  "adduction_deg": gait["adduction_deg"].to_numpy()}
+    else:
+        p = Path(args.target)
+        if not p.is_file():
+            raise CliError(f"target file not found: {p}")
+        try:
+            t = pd.read_csv(p, comment="#")
+            flex = t["flexion_deg"].to_numpy(float)
+            target = {c: t[c].to_numpy(float) for c in ("internal_rotation_deg",
+                                                       "adduction_deg") if c in t.columns}
+        except (KeyError, ValueError) as exc:
+            raise CliError(f"{p}: needs columns flexion_deg, internal_rotation_deg "
+                           f"[, adduction_deg] ({exc})") from None
+    bounds = {}
+    for item in args.parameters:
+        try:
+            name, rng = item.split("=")
+            lo, hi = (float(v) for v in rng.split(":"))
+        except ValueError:
+            raise CliError(f"--parameters {item!r}: expected name=low:high") from None
+        bounds[name] = (lo, hi)
+    outputs = ("internal_rotation_deg", "adduction_deg") if args.adduction else (
+        "internal_rotation_deg",)
+    try:
+        res = calibrate(model, flex, target, bounds, outputs=outputs)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    print(res.table().to_string(index=False))
+    print(f"rms {res.rms_initial_deg:.3f} -> {res.rms_deg:.3f} deg ({res.message})")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    res.table().to_csv(out / "calibration.csv", index=False)
+    from condyle.model import save_model
+
+    save_model(res.fitted_model, out / "calibrated_model.toml")
+    from condyle.plots import paper_style, use_agg_if_headless
+
+    use_agg_if_headless()
+    import matplotlib.pyplot as plt
+
+    with paper_style():
+        fig, axes = plt.subplots(1, len(outputs), figsize=(5.5 * len(outputs), 4.2),
+                                 layout="constrained", squeeze=False)
+        for ax, o in zip(axes[0], outputs, strict=True):
+            ax.plot(flex, res.target[o] - res.target[o].mean(), "k-", label="target")
+            for lab, c in (("before", res.model_initial[o]), ("after", res.model_fitted[o])):
+                ax.plot(flex, c - np.nanmean(c), "-", label=lab)
+            ax.set_xlabel("knee flexion (deg)")
+            ax.set_ylabel(f"{o} minus mean")
+            ax.legend()
+        fig.savefig(out / "calibration.png")
+        plt.close(fig)
+    print(f"wrote {out}")
+    return 0
+
+
 # ---------------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     from condyle.demo import run_demo
@@ -386,6 +480,23 @@ def build_parser() -> argparse.ArgumentParser:
         help="flexion (deg) of the meniscus diagram (default 11.459)",
     )
     p.set_defaults(func=_cmd_study_plot)
+
+    p = sub.add_parser("run", help="the paper's study end to end (writes report.md)")
+    p.add_argument("study", help="paper study file, e.g. studies/paper.toml")
+    p.add_argument("--out", default=None, help="results folder (default results/<name>)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("calibrate", help="fit condyle parameters to a rotation curve")
+    p.add_argument("model", help="model file (.toml/.json)")
+    p.add_argument("--target", default="gray2019",
+                   help="'gray2019' (in-vivo mean) or a CSV with flexion_deg, "
+                   "internal_rotation_deg[, adduction_deg]")
+    p.add_argument("--parameters", nargs="+", required=True, metavar="NAME=LO:HI",
+                   help="parameters and bounds, e.g. lateral.xc_mm=0:4")
+    p.add_argument("--adduction", action="store_true", help="fit adduction too")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=_cmd_calibrate)
 
     p = sub.add_parser("demo", help="fit the condyle profiles of a shipped femur mesh")
     p.add_argument("--out", default="results/demo", help="output folder")

@@ -1,0 +1,237 @@
+"""Calibrating condyle parameters to measured kinematics, and propagating fit uncertainty.
+
+Calibration
+    :func:`calibrate` fits chosen model parameters (bounded) so that the model's internal
+    rotation (and optionally adduction) against flexion matches a target curve: bounded
+    least squares (``scipy.optimize.least_squares``, trust-region reflective) with a
+    forward-difference Jacobian whose columns are solved together by the batch solver.
+    Zero offsets of the angles depend on the frames of model and measurement, so each
+    fitted curve carries a free constant offset (eliminated analytically: residuals are
+    de-meaned), i.e. the fit matches the *pattern* of the curve, not its zero. The
+    parameters' covariance is ``s^2 (J^T J)^-1`` at the solution with ``s^2`` the residual
+    variance (``n - p - n_offsets`` degrees of freedom); it assumes independent residuals
+    of equal variance, which a smooth curve does not have, so read it as a lower bound.
+
+Uncertainty propagation
+    :func:`propagate_fit_uncertainty` samples the condyles' ellipse parameters from the
+    covariance of their profile fits (multivariate normal per condyle, seeded), solves
+    every sample with the batch solver and returns percentile bands of the kinematics:
+    what the geometry, as measured, can and cannot determine.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from condyle.model.model import KneeModel
+from condyle.solver.solve import solve_batch
+
+__all__ = ["CalibrationResult", "calibrate", "propagate_fit_uncertainty"]
+
+OUTPUTS = ("internal_rotation_deg", "adduction_deg")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CalibrationResult:
+    """Outcome of :func:`calibrate`."""
+
+    names: tuple[str, ...]
+    initial: np.ndarray
+    fitted: np.ndarray
+    stderr: np.ndarray
+    cov: np.ndarray
+    rms_initial_deg: float
+    rms_deg: float
+    success: bool
+    message: str
+    n_evaluations: int
+    flexion_deg: np.ndarray
+    target: dict
+    model_initial: dict
+    model_fitted: dict
+    fitted_model: KneeModel
+
+    def table(self):
+        """Parameters: initial, fitted, standard error."""
+        import pandas as pd
+
+        return pd.DataFrame({"parameter": self.names, "initial": self.initial,
+                             "fitted": self.fitted, "stderr": self.stderr})
+
+
+def _curves(models, flex, outputs):
+    batch = solve_batch(models, flex)
+    out = []
+    for i in range(len(models)):
+        k = batch[i]
+        out.append({o: getattr(k, o) for o in outputs})
+    return out
+
+
+def _residuals(curves, target, outputs, weights):
+    res = []
+    for o in outputs:
+        r = curves[o] - target[o]
+        if not np.all(np.isfinite(r)):
+            return None
+        res.append(weights[o] * (r - r.mean()))
+    return np.concatenate(res)
+
+
+def calibrate(model: KneeModel, flexion_deg, target: dict, parameters: dict, *,
+              outputs: tuple[str, ...] = ("internal_rotation_deg",),
+              max_evaluations: int = 60, step: dict | None = None) -> CalibrationResult:
+    """Fit ``parameters`` so the model's curves match ``target`` (see the module doc).
+
+    Parameters
+    ----------
+    model : KneeModel
+        Starting model.
+    flexion_deg : (n,) array
+        The flexion path of the target.
+    target : {"internal_rotation_deg": (n,), "adduction_deg": (n,)}
+        Target curves (degrees) for the chosen ``outputs``.
+    parameters : {dotted name: (low, high)}
+        Parameters to fit and their bounds.
+    outputs : tuple
+        Which curves to match (internal rotation, and optionally adduction).
+    step : {dotted name: float}, optional
+        Finite-difference steps (default 0.05 mm / 0.2 deg).
+
+    Raises
+    ------
+    ValueError
+        Unknown parameters, bounds not containing the start, target of the wrong length,
+        or a starting model that does not solve along the path.
+    """
+    from scipy.optimize import least_squares
+
+    flex = np.asarray(flexion_deg, dtype=float)
+    names = tuple(parameters)
+    flat = model.to_flat_dict()
+    for n in names:
+        if n not in flat:
+            raise ValueError(f"calibrate: unknown model parameter {n!r}")
+    for o in outputs:
+        if o not in OUTPUTS:
+            raise ValueError(f"calibrate: outputs must be among {OUTPUTS}, got {o!r}")
+        if o not in target or len(np.asarray(target[o])) != len(flex):
+            raise ValueError(f"calibrate: target[{o!r}] must have one value per flexion "
+                             f"angle ({len(flex)})")
+    tgt = {o: np.asarray(target[o], dtype=float) for o in outputs}
+    x0 = np.array([float(flat[n]) for n in names])
+    lo = np.array([float(parameters[n][0]) for n in names])
+    hi = np.array([float(parameters[n][1]) for n in names])
+    if np.any(lo >= hi) or np.any(x0 < lo) or np.any(x0 > hi):
+        raise ValueError("calibrate: every bound must be (low, high) with low < start < high")
+    steps = np.array([(step or {}).get(n, 0.2 if n.endswith("_deg") else 0.05) for n in names])
+    weights = {o: 1.0 for o in outputs}
+    n_eval = [0]
+    cache: dict[tuple, np.ndarray | None] = {}
+
+    def model_at(x):
+        return model.with_params(**{n: float(v) for n, v in zip(names, x, strict=True)})
+
+    def resid_many(xs):
+        models = [model_at(x) for x in xs]
+        curves = _curves(models, flex, outputs)
+        n_eval[0] += len(xs)
+        return [_residuals(c, tgt, outputs, weights) for c in curves]
+
+    def fun(x):
+        key = tuple(np.round(x, 12))
+        if key not in cache:
+            r = resid_many([x])[0]
+            cache[key] = r
+        r = cache[key]
+        if r is None:
+            return np.full(len(flex) * len(outputs), 1e3)  # a failed solve: steer away
+        return r
+
+    def jac(x):
+        xs = []
+        for j in range(len(x)):
+            xp = x.copy()
+            h = steps[j] if x[j] + steps[j] <= hi[j] else -steps[j]
+            xp[j] += h
+            xs.append(xp)
+        rs = resid_many([x, *xs])
+        r0 = rs[0]
+        jm = np.zeros((len(flex) * len(outputs), len(x)))
+        if r0 is None:
+            return jm
+        for j, rj in enumerate(rs[1:]):
+            h = xs[j][j] - x[j]
+            jm[:, j] = 0.0 if rj is None else (rj - r0) / h
+        return jm
+
+    r_init = fun(x0)
+    if np.all(r_init == 1e3):
+        raise ValueError("calibrate: the starting model does not solve along the flexion path")
+    sol = least_squares(fun, x0, jac=jac, bounds=(lo, hi), x_scale=steps * 20,
+                        max_nfev=max_evaluations, method="trf")
+    r = fun(sol.x)
+    jm = jac(sol.x)
+    dof = max(1, r.size - len(names) - len(outputs))
+    s2 = float(r @ r) / dof
+    try:
+        cov = s2 * np.linalg.inv(jm.T @ jm)
+    except np.linalg.LinAlgError:
+        cov = np.full((len(names), len(names)), np.inf)
+    se = np.sqrt(np.clip(np.diag(cov), 0, np.inf))
+    fitted_model = model_at(sol.x)
+    curves0 = _curves([model], flex, OUTPUTS)[0]
+    curves1 = _curves([fitted_model], flex, OUTPUTS)[0]
+    return CalibrationResult(
+        names=names, initial=x0, fitted=sol.x, stderr=se, cov=cov,
+        rms_initial_deg=float(np.sqrt(np.mean(r_init**2))), rms_deg=float(np.sqrt(np.mean(r**2))),
+        success=bool(sol.success), message=str(sol.message), n_evaluations=n_eval[0],
+        flexion_deg=flex, target=tgt, model_initial=curves0, model_fitted=curves1,
+        fitted_model=fitted_model,
+    )
+
+
+def propagate_fit_uncertainty(model: KneeModel, geometry, flexion_deg, *, n_samples=200,
+                              seed=0, percentiles=(2.5, 50.0, 97.5), scale=1.0) -> dict:
+    """Bands of the kinematics from the condyle fits' covariances (module docstring).
+
+    ``geometry`` is the KneeGeometry the model came from (its per-condyle ``cov`` of
+    ``(xc, yc, a, b, theta)``); ``scale`` multiplies the standard deviations (1 = as
+    fitted). Returns ``{"flexion_deg", "n_samples", "n_solved", <output>: (3, n)
+    percentiles}``.
+    """
+    rng = np.random.default_rng(seed)
+    flex = np.asarray(flexion_deg, dtype=float)
+    draws = {}
+    for side in ("medial", "lateral"):
+        c = geometry.condyles[side]
+        mean = np.array([c.xc_mm, c.yc_mm, c.a_mm, c.b_mm, math.radians(c.theta_deg)])
+        cov = np.asarray(c.cov, dtype=float) * scale**2
+        cov = 0.5 * (cov + cov.T)
+        w, v = np.linalg.eigh(cov)
+        w = np.clip(w, 0, None)
+        z = rng.standard_normal((n_samples, 5))
+        draws[side] = mean + (z * np.sqrt(w)) @ v.T
+    models = []
+    for i in range(n_samples):
+        kw = {}
+        for side in ("medial", "lateral"):
+            xc, yc, a, b, th = draws[side][i]
+            kw.update({f"{side}.xc_mm": xc, f"{side}.yc_mm": yc, f"{side}.a_mm": a,
+                       f"{side}.b_mm": b, f"{side}.theta_deg": math.degrees(th)})
+        try:
+            models.append(model.with_params(**kw))
+        except ValueError:
+            continue
+    batch = solve_batch(models, flex)
+    out = {"flexion_deg": flex, "n_samples": n_samples, "n_solved": 0}
+    curves = {o: np.array([getattr(batch[i], o) for i in range(len(models))])
+              for o in OUTPUTS}
+    ok = np.all(np.isfinite(curves[OUTPUTS[0]]), axis=1)
+    out["n_solved"] = int(ok.sum())
+    for o in OUTPUTS:
+        out[o] = np.percentile(curves[o][ok], percentiles, axis=0) if ok.any() else None
+    return out
