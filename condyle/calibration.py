@@ -4,7 +4,7 @@ Calibration
     :func:`calibrate` fits chosen model parameters (bounded) so that the model's internal
     rotation (and optionally adduction) against flexion matches a target curve: bounded
     least squares (``scipy.optimize.least_squares``, trust-region reflective) with a
-    forward-difference Jacobian whose columns are solved together by the batch solver.
+    central-difference Jacobian whose columns are solved together by the batch solver.
     Zero offsets of the angles depend on the frames of model and measurement, so each
     fitted curve carries a free constant offset (eliminated analytically: residuals are
     de-meaned), i.e. the fit matches the *pattern* of the curve, not its zero. The
@@ -43,6 +43,9 @@ class CalibrationResult:
     fitted: np.ndarray
     stderr: np.ndarray
     cov: np.ndarray
+    at_bound: tuple[bool, ...]
+    identifiable: bool
+    notes: tuple[str, ...]
     rms_initial_deg: float
     rms_deg: float
     success: bool
@@ -58,8 +61,15 @@ class CalibrationResult:
         """Parameters: initial, fitted, standard error."""
         import pandas as pd
 
-        return pd.DataFrame({"parameter": self.names, "initial": self.initial,
-                             "fitted": self.fitted, "stderr": self.stderr})
+        return pd.DataFrame(
+            {
+                "parameter": self.names,
+                "initial": self.initial,
+                "fitted": self.fitted,
+                "stderr": self.stderr,
+                "at_bound": self.at_bound,
+            }
+        )
 
 
 def _curves(models, flex, outputs):
@@ -81,9 +91,61 @@ def _residuals(curves, target, outputs, weights):
     return np.concatenate(res)
 
 
-def calibrate(model: KneeModel, flexion_deg, target: dict, parameters: dict, *,
-              outputs: tuple[str, ...] = ("internal_rotation_deg",),
-              max_evaluations: int = 60, step: dict | None = None) -> CalibrationResult:
+def _covariance(jm, r, names, at_bound, n_offsets):
+    """Covariance of the parameters that ended inside their bounds.
+
+    A parameter at a bound has no standard error (the data push it past the bound: NaN).
+    Among the free ones, directions that the curves cannot see (a relative singular value
+    below 1e-6, e.g. moving both condyle centres together, which only translates the
+    femur) make the fit not identifiable: the parameters in such a direction get an
+    infinite standard error and a note naming the combination.
+    """
+    p = len(names)
+    cov = np.full((p, p), np.nan)
+    se = np.full(p, np.nan)
+    notes = [
+        f"{names[j]} ended at a bound: no standard error" for j in range(p) if at_bound[j]
+    ]
+    free = np.flatnonzero(~np.asarray(at_bound))
+    if free.size == 0:
+        return cov, se, notes
+    dof = max(1, r.size - free.size - n_offsets)
+    s2 = float(r @ r) / dof
+    jf = jm[:, free]
+    scale = np.linalg.norm(jf, axis=0)
+    scale[scale == 0] = 1.0
+    _u, sv, vt = np.linalg.svd(jf / scale, full_matrices=False)
+    tol = 1e-6 * max(sv.max(initial=0.0), 1e-300)
+    bad = sv <= tol
+    good = ~bad
+    inv = (vt[good].T / sv[good] ** 2) @ vt[good]
+    cf = s2 * inv / np.outer(scale, scale)
+    for k in np.flatnonzero(bad):
+        v = vt[k]
+        involved = [names[free[j]] for j in np.flatnonzero(np.abs(v) > 1e-3)]
+        combo = " + ".join(
+            f"{v[j]:+.2f}*{names[free[j]]}" for j in np.flatnonzero(np.abs(v) > 1e-3)
+        )
+        notes.append(
+            f"not identifiable: the curves do not change along {combo} "
+            f"(fix one of {', '.join(involved)})"
+        )
+        cf[np.ix_(np.abs(v) > 1e-3, np.abs(v) > 1e-3)] = np.inf
+    cov[np.ix_(free, free)] = cf
+    se[free] = np.sqrt(np.clip(np.diag(cf), 0, np.inf))
+    return cov, se, notes
+
+
+def calibrate(
+    model: KneeModel,
+    flexion_deg,
+    target: dict,
+    parameters: dict,
+    *,
+    outputs: tuple[str, ...] = ("internal_rotation_deg",),
+    max_evaluations: int = 60,
+    step: dict | None = None,
+) -> CalibrationResult:
     """Fit ``parameters`` so the model's curves match ``target`` (see the module doc).
 
     Parameters
@@ -119,15 +181,21 @@ def calibrate(model: KneeModel, flexion_deg, target: dict, parameters: dict, *,
         if o not in OUTPUTS:
             raise ValueError(f"calibrate: outputs must be among {OUTPUTS}, got {o!r}")
         if o not in target or len(np.asarray(target[o])) != len(flex):
-            raise ValueError(f"calibrate: target[{o!r}] must have one value per flexion "
-                             f"angle ({len(flex)})")
+            raise ValueError(
+                f"calibrate: target[{o!r}] must have one value per flexion "
+                f"angle ({len(flex)})"
+            )
     tgt = {o: np.asarray(target[o], dtype=float) for o in outputs}
     x0 = np.array([float(flat[n]) for n in names])
     lo = np.array([float(parameters[n][0]) for n in names])
     hi = np.array([float(parameters[n][1]) for n in names])
     if np.any(lo >= hi) or np.any(x0 < lo) or np.any(x0 > hi):
-        raise ValueError("calibrate: every bound must be (low, high) with low < start < high")
-    steps = np.array([(step or {}).get(n, 0.2 if n.endswith("_deg") else 0.05) for n in names])
+        raise ValueError(
+            "calibrate: every bound must be (low, high) with low < start < high"
+        )
+    steps = np.array(
+        [(step or {}).get(n, 0.2 if n.endswith("_deg") else 0.05) for n in names]
+    )
     weights = {o: 1.0 for o in outputs}
     n_eval = [0]
     cache: dict[tuple, np.ndarray | None] = {}
@@ -152,50 +220,97 @@ def calibrate(model: KneeModel, flexion_deg, target: dict, parameters: dict, *,
         return r
 
     def jac(x):
-        xs = []
+        # central differences (one-sided next to a bound): forward differences are
+        # biased by the curvature, which would hide exact degeneracies such as moving
+        # both condyle centres together
+        pts, plan = [x], []
         for j in range(len(x)):
-            xp = x.copy()
-            h = steps[j] if x[j] + steps[j] <= hi[j] else -steps[j]
-            xp[j] += h
-            xs.append(xp)
-        rs = resid_many([x, *xs])
-        r0 = rs[0]
+            hp = steps[j] if x[j] + steps[j] <= hi[j] else 0.0
+            hm = steps[j] if x[j] - steps[j] >= lo[j] else 0.0
+            if hp == 0.0 and hm == 0.0:
+                hp = hm = 0.5 * min(hi[j] - x[j], x[j] - lo[j])
+            ip = im = 0
+            if hp > 0:
+                xp = x.copy()
+                xp[j] += hp
+                pts.append(xp)
+                ip = len(pts) - 1
+            if hm > 0:
+                xm = x.copy()
+                xm[j] -= hm
+                pts.append(xm)
+                im = len(pts) - 1
+            plan.append((ip, hp, im, hm))
+        rs = resid_many(pts)
         jm = np.zeros((len(flex) * len(outputs), len(x)))
-        if r0 is None:
+        if rs[0] is None:
             return jm
-        for j, rj in enumerate(rs[1:]):
-            h = xs[j][j] - x[j]
-            jm[:, j] = 0.0 if rj is None else (rj - r0) / h
+        for j, (ip, hp, im, hm) in enumerate(plan):
+            rp = rs[ip] if ip else rs[0]
+            rm = rs[im] if im else rs[0]
+            if rp is None or rm is None:
+                continue
+            jm[:, j] = (rp - rm) / ((hp if ip else 0.0) + (hm if im else 0.0))
         return jm
 
     r_init = fun(x0)
     if np.all(r_init == 1e3):
-        raise ValueError("calibrate: the starting model does not solve along the flexion path")
-    sol = least_squares(fun, x0, jac=jac, bounds=(lo, hi), x_scale=steps * 20,
-                        max_nfev=max_evaluations, method="trf")
+        raise ValueError(
+            "calibrate: the starting model does not solve along the flexion path"
+        )
+    sol = least_squares(
+        fun,
+        x0,
+        jac=jac,
+        bounds=(lo, hi),
+        x_scale=steps * 20,
+        max_nfev=max_evaluations,
+        method="trf",
+    )
     r = fun(sol.x)
     jm = jac(sol.x)
-    dof = max(1, r.size - len(names) - len(outputs))
-    s2 = float(r @ r) / dof
-    try:
-        cov = s2 * np.linalg.inv(jm.T @ jm)
-    except np.linalg.LinAlgError:
-        cov = np.full((len(names), len(names)), np.inf)
-    se = np.sqrt(np.clip(np.diag(cov), 0, np.inf))
+    at_bound = (
+        (sol.active_mask != 0)
+        | (sol.x <= lo + 1e-9 * (hi - lo))
+        | (sol.x >= hi - 1e-9 * (hi - lo))
+    )
+    cov, se, notes = _covariance(jm, r, names, at_bound, len(outputs))
+    identifiable = not any("not identifiable" in n for n in notes)
     fitted_model = model_at(sol.x)
     curves0 = _curves([model], flex, OUTPUTS)[0]
     curves1 = _curves([fitted_model], flex, OUTPUTS)[0]
     return CalibrationResult(
-        names=names, initial=x0, fitted=sol.x, stderr=se, cov=cov,
-        rms_initial_deg=float(np.sqrt(np.mean(r_init**2))), rms_deg=float(np.sqrt(np.mean(r**2))),
-        success=bool(sol.success), message=str(sol.message), n_evaluations=n_eval[0],
-        flexion_deg=flex, target=tgt, model_initial=curves0, model_fitted=curves1,
+        names=names,
+        initial=x0,
+        fitted=sol.x,
+        stderr=se,
+        cov=cov,
+        at_bound=tuple(bool(v) for v in at_bound),
+        identifiable=identifiable,
+        notes=tuple(notes),
+        rms_initial_deg=float(np.sqrt(np.mean(r_init**2))),
+        rms_deg=float(np.sqrt(np.mean(r**2))),
+        success=bool(sol.success),
+        message=str(sol.message),
+        n_evaluations=n_eval[0],
+        flexion_deg=flex,
+        target=tgt,
+        model_initial=curves0,
+        model_fitted=curves1,
         fitted_model=fitted_model,
     )
 
 
-def propagate_fit_uncertainty(model: KneeModel, geometry, flexion_deg, *, n_samples=200,
-                              seed=0, percentiles=(2.5, 50.0, 97.5), scale=1.0) -> dict:
+def propagate_fit_uncertainty(
+    model: KneeModel,
+    geometry,
+    flexion_deg,
+    *,
+    n_samples=200,
+    seed=0,
+    percentiles=(2.5, 50.0, 97.5),
+    scale=1.0,
+) -> dict:
     """Bands of the kinematics from the condyle fits' covariances (module docstring).
 
     ``geometry`` is the KneeGeometry the model came from (its per-condyle ``cov`` of
@@ -220,16 +335,24 @@ def propagate_fit_uncertainty(model: KneeModel, geometry, flexion_deg, *, n_samp
         kw = {}
         for side in ("medial", "lateral"):
             xc, yc, a, b, th = draws[side][i]
-            kw.update({f"{side}.xc_mm": xc, f"{side}.yc_mm": yc, f"{side}.a_mm": a,
-                       f"{side}.b_mm": b, f"{side}.theta_deg": math.degrees(th)})
+            kw.update(
+                {
+                    f"{side}.xc_mm": xc,
+                    f"{side}.yc_mm": yc,
+                    f"{side}.a_mm": a,
+                    f"{side}.b_mm": b,
+                    f"{side}.theta_deg": math.degrees(th),
+                }
+            )
         try:
             models.append(model.with_params(**kw))
         except ValueError:
             continue
     batch = solve_batch(models, flex)
     out = {"flexion_deg": flex, "n_samples": n_samples, "n_solved": 0}
-    curves = {o: np.array([getattr(batch[i], o) for i in range(len(models))])
-              for o in OUTPUTS}
+    curves = {
+        o: np.array([getattr(batch[i], o) for i in range(len(models))]) for o in OUTPUTS
+    }
     ok = np.all(np.isfinite(curves[OUTPUTS[0]]), axis=1)
     out["n_solved"] = int(ok.sum())
     for o in OUTPUTS:

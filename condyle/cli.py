@@ -278,9 +278,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except (PaperStudyError, StudyError, FileNotFoundError) as exc:
         raise CliError(str(exc)) from None
     st = res["summary"]["stance"]
-    print(f"stance: rotation excursion model {st['ir_excursion_model_deg']:.2f} deg vs in "
-          f"vivo {st['ir_excursion_invivo_deg']:.2f} deg; adduction {st['add_excursion_model_deg']:.2f}"
-          f" vs {st['add_excursion_invivo_deg']:.2f} deg")
+    print(
+        f"stance: rotation excursion model {st['ir_excursion_model_deg']:.2f} deg vs in "
+        f"vivo {st['ir_excursion_invivo_deg']:.2f} deg; adduction {st['add_excursion_model_deg']:.2f}"
+        f" vs {st['add_excursion_invivo_deg']:.2f} deg"
+    )
     print(f"report: {res['report']}")
     return 0
 
@@ -301,12 +303,18 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         from condyle._paths import find_shipped
 
         try:
-            gait = load_gait(find_shipped("studies/data/gray2019_biplane_tibiofemoral_gait_mean_sd.csv"))
+            gait = load_gait(
+                find_shipped(
+                    "studies/data/gray2019_biplane_tibiofemoral_gait_mean_sd.csv"
+                )
+            )
         except (FileNotFoundError, PaperStudyError) as exc:
             raise CliError(str(exc)) from None
         flex = gait["flexion_deg"].to_numpy()
-        target = {"internal_rotation_deg": gait["internal_rotation_deg"].to_numpy(),
-                  "adduction_deg": gait["adduction_deg"].to_numpy()}
+        target = {
+            "internal_rotation_deg": gait["internal_rotation_deg"].to_numpy(),
+            "adduction_deg": gait["adduction_deg"].to_numpy(),
+        }
     else:
         p = Path(args.target)
         if not p.is_file():
@@ -314,11 +322,16 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         try:
             t = pd.read_csv(p, comment="#")
             flex = t["flexion_deg"].to_numpy(float)
-            target = {c: t[c].to_numpy(float) for c in ("internal_rotation_deg",
-                                                       "adduction_deg") if c in t.columns}
+            target = {
+                c: t[c].to_numpy(float)
+                for c in ("internal_rotation_deg", "adduction_deg")
+                if c in t.columns
+            }
         except (KeyError, ValueError) as exc:
-            raise CliError(f"{p}: needs columns flexion_deg, internal_rotation_deg "
-                           f"[, adduction_deg] ({exc})") from None
+            raise CliError(
+                f"{p}: needs columns flexion_deg, internal_rotation_deg "
+                f"[, adduction_deg] ({exc})"
+            ) from None
     bounds = {}
     for item in args.parameters:
         try:
@@ -327,8 +340,11 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         except ValueError:
             raise CliError(f"--parameters {item!r}: expected name=low:high") from None
         bounds[name] = (lo, hi)
-    outputs = ("internal_rotation_deg", "adduction_deg") if args.adduction else (
-        "internal_rotation_deg",)
+    outputs = (
+        ("internal_rotation_deg", "adduction_deg")
+        if args.adduction
+        else ("internal_rotation_deg",)
+    )
     try:
         res = calibrate(model, flex, target, bounds, outputs=outputs)
     except ValueError as exc:
@@ -347,11 +363,19 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     import matplotlib.pyplot as plt
 
     with paper_style():
-        fig, axes = plt.subplots(1, len(outputs), figsize=(5.5 * len(outputs), 4.2),
-                                 layout="constrained", squeeze=False)
+        fig, axes = plt.subplots(
+            1,
+            len(outputs),
+            figsize=(5.5 * len(outputs), 4.2),
+            layout="constrained",
+            squeeze=False,
+        )
         for ax, o in zip(axes[0], outputs, strict=True):
             ax.plot(flex, res.target[o] - res.target[o].mean(), "k-", label="target")
-            for lab, c in (("before", res.model_initial[o]), ("after", res.model_fitted[o])):
+            for lab, c in (
+                ("before", res.model_initial[o]),
+                ("after", res.model_fitted[o]),
+            ):
                 ax.plot(flex, c - np.nanmean(c), "-", label=lab)
             ax.set_xlabel("knee flexion (deg)")
             ax.set_ylabel(f"{o} minus mean")
@@ -489,11 +513,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("calibrate", help="fit condyle parameters to a rotation curve")
     p.add_argument("model", help="model file (.toml/.json)")
-    p.add_argument("--target", default="gray2019",
-                   help="'gray2019' (in-vivo mean) or a CSV with flexion_deg, "
-                   "internal_rotation_deg[, adduction_deg]")
-    p.add_argument("--parameters", nargs="+", required=True, metavar="NAME=LO:HI",
-                   help="parameters and bounds, e.g. lateral.xc_mm=0:4")
+    p.add_argument(
+        "--target",
+        default="gray2019",
+        help="'gray2019' (in-vivo mean) or a CSV with flexion_deg, "
+        "internal_rotation_deg[, adduction_deg]",
+    )
+    p.add_argument(
+        "--parameters",
+        nargs="+",
+        required=True,
+        metavar="NAME=LO:HI",
+        help="parameters and bounds, e.g. lateral.xc_mm=0:4",
+    )
     p.add_argument("--adduction", action="store_true", help="fit adduction too")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_cmd_calibrate)

@@ -1,0 +1,154 @@
+"""Calibration recovers known parameters; fit uncertainty propagates into bands."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from condyle.calibration import calibrate, propagate_fit_uncertainty
+from condyle.model import load_model
+from condyle.solver import solve
+
+ROOT = Path(__file__).resolve().parents[2]
+FLEX = np.linspace(0.0, 50.0, 26)
+
+
+@pytest.fixture(scope="module")
+def knee_a():
+    return load_model(ROOT / "studies" / "models" / "knee_a.toml")
+
+
+def _target(model, noise_deg, seed, offset_deg=3.0):
+    k = solve(model, FLEX)
+    assert k.converged.all()
+    rng = np.random.default_rng(seed)
+    return {
+        "internal_rotation_deg": k.internal_rotation_deg
+        + offset_deg
+        + noise_deg * rng.standard_normal(len(FLEX)),
+        "adduction_deg": k.adduction_deg
+        - 1.0
+        + noise_deg * rng.standard_normal(len(FLEX)),
+    }
+
+
+def test_recovers_known_parameters_within_reported_uncertainty(knee_a):
+    flat = knee_a.to_flat_dict()
+    truth = {
+        "lateral.xc_mm": flat["lateral.xc_mm"] + 1.2,
+        "lateral.a_mm": flat["lateral.a_mm"] - 0.8,
+    }
+    target = _target(knee_a.with_params(**truth), noise_deg=0.05, seed=3)
+    bounds = {n: (flat[n] - 3.0, flat[n] + 3.0) for n in truth}
+    res = calibrate(
+        knee_a, FLEX, target, bounds, outputs=("internal_rotation_deg", "adduction_deg")
+    )
+    assert res.success and res.identifiable and not any(res.at_bound)
+    for n, fitted, se in zip(res.names, res.fitted, res.stderr, strict=True):
+        assert 0 < se < 0.5, (n, se)
+        # within 4 standard errors of the truth (the constant offsets were free)
+        assert abs(fitted - truth[n]) < 4 * se, (n, fitted, truth[n], se)
+    # the residual is the noise level (0.05 deg), far below the starting misfit
+    assert res.rms_deg < 0.08 < res.rms_initial_deg
+    assert res.table()["parameter"].tolist() == list(res.names)
+
+
+def test_noise_free_target_recovered_exactly(knee_a):
+    flat = knee_a.to_flat_dict()
+    truth = {"lateral.theta_deg": flat["lateral.theta_deg"] + 4.0}
+    target = _target(knee_a.with_params(**truth), noise_deg=0.0, seed=0, offset_deg=-7.0)
+    bounds = {
+        "lateral.theta_deg": (
+            flat["lateral.theta_deg"] - 10,
+            flat["lateral.theta_deg"] + 10,
+        )
+    }
+    res = calibrate(knee_a, FLEX, target, bounds)
+    assert res.fitted[0] == pytest.approx(truth["lateral.theta_deg"], abs=1e-3)
+    assert res.rms_deg < 1e-4
+
+
+def test_moving_both_centres_together_is_reported_not_identifiable(knee_a):
+    flat = knee_a.to_flat_dict()
+    # invariance: a common shift of both condyle centres is a femur translation
+    shifted = knee_a.with_params(
+        **{
+            "lateral.xc_mm": flat["lateral.xc_mm"] + 1.0,
+            "medial.xc_mm": flat["medial.xc_mm"] + 1.0,
+        }
+    )
+    k0, k1 = solve(knee_a, FLEX), solve(shifted, FLEX)
+    np.testing.assert_allclose(
+        k1.internal_rotation_deg, k0.internal_rotation_deg, atol=1e-7
+    )
+    np.testing.assert_allclose(k1.adduction_deg, k0.adduction_deg, atol=1e-7)
+    target = _target(
+        knee_a.with_params(**{"lateral.xc_mm": flat["lateral.xc_mm"] + 0.5}), 0.0, 0
+    )
+    names = ("lateral.xc_mm", "medial.xc_mm")
+    bounds = {n: (flat[n] - 3.0, flat[n] + 3.0) for n in names}
+    res = calibrate(knee_a, FLEX, target, bounds)
+    assert not res.identifiable
+    assert any("not identifiable" in n and "medial.xc_mm" in n for n in res.notes)
+    assert np.all(np.isinf(res.stderr))
+    # the curve is still matched: only the difference of the centres is determined
+    assert res.rms_deg < 1e-3
+    assert res.fitted[0] - res.fitted[1] == pytest.approx(
+        flat["lateral.xc_mm"] + 0.5 - flat["medial.xc_mm"], abs=1e-3
+    )
+
+
+def test_parameter_pushed_to_bound_has_no_standard_error(knee_a):
+    flat = knee_a.to_flat_dict()
+    target = _target(
+        knee_a.with_params(**{"lateral.xc_mm": flat["lateral.xc_mm"] + 2.0}), 0.0, 0
+    )
+    bounds = {"lateral.xc_mm": (flat["lateral.xc_mm"] - 1.0, flat["lateral.xc_mm"] + 1.0)}
+    res = calibrate(knee_a, FLEX, target, bounds)
+    assert res.at_bound == (True,)
+    assert res.fitted[0] == pytest.approx(flat["lateral.xc_mm"] + 1.0, abs=1e-6)
+    assert math.isnan(res.stderr[0])
+    assert "bound" in res.notes[0]
+
+
+@pytest.mark.parametrize(
+    ("bounds", "match"),
+    [
+        ({"lateral.zz_mm": (0, 1)}, "unknown model parameter"),
+        ({"lateral.xc_mm": (10.0, 12.0)}, "low < start < high"),
+    ],
+)
+def test_bad_calibration_requests(knee_a, bounds, match):
+    target = _target(knee_a, 0.0, 0)
+    with pytest.raises(ValueError, match=match):
+        calibrate(knee_a, FLEX, target, bounds)
+
+
+def test_target_length_must_match(knee_a):
+    flat = knee_a.to_flat_dict()
+    bounds = {"lateral.xc_mm": (flat["lateral.xc_mm"] - 1, flat["lateral.xc_mm"] + 1)}
+    with pytest.raises(ValueError, match="one value per flexion"):
+        calibrate(knee_a, FLEX, {"internal_rotation_deg": np.zeros(3)}, bounds)
+
+
+def test_uncertainty_bands_grow_with_fit_covariance(knee_a_geometry):
+    from condyle.model import model_from_geometry
+
+    geometry = knee_a_geometry
+    knee_a = model_from_geometry(geometry)
+    small = propagate_fit_uncertainty(
+        knee_a, geometry, FLEX, n_samples=100, seed=2, scale=1.0
+    )
+    big = propagate_fit_uncertainty(
+        knee_a, geometry, FLEX, n_samples=100, seed=2, scale=2.0
+    )
+    assert small["n_solved"] == 100
+    w_small = small["internal_rotation_deg"][2] - small["internal_rotation_deg"][0]
+    w_big = big["internal_rotation_deg"][2] - big["internal_rotation_deg"][0]
+    assert np.all(w_small >= 0)
+    # same seed, same normal draws: to first order twice the SD gives twice the band
+    assert w_big.max() / w_small.max() == pytest.approx(2.0, rel=0.15)
+    base = solve(knee_a, FLEX).internal_rotation_deg
+    assert np.all(small["internal_rotation_deg"][0] <= base + 1e-9)
+    assert np.all(small["internal_rotation_deg"][2] >= base - 1e-9)
