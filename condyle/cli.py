@@ -386,6 +386,188 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+# -------------------------------------------------------------------------- limb
+def _save_fig(fig, path) -> None:
+    import matplotlib.pyplot as plt
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _cmd_limb_simulate(args: argparse.Namespace) -> int:
+    import json
+
+    from condyle.limb.starting import (
+        PAPER000_TABLES,
+        TABLE_NAMES,
+        LimbStudyError,
+        identify_hinges,
+        load_starting_motion,
+        simulate,
+        table_consistency,
+    )
+
+    try:
+        setup, ident = load_starting_motion(args.study)
+        result = None
+        if ident["parameters"] and not args.no_identify:
+            result = identify_hinges(
+                setup, ident["parameters"], velocity_weight_s=ident["velocity_weight_s"]
+            )
+            setup = result.setup
+        df = simulate(setup)
+    except LimbStudyError as exc:
+        raise CliError(str(exc)) from None
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    df.to_csv(out, index=False)
+    at = simulate(setup, times_s=PAPER000_TABLES["time_s"])
+    h = setup.hinges
+    print(
+        f"hinges: hip k = {h.hip_stiffness_nm_per_rad:.4g} N m/rad, c = "
+        f"{h.hip_damping_nms_per_rad:.4g} N m s/rad; knee k = "
+        f"{h.knee_stiffness_nm_per_rad:.4g}, c = {h.knee_damping_nms_per_rad:.4g}"
+        + (" (identified)" if result else "")
+    )
+    report = {"hinges": {f: getattr(h, f) for f in h.__dataclass_fields__}, "tables": {}}
+    for key, name in TABLE_NAMES.items():
+        err = at[key].to_numpy() - PAPER000_TABLES[key]
+        rms = float(np.sqrt(np.mean(err**2)))
+        unit = "rad/s" if "velocity" in key else "rad"
+        print(f"  {name}: RMS {rms:.4f} {unit}, max {np.max(np.abs(err)):.4f} {unit}")
+        report["tables"][key] = {"rms": rms, "max_abs": float(np.max(np.abs(err)))}
+    cons = table_consistency()
+    for j in ("hip", "knee"):
+        c = cons[j]
+        print(
+            f"  paper's {j} velocity table vs the derivative of its angle table: RMS "
+            f"{c['rms_vs_finite_difference_rad_s']:.3f} rad/s (central differences), "
+            f"scale {c['scale_printed_over_derivative']:.2f} (1 = rad/s)"
+        )
+        report[f"{j}_table_consistency"] = {
+            k: v for k, v in c.items() if not isinstance(v, np.ndarray)
+        }
+    if result:
+        report["identification"] = {
+            "parameters": result.parameters,
+            "stderr": result.stderr,
+            "message": result.message,
+            "n_simulations": result.n_simulations,
+        }
+    at.to_csv(out.with_name(out.stem + "_at_tables.csv"), index=False)
+    out.with_name(out.stem + "_report.json").write_text(
+        json.dumps(report, indent=2, default=float)
+    )
+    if args.plot:
+        from condyle.plots import paper_style, use_agg_if_headless
+
+        use_agg_if_headless()
+        from condyle.plots.limb import plot_starting_motion
+
+        with paper_style():
+            _save_fig(plot_starting_motion(df, title=setup.name), args.plot)
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_limb_squat(args: argparse.Namespace) -> int:
+    from condyle.limb.squat import (
+        SquatSubject,
+        load_squat,
+        squat_inverse_dynamics,
+        squat_motion,
+        table1_comparison,
+    )
+    from condyle.limb.starting import LimbStudyError
+
+    try:
+        if args.study:
+            name, subject, motion = load_squat(args.study)
+        else:
+            name, subject, motion = "squat", SquatSubject(), {}
+        t, a, ad, add = squat_motion(**motion)
+        curve = squat_inverse_dynamics(subject, t, a, ad, add)
+        cmp_ = table1_comparison(subject)
+    except (LimbStudyError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    curve.to_csv(out, index=False)
+    cmp_.to_csv(out.with_name(out.stem + "_table1.csv"), index=False)
+    print(f"{name}: body mass {subject.body_mass_kg:g} kg, height {subject.height_m:g} m")
+    print("Table 1 of paper 002, row by row:")
+    for _, r in cmp_.iterrows():
+        ok = (
+            "consistent"
+            if r["arithmetic_consistent"]
+            else (
+                f"INCONSISTENT: F/A = {r['force_over_area_mpa']:.2f} MPa; the stress needs "
+                f"{r['force_implied_by_stress_n']:.1f} N or {r['area_implied_by_stress_mm2']:.1f} mm^2"
+            )
+        )
+        print(
+            f"  {r['squat_angle_deg']:4.0f} deg: paper {r['paper_force_n']:7.1f} N, "
+            f"{r['paper_stress_mpa']:6.2f} MPa ({ok}); this model {r['model_force_n']:7.1f} N, "
+            f"{r['model_stress_mpa']:6.2f} MPa"
+        )
+    if args.plot:
+        from condyle.plots import paper_style, use_agg_if_headless
+
+        use_agg_if_headless()
+        from condyle.plots.limb import plot_squat
+
+        with paper_style():
+            _save_fig(plot_squat(curve, cmp_, title=name), args.plot)
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_limb_drive(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from condyle.limb.drive import drive_from_limb
+    from condyle.model import load_model
+
+    p = Path(args.limb_csv)
+    if not p.is_file():
+        raise CliError(f"limb result not found: {p}")
+    try:
+        model = load_model(args.model)
+        df = drive_from_limb(
+            model,
+            pd.read_csv(p),
+            levels=args.levels,
+            min_load_n=args.min_load,
+            stiffening=args.stiffening,
+        )
+    except (FileNotFoundError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    df.to_csv(out, index=False)
+    n_bad = int((~df["converged"]).sum())
+    print(
+        f"{len(df)} frames: flexion {df['flexion_deg'].min():.1f}-{df['flexion_deg'].max():.1f}"
+        f" deg, load {df['load_n'].min():.0f}-{df['load_n'].max():.0f} N "
+        f"({int(df['load_clamped'].sum())} frames clamped to the minimum); internal rotation "
+        f"{np.nanmin(df['internal_rotation_deg']):.2f}..{np.nanmax(df['internal_rotation_deg']):.2f}"
+        f" deg; {n_bad} frames failed"
+    )
+    if args.plot:
+        from condyle.plots import paper_style, use_agg_if_headless
+
+        use_agg_if_headless()
+        from condyle.plots.limb import plot_knee_drive
+
+        with paper_style():
+            _save_fig(
+                plot_knee_drive(df, title=f"{model.name} driven by {p.name}"), args.plot
+            )
+    print(f"wrote {out}")
+    return 2 if (args.strict and n_bad) else 0
+
+
 # ---------------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     from condyle.demo import run_demo
@@ -529,6 +711,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--adduction", action="store_true", help="fit adduction too")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_cmd_calibrate)
+
+    pl = sub.add_parser("limb", help="planar limb dynamics (papers 000 and 002)")
+    lsub = pl.add_subparsers(dest="limb_command", metavar="LIMB_COMMAND", required=True)
+    p = lsub.add_parser("simulate", help="paper 000's starting motion (forward dynamics)")
+    p.add_argument("study", help="e.g. studies/starting_motion.toml")
+    p.add_argument("--out", required=True, help="output CSV")
+    p.add_argument("--plot", metavar="OUT.png", help="angles and velocities vs time")
+    p.add_argument(
+        "--no-identify",
+        action="store_true",
+        help="use the file's hinge constants as given",
+    )
+    p.set_defaults(func=_cmd_limb_simulate)
+    p = lsub.add_parser("squat", help="paper 002's squat: inverse dynamics and stress")
+    p.add_argument("study", nargs="?", default=None, help="e.g. studies/squat.toml")
+    p.add_argument("--out", required=True, help="output CSV")
+    p.add_argument("--plot", metavar="OUT.png", help="force and stress vs squat angle")
+    p.set_defaults(func=_cmd_limb_squat)
+    p = lsub.add_parser("drive", help="drive a knee model with a limb result")
+    p.add_argument("limb_csv", help="output of 'limb simulate' or 'limb squat'")
+    p.add_argument("--model", required=True, help="knee model file (.toml/.json)")
+    p.add_argument("--out", required=True, help="output CSV")
+    p.add_argument("--plot", metavar="OUT.png")
+    p.add_argument("--levels", type=int, default=12, help="load levels (default 12)")
+    p.add_argument("--min-load", type=float, default=50.0, help="minimum load, N")
+    p.add_argument(
+        "--stiffening",
+        choices=("proportional", "none"),
+        default="proportional",
+        help="scale the knee's springs with the load (default) or not",
+    )
+    p.add_argument("--strict", action="store_true", help="exit 2 if any frame fails")
+    p.set_defaults(func=_cmd_limb_drive)
 
     p = sub.add_parser("demo", help="fit the condyle profiles of a shipped femur mesh")
     p.add_argument("--out", default="results/demo", help="output folder")

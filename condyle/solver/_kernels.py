@@ -1131,8 +1131,18 @@ def solve_path(
                 # (quadratic from three, linear from two), only while the active set
                 # is unchanged
                 a_new = a_cur + h
-                if n_hist >= 2:
-                    nh = min(n_hist, 3)
+                if abs(target - a_new) <= 1e-12:
+                    a_new = target  # land exactly: a_cur + (target - a_cur) may not
+                nh = min(n_hist, 3)
+                # a reversal of the path revisits an angle: two equal (or nearly equal)
+                # nodes make the Lagrange weights blow up, so use only the newest ones
+                if nh >= 3 and (
+                    abs(hist_a[0] - hist_a[2]) < 1e-9 or abs(hist_a[1] - hist_a[2]) < 1e-9
+                ):
+                    nh = 2
+                if nh >= 2 and abs(hist_a[0] - hist_a[1]) < 1e-9:
+                    nh = 1
+                if nh >= 2:
                     for i in range(5):
                         q[i] = 0.0
                     for k in range(4):
