@@ -1,0 +1,122 @@
+"""Driving the knee solver with a limb motion."""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from condyle.cli import main
+from condyle.limb.drive import _stiffened, drive_from_limb, drive_knee
+from condyle.model import load_model
+from condyle.model.model import JointLoad
+from condyle.solver import solve
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def knee():
+    return load_model(ROOT / "studies" / "models" / "knee_a.toml")
+
+
+def _motion():
+    t = np.linspace(0, 2, 81)
+    flex = 45 * (1 - np.cos(np.pi * t))  # down to 90 and back up
+    load = 300 + 500 * np.sin(np.pi * t / 2)
+    return t, flex, load
+
+
+def test_interpolated_frames_match_direct_solves(knee):
+    t, flex, load = _motion()
+    d = drive_knee(knee, t, flex, load, stiffening="none", levels=12)
+    assert d["converged"].all()
+    for i in (7, 23, 40, 61):
+        k = solve(knee.replace(load=JointLoad.compressive(load[i])), flex[: i + 1])
+        assert k.converged[-1]
+        assert d["internal_rotation_deg"][i] == pytest.approx(
+            k.internal_rotation_deg[-1], abs=0.01
+        )
+        assert d["adduction_deg"][i] == pytest.approx(k.adduction_deg[-1], abs=0.01)
+        np.testing.assert_allclose(
+            [
+                d[f"force_{h}_n"][i]
+                for h in (
+                    "medial_anterior",
+                    "medial_posterior",
+                    "lateral_anterior",
+                    "lateral_posterior",
+                )
+            ],
+            k.contact_forces_n[-1],
+            rtol=0.01,
+            atol=0.5,
+        )
+
+
+def test_proportional_stiffening_keeps_the_pose_and_scales_the_forces(knee):
+    t, flex, load = _motion()
+    d = drive_knee(knee, t, flex, load)
+    ref = solve(knee, flex)  # the model's own 700 N
+    np.testing.assert_allclose(
+        d["internal_rotation_deg"], ref.internal_rotation_deg, atol=1e-6
+    )
+    np.testing.assert_allclose(d["adduction_deg"], ref.adduction_deg, atol=1e-6)
+    total = d[[c for c in d if c.startswith("force_")]].sum(axis=1).to_numpy()
+    ratio = total / ref.contact_forces_n.sum(axis=1)
+    np.testing.assert_allclose(ratio, load / 700.0, rtol=1e-6)
+    # and a stiffened model is the same model with scaled springs
+    s = _stiffened(knee, 2.0)
+    assert s.ml_restraint.stiffness_n_per_mm == 2 * knee.ml_restraint.stiffness_n_per_mm
+
+
+def test_path_that_reverses_is_solved_both_ways(knee):
+    t, flex, _ = _motion()
+    d = drive_knee(knee, t, flex, np.full_like(t, 700.0))
+    # quasi-static: the same flexion gives the same pose on the way down and up
+    np.testing.assert_allclose(
+        d["internal_rotation_deg"][:41][::-1], d["internal_rotation_deg"][40:], atol=1e-7
+    )
+
+
+def test_tension_is_clamped_and_flagged(knee):
+    t = np.linspace(0, 1, 11)
+    d = drive_knee(
+        knee, t, np.linspace(0, 20, 11), np.linspace(-100, 400, 11), min_load_n=50
+    )
+    assert d["load_clamped"].tolist() == [True] * 3 + [False] * 8
+    assert d["load_n"].min() == 50.0 and d["converged"].all()
+
+
+def test_bad_inputs(knee):
+    with pytest.raises(ValueError, match="NaN"):
+        drive_knee(knee, [0, 1], [0, np.nan], [100, 200])
+    with pytest.raises(ValueError, match="equal length"):
+        drive_knee(knee, [0, 1], [0, 1, 2], [100, 200])
+    with pytest.raises(ValueError, match="needs knee_angle_rad"):
+        drive_from_limb(knee, pd.DataFrame({"time_s": [0.0], "x": [1.0]}))
+
+
+def test_cli_drive_from_a_squat(knee, tmp_path, capsys):
+    sq = tmp_path / "sq.csv"
+    assert main(["limb", "squat", "--out", str(sq)]) == 0
+    out = tmp_path / "knee.csv"
+    rc = main(
+        [
+            "limb",
+            "drive",
+            str(sq),
+            "--model",
+            str(ROOT / "studies/models/knee_a.toml"),
+            "--out",
+            str(out),
+            "--plot",
+            str(tmp_path / "k.png"),
+            "--strict",
+        ]
+    )
+    assert rc == 0
+    df = pd.read_csv(out)
+    assert df["converged"].all() and len(df) == len(pd.read_csv(sq))
+    assert (tmp_path / "k.png").is_file()
+    assert "0 frames failed" in capsys.readouterr().out

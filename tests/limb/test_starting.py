@@ -1,0 +1,209 @@
+"""Paper 000's starting motion: the setup, the identified hinges against Tables 5-8, the
+tables' own consistency, and bad study files."""
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from condyle.cli import main
+from condyle.limb.starting import (
+    FORCE_FUNCTIONS,
+    PAPER000_TABLES,
+    Hinges,
+    LimbStudyError,
+    identify_hinges,
+    load_starting_motion,
+    paper000_setup,
+    simulate,
+    table_consistency,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+STUDY = ROOT / "studies" / "starting_motion.toml"
+
+
+@pytest.fixture(scope="module")
+def identified():
+    return identify_hinges(paper000_setup())
+
+
+def test_identified_hinges_meet_the_table_targets(identified):
+    assert identified.success
+    assert identified.rms["hip_angle_rad"] <= 0.02  # Table 5
+    assert identified.rms["knee_angle_rad"] <= 0.06  # Table 7
+    # the velocity tables are reported (they are not targets)
+    assert set(identified.rms) == {
+        "hip_angle_rad",
+        "hip_velocity_rad_s",
+        "knee_angle_rad",
+        "knee_velocity_rad_s",
+    }
+    p = identified.parameters
+    assert p["hip_stiffness_nm_per_rad"] > 10  # a real hip spring is needed
+    # the simulation with those constants reproduces the reported errors
+    df = simulate(identified.setup, times_s=PAPER000_TABLES["time_s"])
+    e = df["hip_angle_rad"] - PAPER000_TABLES["hip_angle_rad"]
+    assert float(np.sqrt(np.mean(e**2))) == pytest.approx(identified.rms["hip_angle_rad"])
+
+
+def test_shipped_study_file_is_the_paper_setup():
+    setup, ident = load_starting_motion(STUDY)
+    ref = paper000_setup()
+    assert setup.limb == ref.limb
+    assert len(setup.muscles) == 5
+    for a, b in zip(setup.muscles, ref.muscles, strict=True):
+        np.testing.assert_allclose(a.unit_direction, b.unit_direction, atol=1e-15)
+        assert (
+            a.segment,
+            a.point_m,
+            a.k,
+            a.fmax_n,
+            a.f0_n,
+            a.force_function,
+            a.active_s,
+        ) == (b.segment, b.point_m, b.k, b.fmax_n, b.f0_n, b.force_function, b.active_s)
+    assert ident["parameters"][:2] == (
+        "hip_stiffness_nm_per_rad",
+        "hip_damping_nms_per_rad",
+    )
+    # Table 2 with the centres of mass measured from the distal points (Table 1)
+    assert setup.limb.lc1_m == pytest.approx(0.48 - 0.247)
+    assert setup.limb.lc2_m == pytest.approx(0.362 - 0.19)
+
+
+def test_muscle_schedule_and_force_law():
+    m = paper000_setup().muscles
+    # eq. 16: muscle 1 on throughout, muscle 2 never, 3-5 after 0.2 s
+    assert [mu.activation(0.1) for mu in m] == [1, 0, 0, 0, 0]
+    assert [mu.activation(0.3) for mu in m] == [1, 0, 1, 1, 1]
+    # eq. 15 at theta1 = 0.5, theta2 = 0.6, t = 0.3
+    t1, t2 = 0.5, 0.6
+    f21 = math.sin(t1) * math.exp(t1 - math.pi / 2)
+    assert m[0].force(0.3, t1, t2) == pytest.approx(0.5 * 4680 * f21 + 200)
+    e2 = math.exp(t2 - math.pi / 2)
+    assert m[3].force(0.3, t1, t2) == pytest.approx(
+        0.1 * 1500 * (e2 + math.exp(t1 - math.pi / 2) * e2) + 20
+    )
+    assert FORCE_FUNCTIONS["f25"](t1, t2) == pytest.approx(
+        math.exp(t1 - math.pi / 2) * e2
+    )
+    # a muscle never pushes: muscle 2's law k Fmax sin(theta1) + F0 < 0 at theta1 = -1
+    m2 = dataclasses.replace(m[1], active_s=((0.0, 0.4),))
+    assert 0.5 * 1050 * math.sin(-1.0) + 100 < 0
+    assert m2.force(0.1, -1.0, 0.0) == 0.0
+    assert m2.force(0.1, 1.0, 0.0) == pytest.approx(0.5 * 1050 * math.sin(1.0) + 100)
+    # the "unit" vector (sqrt 2, sqrt 2) is normalised
+    np.testing.assert_allclose(m[0].unit_direction, [1 / math.sqrt(2)] * 2)
+
+
+def test_knee_force_at_rest_is_the_hanging_shank():
+    df = simulate(paper000_setup(), times_s=[0.0])
+    # at t = 0 nothing moves yet; no muscle acts on the shank: the knee holds its weight
+    assert df["knee_compression_n"].iloc[0] == pytest.approx(-3.149 * 9.81, rel=1e-9)
+
+
+def test_hyperextension_stop_holds_the_knee():
+    setup = paper000_setup()
+    quad = dataclasses.replace(setup.muscles[2], active_s=((0.0, 0.4),))
+    setup = dataclasses.replace(setup, muscles=(quad,), initial_angles_rad=(0.0, 0.3))
+    free = dataclasses.replace(
+        setup, hinges=Hinges(stop_stiffness_nm_per_rad=0.0, stop_damping_nms_per_rad=0.0)
+    )
+    knee_stop = simulate(setup)["knee_angle_rad"].to_numpy()
+    knee_free = simulate(free)["knee_angle_rad"].to_numpy()
+    assert knee_free.min() < -0.3  # without the stop the quadriceps hyperextends it
+    # the stop catches it (a small overshoot on impact) and holds it near full extension,
+    # where its 500 N m/rad balance the ~9 N m of the quadriceps' F3 * 0.081 m
+    assert knee_stop.min() > -0.08
+    assert -0.03 < knee_stop[-1] < 0.0
+
+
+def test_velocity_tables_are_rad_per_s_and_only_roughly_the_derivative():
+    c = table_consistency()
+    for j in ("hip", "knee"):
+        # printed velocities are on the scale of d(angle)/dt in rad/s, not rad/min (1/60)
+        assert 0.8 < c[j]["scale_printed_over_derivative"] < 1.3
+    # the hip table follows its angle table closely, the knee table less so
+    assert c["hip"]["rms_vs_finite_difference_rad_s"] < 0.3
+    assert (
+        c["knee"]["rms_vs_finite_difference_rad_s"]
+        > c["hip"]["rms_vs_finite_difference_rad_s"]
+    )
+    # central difference at 0.05 s: (0.06 - 0.00) / 0.1 = 0.6 rad/s vs the printed 0.65
+    assert c["hip"]["finite_difference_rad_s"][1] == pytest.approx(0.6)
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (lambda t: t.replace("l1_m = 0.48", "l1_m = 480"), "not metres"),
+        (lambda t: t.replace('force_function = "f21"', 'force_function = "f29"'), "f29"),
+        (
+            lambda t: t.replace("[simulation]", "[simulation]\nspeed = 1"),
+            "unknown keys \\['speed'\\]",
+        ),
+        (lambda t: t.replace("m1_kg = 7.727\n", ""), "missing \\['m1_kg'\\]"),
+        (lambda t: t.replace('"knee_damping_nms_per_rad"]', '"knee_mass"]'), "knee_mass"),
+        (lambda t: t.replace("point_m = [0.0, 0.15]", "point_m = [0.0, 150.0]"), "mm"),
+        (lambda t: t.replace("k = 0.5\n", "k = -0.5\n", 1), "k must be finite and >= 0"),
+        (lambda t: t.replace("l2_m = 0.362", "l2_m = 0.362 0.1"), "not valid TOML"),
+    ],
+)
+def test_bad_study_files(tmp_path, edit, match):
+    p = tmp_path / "s.toml"
+    p.write_text(edit(STUDY.read_text()))
+    with pytest.raises(LimbStudyError, match=match):
+        load_starting_motion(p)
+
+
+def test_missing_study_file(tmp_path, capsys):
+    with pytest.raises(LimbStudyError, match="not found"):
+        load_starting_motion(tmp_path / "none.toml")
+    assert (
+        main(
+            [
+                "limb",
+                "simulate",
+                str(tmp_path / "none.toml"),
+                "--out",
+                str(tmp_path / "x.csv"),
+            ]
+        )
+        == 1
+    )
+    assert "limb study file not found" in capsys.readouterr().err
+
+
+def test_cli_simulate_writes_the_paper_columns(tmp_path, capsys):
+    out = tmp_path / "sim.csv"
+    rc = main(
+        [
+            "limb",
+            "simulate",
+            str(STUDY),
+            "--out",
+            str(out),
+            "--plot",
+            str(tmp_path / "s.png"),
+            "--no-identify",
+        ]
+    )
+    assert rc == 0
+    import pandas as pd
+
+    df = pd.read_csv(out)
+    assert list(df.columns[:5]) == [
+        "time_s",
+        "hip_angle_rad",
+        "hip_velocity_rad_s",
+        "knee_angle_rad",
+        "knee_velocity_rad_s",
+    ]
+    assert df["time_s"].iloc[-1] == pytest.approx(0.4)
+    assert (tmp_path / "s.png").stat().st_size > 10000
+    text = capsys.readouterr().out
+    assert "Table 5 (hip angle): RMS" in text and "Table 8" in text
+    assert (tmp_path / "sim_report.json").is_file()
