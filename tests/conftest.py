@@ -16,6 +16,7 @@ try:
         "ci",
         max_examples=50,
         deadline=None,
+        derandomize=True,  # CI runs the same examples every time; "dev" explores
         print_blob=True,
         suppress_health_check=[HealthCheck.too_slow],
     )

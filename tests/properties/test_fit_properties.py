@@ -19,6 +19,19 @@ def _curve_distance(e1: Ellipse, e2: Ellipse) -> float:
     return float(np.max(np.abs(e2.signed_distance(e1.points(t)))))
 
 
+def _stopping_tolerance(rms: float, n: int) -> float:
+    """How far two fits of the same data may stop apart.
+
+    The fit stops when the predicted decrease is below 1e-4 residual variances, i.e.
+    with a remaining step of ~1e-2 standard errors. The curve's standard error is
+    ~rms * sqrt(5 / n) (five parameters over n points), so two fits of the same data,
+    each within 1e-2 standard errors of the optimum, lie within ~2e-2 curve standard
+    errors of each other; 4e-2 leaves a factor of two for the curve's largest excursion.
+    (Over 1,500 random cases the largest separation seen was 2e-2 curve standard errors.)
+    """
+    return 4e-2 * rms * math.sqrt(5.0 / n)
+
+
 @given(
     ellipse_strategy(),
     st.floats(-np.pi, np.pi),
@@ -36,8 +49,8 @@ def test_equivariant_under_rigid_motion_and_scaling(e, rot, tx, ty, scale, seed)
     fit2 = fit_ellipse(q)
     assert fit and fit2
     expected = fit.ellipse.transformed(rotation=rot, translation=(tx, ty), scale=scale)
-    # both fits stop within ~1e-2 standard errors of the optimum: compare to the noise
-    assert _curve_distance(expected, fit2.ellipse) < 2e-3 * fit2.rms + 1e-9 * scale * e.a
+    tol = _stopping_tolerance(fit2.rms, len(q)) + 1e-9 * scale * e.a
+    assert _curve_distance(expected, fit2.ellipse) < tol
     assert fit2.rms == pytest.approx(scale * fit.rms, rel=1e-5, abs=1e-12)
 
 
@@ -48,7 +61,8 @@ def test_invariant_to_point_order_and_canonical(e, seed):
     f1 = fit_ellipse(p)
     f2 = fit_ellipse(p[rng.permutation(len(p))])
     assert f1 and f2
-    assert _curve_distance(f1.ellipse, f2.ellipse) < 2e-3 * f1.rms + 1e-9 * e.a
+    tol = _stopping_tolerance(f1.rms, len(p)) + 1e-9 * e.a
+    assert _curve_distance(f1.ellipse, f2.ellipse) < tol
     for f in (f1, f2):
         assert f.a >= f.b > 0 and 0.0 <= f.theta < math.pi
 
