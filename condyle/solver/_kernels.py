@@ -37,7 +37,11 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from condyle._numba import jit
 
@@ -67,6 +71,37 @@ ST_BAD_START = -6
 L_SCALE = 20.0  # mm: rotations are scaled to arc lengths at this radius
 MAX_NEWTON = 40
 TOL_RES = 1e-10  # scaled residual (mm; forces as fractions of the load)
+N_HIST = 4  # accepted states kept for the predictor (Lagrange extrapolation, cubic)
+
+
+# ------------------------------------------------------------ borrowed array views
+# Every array that crosses a kernel call is reference counted with an atomic
+# increment/decrement; on the hot path (a few thousand array hand-overs per model) that
+# cost more than the arithmetic. The solver therefore works on borrowed views (no
+# reference count) of arrays whose owners are kept alive by the caller for the whole
+# call: ``solve_path`` and ``solve_batch`` below.
+@intrinsic
+def _as_pointer(typingctx, addr):
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+
+    return types.voidptr(types.uintp), codegen
+
+
+@jit
+def _borrow(a):
+    """A float64 view of ``a`` without a reference count (``a`` must outlive it)."""
+    return numba.carray(_as_pointer(a.ctypes.data), a.shape, np.float64)
+
+
+@jit
+def _borrow_bool(a):
+    return numba.carray(_as_pointer(a.ctypes.data), a.shape, np.bool_)
+
+
+@jit
+def _borrow_int(a):
+    return numba.carray(_as_pointer(a.ctypes.data), a.shape, np.int64)
 
 
 # ------------------------------------------------------------------ small linalg
@@ -148,16 +183,41 @@ def _chol_pd(a, n, l):
 
 
 @jit
-def _min_eig_sym(a, n, m):
-    """Smallest eigenvalue of a symmetric n x n matrix (cyclic Jacobi; n <= 6); ``m``
-    is a work array of at least n x n."""
+def _min_eig_sym_warm(a, n, m, v, w, warm):
+    """Smallest eigenvalue of a symmetric n x n matrix by cyclic Jacobi started from
+    the eigenvectors ``v`` of a nearby matrix (``warm``; otherwise from the identity).
+
+    ``v`` (n x n, orthonormal columns) is updated to the eigenvectors of ``a``, ready
+    for the next call; ``m`` and ``w`` are work arrays of at least n x n. Started near the
+    answer, one or two sweeps replace the five or six of a cold start.
+    """
     if n == 0:
         return np.inf
     if n == 1:
+        v[0, 0] = 1.0
         return a[0, 0]
-    for i in range(n):
-        for j in range(n):
-            m[i, j] = a[i, j]
+    if not warm:
+        for i in range(n):
+            for j in range(n):
+                v[i, j] = 1.0 if i == j else 0.0
+        for i in range(n):
+            for j in range(n):
+                m[i, j] = a[i, j]
+    else:
+        # m = V^T (a V), through w = a V in the spare columns of m's rows
+        for k in range(n):
+            for j in range(n):
+                acc = 0.0
+                for l in range(n):
+                    acc += a[k, l] * v[l, j]
+                w[k, j] = acc
+        for i in range(n):
+            for j in range(i, n):
+                acc = 0.0
+                for k in range(n):
+                    acc += v[k, i] * w[k, j]
+                m[i, j] = acc
+                m[j, i] = acc
     for _ in range(30):
         off = 0.0
         for p in range(n):
@@ -185,6 +245,11 @@ def _min_eig_sym(a, n, m):
                     mqk = m[q, k]
                     m[p, k] = c * mpk - s * mqk
                     m[q, k] = s * mpk + c * mqk
+                for k in range(n):
+                    vkp = v[k, p]
+                    vkq = v[k, q]
+                    v[k, p] = c * vkp - s * vkq
+                    v[k, q] = s * vkp + c * vkq
     e = m[0, 0]
     for i in range(1, n):
         e = min(e, m[i, i])
@@ -740,15 +805,21 @@ def make_newton_ws(n_iso):
         np.empty(max(n_iso, 1)),
         np.empty((4, 3)),
         np.empty(nn),
+        np.empty((4, 3)),
     )
 
 
 @jit
 def newton(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, max_iter, nws):
     """Newton with line search at fixed active set. Returns (converged, iterations,
-    residual norm)."""
+    residual norm).
+
+    Every trial point is evaluated with its derivatives: an accepted step (nearly
+    always the full one) then needs no second evaluation, and the converged point
+    carries the derivatives of its own linearisation, which the stability test uses.
+    """
     nn = 9 + n_iso
-    a, b, q0, l0, m0, d0, col = nws
+    a, b, q0, l0, m0, d0, col, dd = nws
     for i in range(nn):
         col[i] = L_SCALE if i < 2 else (1.0 if i < 5 else fref)
     evaluate(params, alpha, q, lam, mu, delta, active, True, out)
@@ -773,12 +844,23 @@ def newton(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, max_iter,
             return False, it, rn
         for j in range(nn):
             b[j] *= col[j]
-        # d delta from the elimination
+        # the meniscal step from the elimination (before the trial evaluations
+        # overwrite the blocks)
         es, Es, fs = out[7], out[8], out[9]
-        q0[:] = q
-        l0[:] = lam
-        m0[:n_iso] = mu[:n_iso]
-        d0[:, :] = delta
+        for k in range(4):
+            for i in range(3):
+                acc = es[k, i] + fs[k, i] * b[5 + k]
+                for j in range(5):
+                    acc += Es[k, i, j] * b[j]
+                dd[k, i] = acc
+        for i in range(5):
+            q0[i] = q[i]
+        for k in range(4):
+            l0[k] = lam[k]
+            for i in range(3):
+                d0[k, i] = delta[k, i]
+        for ii in range(n_iso):
+            m0[ii] = mu[ii]
         step = 1.0
         ok = False
         for _ls in range(12):
@@ -787,16 +869,10 @@ def newton(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, max_iter,
             for k in range(4):
                 lam[k] = l0[k] + step * b[5 + k]
                 for i in range(3):
-                    acc = es[k, i] + fs[k, i] * b[5 + k]
-                    for j in range(5):
-                        acc += Es[k, i, j] * b[j]
-                    delta[k, i] = d0[k, i] + step * acc
+                    delta[k, i] = d0[k, i] + step * dd[k, i]
             for ii in range(n_iso):
                 mu[ii] = m0[ii] + step * b[9 + ii]
-            # residuals only: the Jacobian is re-evaluated below if another step is
-            # needed (a converged point keeps the derivatives of the last linearisation,
-            # one Newton step away: they serve the stability test)
-            evaluate(params, alpha, q, lam, mu, delta, active, False, out)
+            evaluate(params, alpha, q, lam, mu, delta, active, True, out)
             rn_new = residual_norm(out, n_iso, active, lam, fref)
             if (
                 math.isfinite(rn_new) and rn_new < (1.0 - 1e-4 * step) * rn
@@ -805,16 +881,19 @@ def newton(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, max_iter,
                 break
             step *= 0.5
         if not ok:
-            q[:] = q0
-            lam[:] = l0
-            mu[:n_iso] = m0[:n_iso]
-            delta[:, :] = d0
+            for i in range(5):
+                q[i] = q0[i]
+            for k in range(4):
+                lam[k] = l0[k]
+                for i in range(3):
+                    delta[k, i] = d0[k, i]
+            for ii in range(n_iso):
+                mu[ii] = m0[ii]
             evaluate(params, alpha, q, lam, mu, delta, active, True, out)
             return False, it, rn
         rn = rn_new
         if rn < TOL_RES:
             return True, it, rn
-        evaluate(params, alpha, q, lam, mu, delta, active, True, out)
     return rn < TOL_RES, it, rn
 
 
@@ -838,7 +917,18 @@ def make_stability_ws():
         np.empty(5),
         np.empty((5, 5)),
         np.empty((6, 6)),
+        np.eye(5),
+        np.zeros(1),
     )
+
+
+@jit
+def _orthogonalise(v, basis, nb):
+    """v -= its projections on the first nb (orthonormal) rows of basis."""
+    for b_ in range(nb):
+        pr = _dot5(v, basis[b_])
+        for j in range(5):
+            v[j] -= pr * basis[b_, j]
 
 
 @jit
@@ -849,14 +939,15 @@ def stability(params, lam, active, out, n_iso, sws):
     stiffness in N/mm.
     """
     hqq, hds, As, ws, Wms, dh = out[12], out[13], out[10], out[6], out[11], out[14]
-    e, rows, kinv, hdd, hqd, hk, bvec, basis, vw, red, jac_m = sws
-    e[:, :] = hqq
+    e, rows, kinv, hdd, hqd, hk, bvec, basis, vw, red, jac_m, eig_v, eig_state = sws
+    for i in range(5):
+        for j in range(5):
+            e[i, j] = hqq[i, j]
     for i in range(5):
         for j in range(i + 1, 5):
             v = 0.5 * (e[i, j] + e[j, i])
             e[i, j] = v
             e[j, i] = v
-    rows[:, :] = 0.0
     nr = 0
     for k in range(4):
         if not active[k]:
@@ -921,34 +1012,39 @@ def stability(params, lam, active, out, n_iso, sws):
             e[i, j] *= si * sj
         for r_ in range(nr):
             rows[r_, i] *= si
-    # null space of the constraint rows (Gram-Schmidt)
-    basis[:, :] = 0.0
-    nb = 0
-    for r_ in range(nr):
-        vw[:] = rows[r_]
-        for b_ in range(nb):
-            pr = _dot5(vw, basis[b_])
-            vw -= pr * basis[b_]
-        nv = math.sqrt(_dot5(vw, vw))
-        if nv > 1e-10:
-            basis[nb] = vw / nv
-            nb += 1
-    nrank = nb
-    for c_ in range(5):
-        vw[:] = 0.0
-        vw[c_] = 1.0
-        for b_ in range(nb):
-            pr = _dot5(vw, basis[b_])
-            vw -= pr * basis[b_]
-        nv = math.sqrt(_dot5(vw, vw))
-        if nv > 1e-8 and nb < 5:
-            basis[nb] = vw / nv
-            nb += 1
+    # null space of the constraint rows (Gram-Schmidt); none: the whole space
+    nrank = 0
+    if nr > 0:
+        for i in range(5):
+            for j in range(5):
+                basis[i, j] = 0.0
+        nb = 0
+        for r_ in range(nr):
+            for j in range(5):
+                vw[j] = rows[r_, j]
+            _orthogonalise(vw, basis, nb)
+            nv = math.sqrt(_dot5(vw, vw))
+            if nv > 1e-10:
+                for j in range(5):
+                    basis[nb, j] = vw[j] / nv
+                nb += 1
+        nrank = nb
+        for c_ in range(5):
+            for j in range(5):
+                vw[j] = 1.0 if j == c_ else 0.0
+            _orthogonalise(vw, basis, nb)
+            nv = math.sqrt(_dot5(vw, vw))
+            if nv > 1e-8 and nb < 5:
+                for j in range(5):
+                    basis[nb, j] = vw[j] / nv
+                nb += 1
     nz = 5 - nrank
     if nz <= 0:
         return True, np.inf  # fully constrained: kinematically determined
     if nrank == 0:
-        red[:, :] = e  # no rigid constraints: the null space is everything
+        for i in range(5):
+            for j in range(5):
+                red[i, j] = e[i, j]
     else:
         for i in range(nz):
             for j in range(nz):
@@ -960,7 +1056,10 @@ def stability(params, lam, active, out, n_iso, sws):
                     for b_ in range(5):
                         acc += za * e[a_, b_] * basis[nrank + j, b_]
                 red[i, j] = acc
-    lmin = _min_eig_sym(red, nz, jac_m)
+    # the eigenvectors move little from frame to frame: start from the last ones
+    warm = eig_state[0] == nz
+    eig_state[0] = nz
+    lmin = _min_eig_sym_warm(red, nz, jac_m, eig_v, basis, warm)
     return lmin > 0.0, lmin
 
 
@@ -1022,7 +1121,7 @@ def _state_distance(q1, q2):
 
 
 @jit
-def solve_path(
+def _path(
     params,
     alphas,
     max_step,
@@ -1041,6 +1140,12 @@ def solve_path(
     o_res,
     o_stable,
     o_kmin,
+    n_iso,
+    out,
+    nws,
+    sws,
+    state,
+    flags,
 ):
     """Solve one model along the flexion grid ``alphas`` (radians) by continuation.
 
@@ -1050,32 +1155,19 @@ def solve_path(
     path was converging until then (no equilibrium on the continued branch: every later
     frame is reported as such), otherwise a failed frame.
     """
-    n_iso = count_iso(params)
-    out = make_out(n_iso)
     prepare_out(params, out)
-    nws = make_newton_ws(n_iso)
-    sws = make_stability_ws()
     fref = _scales(params, 1.0)
     n_frames = alphas.shape[0]
-    q = np.zeros(5)
+    # state (zeroed by the caller): current, saved (last converged) and the history of
+    # accepted states for the predictor (alpha, q, lam, delta of the last three)
+    q, lam, mu, delta, sq, sl, sm, sd, hist_a, hist_q, hist_l, hist_d, qp = state
+    active, sa = flags
     q[2] = params[P_REF]
     q[3] = params[P_REF + 1]
     q[4] = params[P_REF + 2]
-    lam = np.full(4, 0.25 * fref)
-    mu = np.zeros(max(n_iso, 1))
-    delta = np.zeros((4, 3))
-    active = np.ones(4, dtype=np.bool_)
-    # saved states (last converged, and the one before it for the predictor)
-    sq = q.copy()
-    sl = lam.copy()
-    sm = mu.copy()
-    sd = delta.copy()
-    sa = active.copy()
-    # history of accepted states for the predictor: (alpha, q, lam) of the last three
-    hist_a = np.zeros(3)
-    hist_q = np.zeros((3, 5))
-    hist_l = np.zeros((3, 4))
-    hist_d = np.zeros((3, 4, 3))
+    for k in range(4):
+        lam[k] = 0.25 * fref
+        active[k] = True
     n_hist = 0
     # --- start: from the reference pose at zero flexion, marching to the first frame
     a_cur = 0.0
@@ -1104,7 +1196,6 @@ def solve_path(
     hist_l[0] = lam
     hist_d[0] = delta
     n_hist = 1
-    qp = np.empty(5)
     folded = False
     for f in range(n_frames):
         if folded:
@@ -1128,20 +1219,20 @@ def solve_path(
                 sd[:, :] = delta
                 sa[:] = active
                 # predictor: Lagrange extrapolation through the last accepted states
-                # (quadratic from three, linear from two), only while the active set
-                # is unchanged
+                # (cubic from four, quadratic from three, linear from two), only while
+                # the active set is unchanged
                 a_new = a_cur + h
                 if abs(target - a_new) <= 1e-12:
                     a_new = target  # land exactly: a_cur + (target - a_cur) may not
-                nh = min(n_hist, 3)
+                nh = min(n_hist, N_HIST)
                 # a reversal of the path revisits an angle: two equal (or nearly equal)
                 # nodes make the Lagrange weights blow up, so use only the newest ones
-                if nh >= 3 and (
-                    abs(hist_a[0] - hist_a[2]) < 1e-9 or abs(hist_a[1] - hist_a[2]) < 1e-9
-                ):
-                    nh = 2
-                if nh >= 2 and abs(hist_a[0] - hist_a[1]) < 1e-9:
-                    nh = 1
+                for j in range(1, N_HIST):
+                    if j < nh:
+                        for m in range(j):
+                            if abs(hist_a[j] - hist_a[m]) < 1e-9:
+                                nh = j
+                                break
                 if nh >= 2:
                     for i in range(5):
                         q[i] = 0.0
@@ -1175,7 +1266,7 @@ def solve_path(
                     if not same_set:
                         n_hist = 0
                     # shift the history
-                    for j in range(2, 0, -1):
+                    for j in range(N_HIST - 1, 0, -1):
                         hist_a[j] = hist_a[j - 1]
                         hist_q[j] = hist_q[j - 1]
                         hist_l[j] = hist_l[j - 1]
@@ -1184,7 +1275,7 @@ def solve_path(
                     hist_q[0] = q
                     hist_l[0] = lam
                     hist_d[0] = delta
-                    n_hist = min(n_hist + 1, 3)
+                    n_hist = min(n_hist + 1, N_HIST)
                     a_cur = a_new
                     accepted = True
                 else:
@@ -1227,6 +1318,192 @@ def solve_path(
                 o_x[f, k, i] = out[4][k, i]
         for ii in range(n_iso):
             o_mu[f, ii] = mu[ii]
+
+
+@jit
+def _borrow_out(t):
+    """Borrowed views of the evaluation workspace (``make_out``)."""
+    return (
+        _borrow(t[0]),
+        _borrow(t[1]),
+        _borrow(t[2]),
+        _borrow(t[3]),
+        _borrow(t[4]),
+        _borrow(t[5]),
+        _borrow(t[6]),
+        _borrow(t[7]),
+        _borrow(t[8]),
+        _borrow(t[9]),
+        _borrow(t[10]),
+        _borrow(t[11]),
+        _borrow(t[12]),
+        _borrow(t[13]),
+        _borrow(t[14]),
+        _borrow(t[15]),
+        _borrow(t[16]),
+        _borrow(t[17]),
+        _borrow(t[18]),
+        _borrow(t[19]),
+        _borrow(t[20]),
+        _borrow(t[21]),
+        _borrow(t[22]),
+        _borrow(t[23]),
+        _borrow(t[24]),
+        _borrow(t[25]),
+        _borrow(t[26]),
+        _borrow(t[27]),
+        _borrow(t[28]),
+        _borrow(t[29]),
+        _borrow(t[30]),
+        _borrow(t[31]),
+        _borrow(t[32]),
+        _borrow(t[33]),
+        _borrow(t[34]),
+        _borrow(t[35]),
+        _borrow(t[36]),
+        _borrow(t[37]),
+        _borrow(t[38]),
+    )
+
+
+@jit
+def _borrow_nws(t):
+    """Borrowed views of the Newton workspace."""
+    return (
+        _borrow(t[0]),
+        _borrow(t[1]),
+        _borrow(t[2]),
+        _borrow(t[3]),
+        _borrow(t[4]),
+        _borrow(t[5]),
+        _borrow(t[6]),
+        _borrow(t[7]),
+    )
+
+
+@jit
+def _borrow_sws(t):
+    """Borrowed views of the stability workspace."""
+    return (
+        _borrow(t[0]),
+        _borrow(t[1]),
+        _borrow(t[2]),
+        _borrow(t[3]),
+        _borrow(t[4]),
+        _borrow(t[5]),
+        _borrow(t[6]),
+        _borrow(t[7]),
+        _borrow(t[8]),
+        _borrow(t[9]),
+        _borrow(t[10]),
+        _borrow(t[11]),
+        _borrow(t[12]),
+    )
+
+
+@jit
+def _borrow_state(t):
+    """Borrowed views of the path state."""
+    return (
+        _borrow(t[0]),
+        _borrow(t[1]),
+        _borrow(t[2]),
+        _borrow(t[3]),
+        _borrow(t[4]),
+        _borrow(t[5]),
+        _borrow(t[6]),
+        _borrow(t[7]),
+        _borrow(t[8]),
+        _borrow(t[9]),
+        _borrow(t[10]),
+        _borrow(t[11]),
+        _borrow(t[12]),
+    )
+
+
+@jit
+def solve_path(
+    params,
+    alphas,
+    max_step,
+    min_step,
+    jump_mm,
+    jump_mm_per_rad,
+    o_q,
+    o_lam,
+    o_mu,
+    o_delta,
+    o_x,
+    o_g,
+    o_active,
+    o_status,
+    o_iter,
+    o_res,
+    o_stable,
+    o_kmin,
+):
+    """Solve one model along the flexion grid ``alphas`` (radians): see ``_path``.
+
+    Owns the workspace for the call and hands borrowed views of it (and of the
+    arguments) to ``_path``.
+    """
+    n_iso = count_iso(params)
+    ni = max(n_iso, 1)
+    out = make_out(n_iso)
+    nws = make_newton_ws(n_iso)
+    sws = make_stability_ws()
+    st = (
+        np.zeros(5),
+        np.zeros(4),
+        np.zeros(ni),
+        np.zeros((4, 3)),
+        np.zeros(5),
+        np.zeros(4),
+        np.zeros(ni),
+        np.zeros((4, 3)),
+        np.zeros(N_HIST),
+        np.zeros((N_HIST, 5)),
+        np.zeros((N_HIST, 4)),
+        np.zeros((N_HIST, 4, 3)),
+        np.zeros(5),
+    )
+    fl = (np.ones(4, dtype=np.bool_), np.ones(4, dtype=np.bool_))
+    _path(
+        _borrow(params),
+        _borrow(alphas),
+        max_step,
+        min_step,
+        jump_mm,
+        jump_mm_per_rad,
+        _borrow(o_q),
+        _borrow(o_lam),
+        _borrow(o_mu),
+        _borrow(o_delta),
+        _borrow(o_x),
+        _borrow(o_g),
+        _borrow_bool(o_active),
+        _borrow_int(o_status),
+        _borrow_int(o_iter),
+        _borrow(o_res),
+        _borrow_bool(o_stable),
+        _borrow(o_kmin),
+        n_iso,
+        _borrow_out(out),
+        _borrow_nws(nws),
+        _borrow_sws(sws),
+        _borrow_state(st),
+        (_borrow_bool(fl[0]), _borrow_bool(fl[1])),
+    )
+    # the owners stay referenced until here, after the borrowed views are done
+    _keep((out, nws, sws, st, fl, params, alphas))
+    _keep((o_q, o_lam, o_mu, o_delta, o_x, o_g, o_active, o_status, o_iter, o_res))
+    _keep((o_stable, o_kmin))
+
+
+@jit
+def _keep(owners):
+    """A use of its argument (keeps array owners alive up to the call)."""
+    return None
 
 
 @jit
