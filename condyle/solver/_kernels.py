@@ -141,7 +141,7 @@ def _lu_solve(a, b, n):
     return True
 
 
-@jit
+@jit(inline="always")
 def _inv3(m, out):
     det = (
         m[0, 0] * (m[1, 1] * m[2, 2] - m[1, 2] * m[2, 1])
@@ -223,8 +223,27 @@ def _min_eig_sym_warm(a, n, m, v, w, warm):
         for p in range(n):
             for q in range(p + 1, n):
                 off += m[p, q] * m[p, q]
-        if off < 1e-18 * sum_diag2(m, n) + 1e-300:
+        d2 = sum_diag2(m, n)
+        if off < 1e-18 * d2 + 1e-300:
             break
+        if off < 1e-10 * d2:
+            # nearly diagonal: second-order perturbation of the smallest diagonal
+            # entry, accepted when its error bound (||E||^3 / gap^2) is negligible
+            lo = 0
+            for i in range(1, n):
+                if m[i, i] < m[lo, lo]:
+                    lo = i
+            gap = np.inf
+            corr = 0.0
+            for j in range(n):
+                if j != lo:
+                    dj = m[lo, lo] - m[j, j]
+                    gap = min(gap, abs(dj))
+                    corr += m[lo, j] * m[lo, j] / dj
+            if gap * gap > 0.0 and off * math.sqrt(off) / (gap * gap) < 1e-12 * math.sqrt(
+                d2
+            ):
+                return m[lo, lo] + corr
         for p in range(n):
             for q in range(p + 1, n):
                 if abs(m[p, q]) < 1e-300:
@@ -265,7 +284,7 @@ def sum_diag2(m, n):
 
 
 # ---------------------------------------------------------------------- rotations
-@jit
+@jit(inline="always")
 def _rz_apply(cz, sz, m, out):
     """out = Rz m for Rz = [[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]] (m given row-wise)."""
     for j in range(3):
@@ -274,7 +293,7 @@ def _rz_apply(cz, sz, m, out):
         out[2, j] = m[2][j]
 
 
-@jit
+@jit(inline="always")
 def rotations(alpha, beta, gamma, rz, r, rb, rg, rbb, rbg, rgg):
     """R = Rz(-alpha) Rx(beta) Ry(gamma) and its first and second derivatives in
     (beta, gamma), in closed form; rz receives Rz(-alpha)."""
@@ -305,7 +324,7 @@ def rotations(alpha, beta, gamma, rz, r, rb, rg, rbb, rbg, rgg):
     )
 
 
-@jit
+@jit(inline="always")
 def _point_derivs(p, r, rb, rg, rbb, rbg, rgg, t, x, dx, ddx):
     """x = R p + t; dx[:, j] = dx/dq_j (3x5); ddx[:, i, j] only for the rotations."""
     for i in range(3):
@@ -352,7 +371,7 @@ def condyle_matrix(params, k, mat, centre):
     centre[2] = z
 
 
-@jit
+@jit(inline="always")
 def ellipsoid_distance(x, mat, mat2, centre, grad, hess, want_hess):
     """First-order signed distance g = G/|grad G| to the ellipsoid, its gradient and
     (``want_hess``) Hessian (3x3); ``mat2 = M M``. Returns g."""
@@ -576,41 +595,49 @@ def evaluate(params, alpha, q, lam, mu, delta, active, jac, out):
         res_g[k] = g if act else lk
         if not jac:
             continue
-        # hg_dx = hess @ dx (3x5)
-        # Hqq -= lam (dx^T hess dx + grad . ddx)
+        # dx = [dx_rot | I] (two rotations, three translations), so
+        # hess dx = [hess dx_rot | hess]; only the rotational columns are computed
         for i in range(3):
-            for j in range(5):
+            for j in range(2):
                 hdx[i, j] = (
                     hess[i, 0] * dxk[0, j]
                     + hess[i, 1] * dxk[1, j]
                     + hess[i, 2] * dxk[2, j]
                 )
-        for i in range(5):
-            for j in range(5):
+            for j in range(3):
+                hdx[i, 2 + j] = hess[i, j]
+        # Hqq -= lam (dx^T hess dx + grad . ddx), by blocks (hess is symmetric)
+        for i in range(2):
+            for j in range(2):
                 v = dxk[0, i] * hdx[0, j] + dxk[1, i] * hdx[1, j] + dxk[2, i] * hdx[2, j]
-                if i < 2 and j < 2:
-                    kk = i + j
-                    v += (
-                        grad[0] * ddxk[0, kk]
-                        + grad[1] * ddxk[1, kk]
-                        + grad[2] * ddxk[2, kk]
-                    )
+                kk = i + j
+                v += grad[0] * ddxk[0, kk] + grad[1] * ddxk[1, kk] + grad[2] * ddxk[2, kk]
                 hqq[i, j] -= lk * v
-        # W = d w / d q (3x5): R_j^T grad + R^T hess dx_j
-        for j in range(5):
-            for i in range(3):
-                v = r[0, i] * hdx[0, j] + r[1, i] * hdx[1, j] + r[2, i] * hdx[2, j]
-                if j == 0:
-                    v += rb[0, i] * grad[0] + rb[1, i] * grad[1] + rb[2, i] * grad[2]
-                elif j == 1:
-                    v += rg[0, i] * grad[0] + rg[1, i] * grad[1] + rg[2, i] * grad[2]
-                Wms[k, i, j] = v
-        # S = R^T hess R (3x3)
+            for j in range(3):
+                v = lk * hdx[j, i]
+                hqq[i, 2 + j] -= v
+                hqq[2 + j, i] -= v
+        for i in range(3):
+            for j in range(3):
+                hqq[2 + i, 2 + j] -= lk * hess[i, j]
+        # R^T hess (3x3): the translational columns of W and half of S
         for i in range(3):
             for j in range(3):
                 rh[i, j] = (
                     r[0, i] * hess[0, j] + r[1, i] * hess[1, j] + r[2, i] * hess[2, j]
                 )
+        # W = d w / d q (3x5): R_j^T grad + R^T hess dx_j
+        for i in range(3):
+            for j in range(2):
+                v = r[0, i] * hdx[0, j] + r[1, i] * hdx[1, j] + r[2, i] * hdx[2, j]
+                if j == 0:
+                    v += rb[0, i] * grad[0] + rb[1, i] * grad[1] + rb[2, i] * grad[2]
+                else:
+                    v += rg[0, i] * grad[0] + rg[1, i] * grad[1] + rg[2, i] * grad[2]
+                Wms[k, i, j] = v
+            for j in range(3):
+                Wms[k, i, 2 + j] = rh[i, j]
+        # S = R^T hess R (3x3)
         for i in range(3):
             for j in range(3):
                 sh[i, j] = rh[i, 0] * r[0, j] + rh[i, 1] * r[1, j] + rh[i, 2] * r[2, j]
