@@ -25,7 +25,9 @@ def test_min_eigenvalue_cold_matches_lapack(n):
         a = _random_symmetric(rng, n, eig)
         m, v, w = np.empty((6, 6)), np.empty((5, 5)), np.empty((5, 5))
         got = K._min_eig_sym_warm(a, n, m, v, w, False)
-        assert got == pytest.approx(np.linalg.eigvalsh(a)[0], abs=1e-9 * np.abs(eig).max())
+        assert got == pytest.approx(
+            np.linalg.eigvalsh(a)[0], abs=1e-9 * np.abs(eig).max()
+        )
         if n > 1:
             # v holds the eigenvectors to the accuracy at which the iteration stops
             # (off-diagonal below 1e-5 of the scale, where the second-order estimate
