@@ -916,7 +916,8 @@ def newton(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, max_iter,
                     delta[k, i] = d0[k, i]
             for ii in range(n_iso):
                 mu[ii] = m0[ii]
-            evaluate(params, alpha, q, lam, mu, delta, active, True, out)
+            # the state is restored; the workspace keeps the last trial (callers do
+            # not read it after a failure)
             return False, it, rn
         rn = rn_new
         if rn < TOL_RES:
