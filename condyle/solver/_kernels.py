@@ -30,7 +30,16 @@ contact (3x3 blocks), a (5 + 4 + n_iso) dense solve with row/column scaling, and
 backtracking line search. Stability: the reduced Hessian of the Lagrangian on the
 tangent space of the active constraints, obtained by eliminating the meniscal points
 and elastic contacts (Schur complements; an elastic contact acts as a normal spring)
-and restricting to the null space of the rigid contacts and isometric fibres.
+and restricting to the null space of the rigid contacts and isometric fibres; its
+smallest eigenvalue by Jacobi rotations warm-started from the previous frame's
+eigenvectors, finished by a second-order perturbation estimate once its error bound is
+negligible.
+
+Continuation along the flexion grid: a cubic Lagrange predictor through the last four
+accepted states (fewer after an active-set change or a path reversal) leaves about 1.3
+Newton iterations per frame. On the hot path the kernels pass borrowed array views (no
+reference counting, see ``_borrow``): the atomic reference counts of ordinary arrays
+cost more than the arithmetic.
 """
 
 from __future__ import annotations
