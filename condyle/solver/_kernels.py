@@ -79,6 +79,7 @@ ST_BAD_START = -6
 
 L_SCALE = 20.0  # mm: rotations are scaled to arc lengths at this radius
 MAX_NEWTON = 40
+N_BACKTRACK = 6  # line-search trials per Newton iteration (full step, then halvings)
 TOL_RES = 1e-10  # scaled residual (mm; forces as fractions of the load)
 N_HIST = 4  # accepted states kept for the predictor (Lagrange extrapolation, cubic)
 
@@ -853,6 +854,9 @@ def newton(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, max_iter,
     Every trial point is evaluated with its derivatives: an accepted step (nearly
     always the full one) then needs no second evaluation, and the converged point
     carries the derivatives of its own linearisation, which the stability test uses.
+    The backtracking stops at 1/32 of the Newton step (``N_BACKTRACK`` halvings): a
+    direction that does not reduce the residual even then comes from a nearly singular
+    Jacobian, and the continuation's step cutting (``_path``) is the better remedy.
     """
     nn = 9 + n_iso
     a, b, q0, l0, m0, d0, col, dd = nws
@@ -899,7 +903,7 @@ def newton(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, max_iter,
             m0[ii] = mu[ii]
         step = 1.0
         ok = False
-        for _ls in range(12):
+        for _ls in range(N_BACKTRACK):
             for i in range(5):
                 q[i] = q0[i] + step * b[i]
             for k in range(4):
