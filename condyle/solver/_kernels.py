@@ -100,17 +100,24 @@ def _as_pointer(typingctx, addr):
 
 @jit
 def _borrow(a):
-    """A float64 view of ``a`` without a reference count (``a`` must outlive it)."""
+    """A float64 view of ``a`` without a reference count (``a`` must outlive it and be
+    C-contiguous: the view is rebuilt from the data pointer and the shape)."""
+    if not a.flags.c_contiguous:
+        raise ValueError("solver arrays must be C-contiguous")
     return numba.carray(_as_pointer(a.ctypes.data), a.shape, np.float64)
 
 
 @jit
 def _borrow_bool(a):
+    if not a.flags.c_contiguous:
+        raise ValueError("solver arrays must be C-contiguous")
     return numba.carray(_as_pointer(a.ctypes.data), a.shape, np.bool_)
 
 
 @jit
 def _borrow_int(a):
+    if not a.flags.c_contiguous:
+        raise ValueError("solver arrays must be C-contiguous")
     return numba.carray(_as_pointer(a.ctypes.data), a.shape, np.int64)
 
 

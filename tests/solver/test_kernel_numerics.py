@@ -115,3 +115,14 @@ def test_reported_stiffness_is_that_of_the_converged_state():
         assert raw["kmin"][0, f] == pytest.approx(kmin, rel=1e-9)
         checked += 1
     assert checked > 20
+
+
+def test_borrowed_views_refuse_non_contiguous_arrays():
+    """The hot path works on views rebuilt from data pointers; a strided array would be
+    read wrongly, so it is refused."""
+    a = np.zeros((4, 6))
+    assert K._borrow(a).shape == (4, 6)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        K._borrow(a[:, ::2])
+    with pytest.raises(ValueError, match="C-contiguous"):
+        K._borrow_int(np.zeros((3, 4), np.int64).T)
