@@ -2,11 +2,48 @@
 
 from __future__ import annotations
 
+import json
+import tomllib
 from pathlib import Path
 
 from condyle._typing import FloatArray
 
-__all__ = ["read_points_csv"]
+__all__ = ["read_json", "read_points_csv", "read_toml"]
+
+
+def read_toml(
+    path: str | Path,
+    what: str,
+    *,
+    missing: type[Exception] = FileNotFoundError,
+    malformed: type[Exception] = ValueError,
+) -> dict:
+    """The table of a TOML file; ``missing("<what> not found: <path>")`` when there is no
+    such file, ``malformed("<path>: not valid TOML (...)")`` when it does not parse."""
+    p = Path(path)
+    if not p.is_file():
+        raise missing(f"{what} not found: {p}")
+    try:
+        return tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise malformed(f"{p}: not valid TOML ({exc})") from None
+
+
+def read_json(
+    path: str | Path,
+    what: str,
+    *,
+    missing: type[Exception] = FileNotFoundError,
+    malformed: type[Exception] = ValueError,
+):
+    """The content of a JSON file, with the errors of :func:`read_toml`."""
+    p = Path(path)
+    if not p.is_file():
+        raise missing(f"{what} not found: {p}")
+    try:
+        return json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise malformed(f"{p}: not valid JSON ({exc})") from None
 
 
 def read_points_csv(path: str | Path) -> FloatArray:

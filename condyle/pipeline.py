@@ -23,10 +23,11 @@ import logging
 import math
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
+
+from condyle.io import read_toml
 
 __all__ = ["load_gait", "run_paper_study"]
 
@@ -85,12 +86,9 @@ def load_gait(path: str | Path, stance_end_pct: float = 61.58):
 
 
 def _read_config(path: Path) -> dict:
-    if not path.is_file():
-        raise PaperStudyError(f"study file not found: {path}")
-    try:
-        cfg = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise PaperStudyError(f"{path}: not valid TOML ({exc})") from None
+    cfg = read_toml(
+        path, "study file", missing=PaperStudyError, malformed=PaperStudyError
+    )
     allowed = {
         "name",
         "seed",

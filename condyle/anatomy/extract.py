@@ -158,14 +158,9 @@ class KneeGeometry:
 
 def load_knee_geometry(path: str | Path) -> KneeGeometry:
     """Read a :class:`KneeGeometry` JSON file (clear errors for missing/malformed)."""
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"knee geometry file not found: {p}")
-    try:
-        d = json.loads(p.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{p}: not valid JSON ({exc})") from None
-    return KneeGeometry.from_dict(d)
+    from condyle.io import read_json
+
+    return KneeGeometry.from_dict(read_json(path, "knee geometry file"))
 
 
 def _frontal_radius(

@@ -246,18 +246,13 @@ def squat_motion(
 
 def load_squat(path):
     """Read a squat study file (``studies/squat.toml``): returns (name, subject, motion)."""
-    import tomllib
     from pathlib import Path
 
+    from condyle.io import read_toml
     from condyle.limb.starting import LimbStudyError
 
     p = Path(path)
-    if not p.is_file():
-        raise LimbStudyError(f"squat study file not found: {p}")
-    try:
-        d = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise LimbStudyError(f"{p}: not valid TOML ({exc})") from None
+    d = read_toml(p, "squat study file", missing=LimbStudyError, malformed=LimbStudyError)
     bad = sorted(set(d) - {"name", "subject", "motion"})
     if bad:
         raise LimbStudyError(f"{p}: unknown keys {bad} (allowed: name, subject, motion)")

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -595,13 +594,10 @@ def starting_motion_from_dict(
 
 def load_starting_motion(path: str | Path) -> tuple[StartingMotion, dict]:
     """Read a starting-motion study file (``studies/starting_motion.toml``)."""
+    from condyle.io import read_toml
+
     p = Path(path)
-    if not p.is_file():
-        raise LimbStudyError(f"limb study file not found: {p}")
-    try:
-        d = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise LimbStudyError(f"{p}: not valid TOML ({exc})") from None
+    d = read_toml(p, "limb study file", missing=LimbStudyError, malformed=LimbStudyError)
     return starting_motion_from_dict(d, src=str(p))
 
 

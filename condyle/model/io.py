@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from dataclasses import fields
 from pathlib import Path
 
@@ -197,22 +196,17 @@ def save_model(m: KneeModel, path: str | Path) -> Path:
 
 def load_model(path: str | Path) -> KneeModel:
     """Read a model file (TOML or JSON); a KneeGeometry JSON is converted."""
+    from condyle.io import read_json, read_toml
+
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"model file not found: {p}")
-    text = p.read_text()
     if p.suffix == ".toml":
-        try:
-            d = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{p}: not valid TOML ({exc})") from None
+        d = read_toml(p, "model file")
         if "model" in d and isinstance(d["model"], dict) and "side" not in d:
             d = d["model"]
     elif p.suffix == ".json":
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{p}: not valid JSON ({exc})") from None
+        d = read_json(p, "model file")
         if isinstance(d, dict) and str(d.get("format", "")).startswith(
             "condyle.KneeGeometry"
         ):

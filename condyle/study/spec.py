@@ -39,7 +39,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -360,15 +359,11 @@ def _parameters(d, src, model: KneeModel, design: str):
 
 def load_study(path: str | Path, *, output: str | Path | None = None) -> StudySpec:
     """Read and validate a study file (``StudyError`` names the key and the problem)."""
+    from condyle.io import read_toml
+
     p = Path(path)
-    src = str(p)
-    if not p.is_file():
-        raise StudyError(f"study file not found: {p}")
-    try:
-        d = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError(f"{src}: not valid TOML ({exc})") from None
-    return study_from_dict(d, src=src, base_dir=p.parent, output=output)
+    d = read_toml(p, "study file", missing=StudyError, malformed=StudyError)
+    return study_from_dict(d, src=str(p), base_dir=p.parent, output=output)
 
 
 def study_from_dict(
