@@ -50,7 +50,7 @@ import numba
 import numpy as np
 from numba import types
 from numba.core import cgutils
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 
 from condyle._numba import jit
 
@@ -1368,105 +1368,19 @@ def _path(
             o_mu[f, ii] = mu[ii]
 
 
-@jit
-def _borrow_out(t):
-    """Borrowed views of the evaluation workspace (``make_out``)."""
-    return (
-        _borrow(t[0]),
-        _borrow(t[1]),
-        _borrow(t[2]),
-        _borrow(t[3]),
-        _borrow(t[4]),
-        _borrow(t[5]),
-        _borrow(t[6]),
-        _borrow(t[7]),
-        _borrow(t[8]),
-        _borrow(t[9]),
-        _borrow(t[10]),
-        _borrow(t[11]),
-        _borrow(t[12]),
-        _borrow(t[13]),
-        _borrow(t[14]),
-        _borrow(t[15]),
-        _borrow(t[16]),
-        _borrow(t[17]),
-        _borrow(t[18]),
-        _borrow(t[19]),
-        _borrow(t[20]),
-        _borrow(t[21]),
-        _borrow(t[22]),
-        _borrow(t[23]),
-        _borrow(t[24]),
-        _borrow(t[25]),
-        _borrow(t[26]),
-        _borrow(t[27]),
-        _borrow(t[28]),
-        _borrow(t[29]),
-        _borrow(t[30]),
-        _borrow(t[31]),
-        _borrow(t[32]),
-        _borrow(t[33]),
-        _borrow(t[34]),
-        _borrow(t[35]),
-        _borrow(t[36]),
-        _borrow(t[37]),
-        _borrow(t[38]),
-    )
+def _borrow_each(t):
+    """Borrowed views (``_borrow``) of every array of the tuple ``t``, as a tuple."""
+    return tuple(_borrow(a) for a in t)
 
 
-@jit
-def _borrow_nws(t):
-    """Borrowed views of the Newton workspace."""
-    return (
-        _borrow(t[0]),
-        _borrow(t[1]),
-        _borrow(t[2]),
-        _borrow(t[3]),
-        _borrow(t[4]),
-        _borrow(t[5]),
-        _borrow(t[6]),
-        _borrow(t[7]),
-    )
-
-
-@jit
-def _borrow_sws(t):
-    """Borrowed views of the stability workspace."""
-    return (
-        _borrow(t[0]),
-        _borrow(t[1]),
-        _borrow(t[2]),
-        _borrow(t[3]),
-        _borrow(t[4]),
-        _borrow(t[5]),
-        _borrow(t[6]),
-        _borrow(t[7]),
-        _borrow(t[8]),
-        _borrow(t[9]),
-        _borrow(t[10]),
-        _borrow(t[11]),
-        _borrow(t[12]),
-    )
-
-
-@jit
-def _borrow_state(t):
-    """Borrowed views of the path state."""
-    return (
-        _borrow(t[0]),
-        _borrow(t[1]),
-        _borrow(t[2]),
-        _borrow(t[3]),
-        _borrow(t[4]),
-        _borrow(t[5]),
-        _borrow(t[6]),
-        _borrow(t[7]),
-        _borrow(t[8]),
-        _borrow(t[9]),
-        _borrow(t[10]),
-        _borrow(t[11]),
-        _borrow(t[12]),
-    )
+@overload(_borrow_each)
+def _borrow_each_impl(t):
+    # a tuple of differently shaped arrays cannot be looped over in compiled code: the
+    # implementation is written out for the tuple's length
+    body = ", ".join(f"_borrow(t[{i}])" for i in range(len(t)))
+    ns = {"_borrow": _borrow}
+    exec(f"def impl(t):\n    return ({body},)\n", ns)
+    return ns["impl"]
 
 
 @jit
@@ -1536,10 +1450,10 @@ def solve_path(
         _borrow_bool(o_stable),
         _borrow(o_kmin),
         n_iso,
-        _borrow_out(out),
-        _borrow_nws(nws),
-        _borrow_sws(sws),
-        _borrow_state(st),
+        _borrow_each(out),
+        _borrow_each(nws),
+        _borrow_each(sws),
+        _borrow_each(st),
         (_borrow_bool(fl[0]), _borrow_bool(fl[1])),
     )
     # the owners stay referenced until here, after the borrowed views are done
