@@ -72,18 +72,24 @@ def sensitivity_table(df, man: dict):
         for out in ANGLES:
             y = sub[out].to_numpy(float)
             ok = np.isfinite(y)
-            if design in ("morris", "sobol_indices"):
-                if not ok.all():
-                    for n in names:
+
+            def add(*indices, out=out, f=f):
+                """Rows per parameter, for each (index name, values per parameter)."""
+                for i, n in enumerate(names):
+                    for index, values in indices:
                         rows.append(
                             {
                                 "flexion_deg": f,
                                 "output": out,
                                 "parameter": n,
-                                "index": "incomplete",
-                                "value": np.nan,
+                                "index": index,
+                                "value": float(values[i]),
                             }
                         )
+
+            if design in ("morris", "sobol_indices"):
+                if not ok.all():
+                    add(("incomplete", [np.nan] * len(names)))
                     continue
                 problem = {
                     "num_vars": len(names),
@@ -94,50 +100,14 @@ def sensitivity_table(df, man: dict):
                     from SALib.analyze import morris
 
                     res = morris.analyze(problem, x, y, seed=man["seed"])
-                    for i, n in enumerate(names):
-                        rows.append(
-                            {
-                                "flexion_deg": f,
-                                "output": out,
-                                "parameter": n,
-                                "index": "mu_star",
-                                "value": float(res["mu_star"][i]),
-                            }
-                        )
-                        rows.append(
-                            {
-                                "flexion_deg": f,
-                                "output": out,
-                                "parameter": n,
-                                "index": "sigma",
-                                "value": float(res["sigma"][i]),
-                            }
-                        )
+                    add(("mu_star", res["mu_star"]), ("sigma", res["sigma"]))
                 else:
                     from SALib.analyze import sobol
 
                     res = sobol.analyze(
                         problem, y, calc_second_order=False, seed=man["seed"]
                     )
-                    for i, n in enumerate(names):
-                        rows.append(
-                            {
-                                "flexion_deg": f,
-                                "output": out,
-                                "parameter": n,
-                                "index": "S1",
-                                "value": float(res["S1"][i]),
-                            }
-                        )
-                        rows.append(
-                            {
-                                "flexion_deg": f,
-                                "output": out,
-                                "parameter": n,
-                                "index": "ST",
-                                "value": float(res["ST"][i]),
-                            }
-                        )
+                    add(("S1", res["S1"]), ("ST", res["ST"]))
             else:
                 if ok.sum() < len(names) + 2:
                     continue
@@ -149,16 +119,7 @@ def sensitivity_table(df, man: dict):
                     continue
                 a = np.c_[(xs - xs.mean(0)) / sx, np.ones(len(xs))]
                 coef = np.linalg.lstsq(a, (ys - ys.mean()) / sy, rcond=None)[0][:-1]
-                for i, n in enumerate(names):
-                    rows.append(
-                        {
-                            "flexion_deg": f,
-                            "output": out,
-                            "parameter": n,
-                            "index": "SRC",
-                            "value": float(coef[i]),
-                        }
-                    )
+                add(("SRC", coef))
     return pd.DataFrame(rows)
 
 
