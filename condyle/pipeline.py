@@ -228,6 +228,16 @@ def _fig_stance(gait, kin_rot, kin_add, bands, folder):
 
 
 # ------------------------------------------------------------------- pipeline
+
+
+def _band_max_width(bands: dict, key: str) -> float | None:
+    """Largest width of the (low, mid, high) band ``bands[key]`` (None without one)."""
+    if bands.get(key) is None:
+        return None
+    b = np.asarray(bands[key])
+    return float(np.max(b[2] - b[0]))
+
+
 def run_paper_study(
     study: str | Path, *, output: str | Path | None = None, progress: bool = True
 ) -> dict:
@@ -385,26 +395,8 @@ def run_paper_study(
             np.sqrt(np.nanmean(((mod_add - mod_add[0]) - (meas_add - meas_add[0])) ** 2))
         ),
         "ir_sd_mean_deg": float(np.mean(gait["sd_internal_rotation_deg"])),
-        "band_ir_max_width_deg": (
-            float(
-                np.max(
-                    np.asarray(bands["internal_rotation_deg"])[2]
-                    - np.asarray(bands["internal_rotation_deg"])[0]
-                )
-            )
-            if bands.get("internal_rotation_deg") is not None
-            else None
-        ),
-        "band_add_max_width_deg": (
-            float(
-                np.max(
-                    np.asarray(bands["adduction_deg"])[2]
-                    - np.asarray(bands["adduction_deg"])[0]
-                )
-            )
-            if bands.get("adduction_deg") is not None
-            else None
-        ),
+        "band_ir_max_width_deg": _band_max_width(bands, "internal_rotation_deg"),
+        "band_add_max_width_deg": _band_max_width(bands, "adduction_deg"),
         "band_samples_solved": bands["n_solved"],
         "band_samples": bands["n_samples"],
     }
