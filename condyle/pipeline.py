@@ -227,9 +227,6 @@ def _fig_stance(gait, kin_rot, kin_add, bands, folder):
     return _save(fig, folder, "fig02_stance_vs_in_vivo")
 
 
-# ------------------------------------------------------------------- pipeline
-
-
 def _band_max_width(bands: dict, key: str) -> float | None:
     """Largest width of the (low, mid, high) band ``bands[key]`` (None without one)."""
     if bands.get(key) is None:
@@ -238,6 +235,7 @@ def _band_max_width(bands: dict, key: str) -> float | None:
     return float(np.max(b[2] - b[0]))
 
 
+# ------------------------------------------------------------------- pipeline
 def run_paper_study(
     study: str | Path, *, output: str | Path | None = None, progress: bool = True
 ) -> dict:
