@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from condyle._numba import jit
-from condyle.geometry._ellipse_kernels import foot_points_batch
+from condyle.geometry._ellipse_kernels import foot_points_batch, rotate_into
 
 # status codes (messages in condyle.fitting._status)
 OK = 0
@@ -684,11 +684,7 @@ def _conic_exact_pass(c, x, y, w, loss, s2, res, jtj, g):
     n = x.shape[0]
     uu = np.empty(n)
     vv = np.empty(n)
-    for i in range(n):
-        dx = x[i] - xc
-        dy = y[i] - yc
-        uu[i] = cth * dx + sth * dy
-        vv[i] = -sth * dx + cth * dy
+    rotate_into(x, y, xc, yc, cth, sth, uu, vv)
     fus = np.empty(n)
     fvs = np.empty(n)
     foot_points_batch(a, b, uu, vv, fus, fvs, res)
@@ -927,11 +923,7 @@ def _param_pass(p, x, y, w, loss, s2, kind, prior, res, jtj, g):
     if kind == RES_ORTHOGONAL:
         uu = np.empty(n)
         vv = np.empty(n)
-        for i in range(n):
-            dx = x[i] - xc
-            dy = y[i] - yc
-            uu[i] = cc * dx + ss * dy
-            vv[i] = -ss * dx + cc * dy
+        rotate_into(x, y, xc, yc, cc, ss, uu, vv)
         foot_points_batch(aa, bb, uu, vv, fus, fvs, res)
     inv_a = 1.0 / a
     inv_b = 1.0 / b

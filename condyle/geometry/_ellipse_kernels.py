@@ -222,6 +222,17 @@ def foot_points_batch(a, b, u, v, fu, fv, d):
             d[i] = dd
 
 
+@jit(inline="always")
+def rotate_into(px, py, xc, yc, c, s, u, v):
+    """u, v = the points (px, py) in the frame centred at (xc, yc) whose first axis is
+    (c, s)."""
+    for i in range(px.shape[0]):
+        dx = px[i] - xc
+        dy = py[i] - yc
+        u[i] = c * dx + s * dy
+        v[i] = -s * dx + c * dy
+
+
 @jit
 def _canonical_coords(px, py, xc, yc, a, b, theta):
     """Coordinates in the canonical frame (major axis first) and the frame's data."""
@@ -235,11 +246,7 @@ def _canonical_coords(px, py, xc, yc, a, b, theta):
     n = px.shape[0]
     u = np.empty(n)
     v = np.empty(n)
-    for i in range(n):
-        dx = px[i] - xc
-        dy = py[i] - yc
-        u[i] = c2 * dx + s2 * dy
-        v[i] = -s2 * dx + c2 * dy
+    rotate_into(px, py, xc, yc, c2, s2, u, v)
     return u, v, aa, bb, c2, s2, swap
 
 
