@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from condyle.limb.dynamics import TwoLinkLimb
+from condyle.limb.starting import paper000_limb
 
 sp = pytest.importorskip("sympy")
 
@@ -228,16 +229,7 @@ def test_point_jacobian_and_acceleration_by_finite_differences(rng):
 def test_passive_undamped_limb_conserves_energy():
     from scipy.integrate import solve_ivp
 
-    limb = TwoLinkLimb(
-        l1_m=0.48,
-        l2_m=0.362,
-        m1_kg=7.727,
-        m2_kg=3.149,
-        lc1_m=0.233,
-        lc2_m=0.172,
-        j1_kgm2=0.11794,
-        j2_kgm2=0.0198,
-    )
+    limb = paper000_limb()
 
     def rhs(t, y):
         return np.concatenate([y[2:], limb.accelerations(y[:2], y[2:], np.zeros(2))])
@@ -260,16 +252,7 @@ def test_inverse_dynamics_of_a_forward_simulation_returns_its_torques():
     from scipy.integrate import solve_ivp
     from scipy.interpolate import CubicSpline
 
-    limb = TwoLinkLimb(
-        l1_m=0.48,
-        l2_m=0.362,
-        m1_kg=7.727,
-        m2_kg=3.149,
-        lc1_m=0.233,
-        lc2_m=0.172,
-        j1_kgm2=0.11794,
-        j2_kgm2=0.0198,
-    )
+    limb = paper000_limb()
 
     def tau(t):
         return np.array([20 * math.sin(7 * t) + 5, -8 * math.cos(5 * t)])
