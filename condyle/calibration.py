@@ -23,13 +23,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from condyle.model.model import KneeModel
 from condyle.solver.solve import solve_batch
 
-__all__ = ["CalibrationResult", "calibrate", "propagate_fit_uncertainty"]
+__all__ = [
+    "CalibrationResult",
+    "calibrate",
+    "parse_bounds",
+    "propagate_fit_uncertainty",
+    "read_target",
+]
 
 OUTPUTS = ("internal_rotation_deg", "adduction_deg")
 
@@ -358,3 +365,61 @@ def propagate_fit_uncertainty(
     for o in OUTPUTS:
         out[o] = np.percentile(curves[o][ok], percentiles, axis=0) if ok.any() else None
     return out
+
+
+GRAY2019 = "studies/data/gray2019_biplane_tibiofemoral_gait_mean_sd.csv"
+
+
+def read_target(target: str):
+    """A calibration target: ``"gray2019"`` (the in-vivo stance mean, Gray et al. 2019)
+    or a CSV with ``flexion_deg, internal_rotation_deg[, adduction_deg]``.
+
+    Returns ``(flexion_deg, {output: curve})``; ``ConfigError`` names a missing file or
+    column.
+    """
+    import pandas as pd
+
+    from condyle._paths import find_shipped
+    from condyle.config import ConfigError
+
+    if target == "gray2019":
+        from condyle.paper.gait import load_gait
+
+        try:
+            gait = load_gait(find_shipped(GRAY2019))
+        except FileNotFoundError as exc:
+            raise ConfigError(str(exc)) from None
+        return gait["flexion_deg"].to_numpy(), {o: gait[o].to_numpy() for o in OUTPUTS}
+    p = Path(target)
+    if not p.is_file():
+        raise ConfigError(f"target file not found: {p}")
+    try:
+        t = pd.read_csv(p, comment="#")
+        flex = t["flexion_deg"].to_numpy(float)
+        curves = {c: t[c].to_numpy(float) for c in OUTPUTS if c in t.columns}
+    except (KeyError, ValueError, pd.errors.ParserError) as exc:
+        raise ConfigError(
+            f"{p}: needs columns flexion_deg, internal_rotation_deg [, adduction_deg] "
+            f"({exc})"
+        ) from None
+    if "internal_rotation_deg" not in curves:
+        raise ConfigError(f"{p}: needs a column internal_rotation_deg")
+    return flex, curves
+
+
+def parse_bounds(items) -> dict[str, tuple[float, float]]:
+    """``["lateral.xc_mm=-1:4", ...]`` -> ``{"lateral.xc_mm": (-1.0, 4.0)}`` (ConfigError
+    for a malformed item or low >= high)."""
+    from condyle.config import ConfigError
+
+    bounds = {}
+    for item in items:
+        try:
+            name, rng = item.split("=")
+            lo, hi = (float(v) for v in rng.split(":"))
+        except ValueError:
+            raise ConfigError(f"--parameters {item!r}: expected name=low:high") from None
+        if not lo < hi:
+            raise ConfigError(f"--parameters {item!r}: needs low < high")
+        bounds[name] = (lo, hi)
+    return bounds

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import json
+import logging
 import tomllib
 from pathlib import Path
 
 from condyle._typing import FloatArray
 
 __all__ = ["read_json", "read_points_csv", "read_toml"]
+
+log = logging.getLogger(__name__)
 
 
 def read_toml(
@@ -49,9 +52,11 @@ def read_json(
 def read_points_csv(path: str | Path) -> FloatArray:
     """Read profile points from a CSV file: columns ``x, y`` or ``x, y, z``.
 
-    Columns are found by name (``x``, ``y``, ``z``, optionally with a unit suffix such
-    as ``x_mm``; case-insensitive); without such a header the first two or three
-    numeric columns are used. Lines starting with ``#`` are comments.
+    Columns are found by name (``x``, ``y``, ``z``, optionally with a unit suffix:
+    ``x_mm``, ``x_cm``, ``x_m``, ``x_in`` or ``x (mm)``; case-insensitive). Coordinates in
+    cm, m or inches are converted to mm (logged as a warning); an unknown unit suffix is
+    refused. Without such a header the first two or three numeric columns are used, as
+    millimetres. Lines starting with ``#`` are comments.
 
     Raises
     ------
@@ -72,14 +77,22 @@ def read_points_csv(path: str | Path) -> FloatArray:
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: not a readable CSV file ({exc})") from None
     names = {str(c).strip().lower(): c for c in df.columns}
+    units: set[str] = set()
 
     def find(axis: str):
-        for key in (axis, f"{axis}_mm", f"{axis}_m", f"{axis} (mm)"):
-            if key in names:
-                return names[key]
+        for key, col in names.items():
+            unit = _axis_unit(key, axis)
+            if unit is not None:
+                units.add(unit)
+                return col
         return None
 
-    cols = [find("x"), find("y"), find("z")]
+    try:
+        cols = [find("x"), find("y"), find("z")]
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    if cols[0] is None or cols[1] is None:
+        units.clear()  # no x/y header: the columns are read as millimetres
     if cols[0] is not None and cols[1] is not None:
         use = [c for c in cols if c is not None]
         data = df[use]
@@ -105,4 +118,31 @@ def read_points_csv(path: str | Path) -> FloatArray:
         ) from None
     if arr.shape[0] == 0:
         raise ValueError(f"{path}: no data rows")
+    if len(units) > 1:
+        raise ValueError(f"{path}: the coordinate columns mix units {sorted(units)}")
+    unit = units.pop() if units else "mm"
+    if unit != "mm":
+        log.warning("%s: coordinates in %s, converted to mm", path, unit)
+        arr = arr * LENGTH_UNITS_MM[unit]
     return arr
+
+
+LENGTH_UNITS_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
+
+
+def _axis_unit(column: str, axis: str) -> str | None:
+    """The unit of a coordinate column named ``axis`` (``x``, ``x_mm``, ``x (cm)``...):
+    ``"mm"`` without a suffix, ``None`` if the column is not that axis; an unknown unit
+    raises ``ValueError``."""
+    if column == axis:
+        return "mm"
+    for sep_open, sep_close in (("_", ""), (" (", ")"), ("[", "]"), (" [", "]")):
+        if column.startswith(axis + sep_open) and column.endswith(sep_close):
+            unit = column[len(axis) + len(sep_open) : len(column) - len(sep_close)]
+            if unit in LENGTH_UNITS_MM:
+                return unit
+            raise ValueError(
+                f"column {column!r}: unknown length unit {unit!r} (use one of "
+                f"{', '.join(LENGTH_UNITS_MM)})"
+            )
+    return None

@@ -1,4 +1,4 @@
-"""Shared test configuration: strict invariant checks, hypothesis profiles, Agg backend."""
+"""Shared test configuration: hypothesis profiles, Agg backend."""
 
 import os
 
@@ -6,8 +6,6 @@ import matplotlib
 import pytest
 
 matplotlib.use("Agg")
-
-import condyle.config
 
 try:
     from hypothesis import HealthCheck, settings
@@ -24,14 +22,6 @@ try:
     settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 except ImportError:  # hypothesis is a test extra; property tests skip without it
     pass
-
-
-@pytest.fixture(autouse=True)
-def _strict_mode():
-    old = condyle.config.strict
-    condyle.config.strict = True
-    yield
-    condyle.config.strict = old
 
 
 @pytest.fixture

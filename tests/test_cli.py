@@ -69,7 +69,7 @@ def test_fit_strict_failure_exit_code(tmp_path):
         comments="",
     )
     assert main(["fit", str(line)]) == 0
-    assert main(["fit", str(line), "--strict"]) == 2
+    assert main(["fit", str(line), "--strict"]) == 3  # documented: --strict failure
 
 
 def test_demo(tmp_path, capsys):
@@ -84,7 +84,9 @@ def test_demo(tmp_path, capsys):
 
 
 def test_no_command_prints_help(capsys):
-    assert main([]) == 1
+    assert main([]) == 2  # a usage error
+    out = capsys.readouterr().out
+    assert "exit codes" in out and "3  --strict" in out
 
 
 def test_extract_writes_geometry_and_figure(tmp_path, capsys):

@@ -16,7 +16,7 @@ Condyle numbers (femoral frame, mm; theta in degrees)
     polar angle 10-120 degrees: the facet that articulates from about 10-20 to 120
     degrees of flexion, circular in sagittal section (Iwaki et al. 2000, J Bone Joint
     Surg Br 82:1189-1195; Freeman & Pinskerova 2005, J Biomech 38:197-208). Published
-    flexion-facet radii are about 19-23 mm (``condyle_geometry_literature.csv``); the
+    flexion-facet radii are about 17-22 mm (``studies/data/condyle_geometry_literature.csv``); the
     shipped MRI and atlas femurs give 19.0-21.9 mm. (Narrower arcs such as 45-120
     degrees give 18.3-19.9 mm, the whole -20..120 degree arc 21.4-24.3 mm: the profile
     is not exactly circular, so the arc is part of the definition.)

@@ -253,9 +253,9 @@ def load_squat(path):
 
     p = Path(path)
     d = read_toml(p, "squat study file", missing=LimbStudyError, malformed=LimbStudyError)
-    bad = sorted(set(d) - {"name", "subject", "motion"})
-    if bad:
-        raise LimbStudyError(f"{p}: unknown keys {bad} (allowed: name, subject, motion)")
+    from condyle.config import check_keys
+
+    check_keys(d, {"name", "subject", "motion"}, str(p), error=LimbStudyError)
     sub, mot = d.get("subject", {}), d.get("motion", {})
     for where, t, allowed in (
         ("[subject]", sub, _SUBJECT_KEYS),
@@ -263,11 +263,7 @@ def load_squat(path):
     ):
         if not isinstance(t, dict):
             raise LimbStudyError(f"{p}: {where} must be a table")
-        extra = sorted(set(t) - allowed)
-        if extra:
-            raise LimbStudyError(
-                f"{p} {where}: unknown keys {extra} (allowed: {sorted(allowed)})"
-            )
+        check_keys(t, allowed, f"{p}: {where}", error=LimbStudyError)
     try:
         subject = SquatSubject(**sub)
         squat_motion(**mot)

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from condyle.config import ConfigError, check_keys, number
 from condyle.limb.dynamics import TwoLinkLimb
 
 __all__ = [
@@ -50,10 +51,11 @@ __all__ = [
     "load_starting_motion",
     "simulate",
     "table_consistency",
+    "table_errors",
 ]
 
 
-class LimbStudyError(ValueError):
+class LimbStudyError(ConfigError):
     """A malformed limb study file or parameter (the message names it)."""
 
 
@@ -475,15 +477,11 @@ IDENTIFIABLE = (
 def _check_keys(where: str, d: dict, allowed: set) -> None:
     if not isinstance(d, dict):
         raise LimbStudyError(f"{where} must be a table")
-    bad = sorted(set(d) - allowed)
-    if bad:
-        raise LimbStudyError(f"{where}: unknown keys {bad} (allowed: {sorted(allowed)})")
+    check_keys(d, allowed, where, error=LimbStudyError)
 
 
 def _num(where: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise LimbStudyError(f"{where} must be a finite number, got {v!r}")
-    return float(v)
+    return number(v, where, error=LimbStudyError)
 
 
 def _pair(where: str, v) -> tuple[float, float]:
@@ -685,12 +683,9 @@ def identify_hinges(
         max_nfev=200,
     )
     best = with_x(sol.x)
-    df = simulate(best, times_s=t)
-    rms, mx = {}, {}
-    for k in TABLE_NAMES:
-        e = df[k].to_numpy() - tables[k]
-        rms[k] = float(np.sqrt(np.mean(e**2)))
-        mx[k] = float(np.max(np.abs(e)))
+    errs = table_errors(best, tables)
+    rms = {k: v["rms"] for k, v in errs.items()}
+    mx = {k: v["max_abs"] for k, v in errs.items()}
     jac = sol.jac
     dof = max(1, len(sol.fun) - len(names))
     s2 = float(sol.fun @ sol.fun) / dof
@@ -741,5 +736,20 @@ def table_consistency(tables=None) -> dict:
             "max_vs_finite_difference_rad_s": float(np.max(np.abs(vel - fd))),
             "rms_vs_spline_rad_s": float(np.sqrt(np.mean((vel - sp) ** 2))),
             "scale_printed_over_derivative": ratio,
+        }
+    return out
+
+
+def table_errors(setup: StartingMotion, tables: dict | None = None) -> dict:
+    """RMS and largest error of a simulation against paper 000's Tables 5-8 (or the
+    given ``tables``), per table: ``{key: {"rms": ..., "max_abs": ...}}`` (rad, rad/s)."""
+    tables = PAPER000_TABLES if tables is None else tables
+    df = simulate(setup, times_s=tables["time_s"])
+    out = {}
+    for k in TABLE_NAMES:
+        e = df[k].to_numpy() - tables[k]
+        out[k] = {
+            "rms": float(np.sqrt(np.mean(e**2))),
+            "max_abs": float(np.max(np.abs(e))),
         }
     return out

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from condyle.config import ConfigError, check_keys
 from condyle.model.model import (
     HORN_NAMES,
     Condyle,
@@ -67,7 +68,7 @@ def model_to_dict(m: KneeModel) -> dict:
 def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
     """Build a :class:`KneeModel` from the nested layout; errors name the key."""
     if not isinstance(d, dict):
-        raise ValueError(f"{source}: a model must be a table/object")
+        raise ConfigError(f"{source}: a model must be a table/object")
     known = {
         "name",
         "side",
@@ -79,32 +80,20 @@ def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
         "load",
         "ligaments",
     }
-    unknown = sorted(set(d) - known)
-    if unknown:
-        raise ValueError(f"{source}: unknown model keys {unknown}")
-    for key in ("side", "medial", "lateral", "horns"):
-        if key not in d:
-            raise ValueError(f"{source}: missing key {key!r}")
+    check_keys(d, known, source, required=("side", "medial", "lateral", "horns"))
 
     def build(cls, key, val):
         if not isinstance(val, dict):
-            raise ValueError(f"{source}: [{key}] must be a table")
-        names = {f.name for f in fields(cls)}
-        bad = sorted(set(val) - names)
-        if bad:
-            raise ValueError(
-                f"{source}: [{key}] has unknown keys {bad} (allowed: {sorted(names)})"
-            )
+            raise ConfigError(f"{source}: [{key}] must be a table")
+        check_keys(val, {f.name for f in fields(cls)}, f"{source}: [{key}]")
         try:
             return cls(**val)
-        except TypeError as exc:
-            raise ValueError(f"{source}: [{key}]: {exc}") from None
-        except ValueError as exc:
-            raise ValueError(f"{source}: [{key}]: {exc}") from None
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{source}: [{key}]: {exc}") from None
 
     horns_in = d["horns"]
     if not isinstance(horns_in, dict):
-        raise ValueError(f"{source}: [horns] must be a table of the four horns")
+        raise ConfigError(f"{source}: [horns] must be a table of the four horns")
     try:
         return KneeModel(
             name=str(d.get("name", "knee")),
@@ -122,7 +111,7 @@ def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
         )
     except ValueError as exc:
         msg = str(exc)
-        raise ValueError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+        raise ConfigError(msg if msg.startswith(source) else f"{source}: {msg}") from None
 
 
 def _toml_value(v) -> str:

@@ -65,6 +65,7 @@ __all__ = [
     "KneeModel",
     "Ligament",
     "MLRestraint",
+    "parameter_names",
 ]
 
 HORN_NAMES = (
@@ -377,17 +378,78 @@ class KneeModel:
 
     def with_params(self, **dotted: float) -> KneeModel:
         """A copy with some dotted parameters changed: ``m.with_params(**{"lateral.a_mm":
-        27.0})``."""
-        flat = self.to_flat_dict()
-        for k, v in dotted.items():
-            if k not in flat:
-                raise ValueError(
-                    f"unknown model parameter {k!r}; known: "
-                    f"{sorted(x for x in flat if '.' in x)[:12]} ..."
-                )
-            flat[k] = v
-        return KneeModel.from_flat_dict(flat)
+        27.0})``. An unknown name raises ``ValueError`` with the nearest valid one."""
+        groups: dict[str, dict[str, object]] = {}
+        horns: dict[str, dict[str, object]] = {}
+        ligs: dict[str, dict[str, object]] = {}
+        top: dict[str, object] = {}
+        lig_names = {lg.name for lg in self.ligaments}
+        for key, val in dotted.items():
+            parts = key.split(".")
+            if len(parts) == 2 and parts[0] in _GROUP_FIELDS:
+                ok = parts[1] in _GROUP_FIELDS[parts[0]]
+                groups.setdefault(parts[0], {})[parts[1]] = val
+            elif len(parts) == 3 and parts[0] == "horns":
+                ok = parts[1] in self.horns and parts[2] in _HORN_FIELDS
+                horns.setdefault(parts[1], {})[parts[2]] = val
+            elif len(parts) == 3 and parts[0] == "ligaments":
+                ok = parts[1] in lig_names and parts[2] in _LIG_FIELDS
+                ligs.setdefault(parts[1], {})[parts[2]] = val
+            else:
+                ok = key in ("reference_translation_mm", "name", "side")
+                top[key] = val
+            if not ok:
+                from condyle.config import suggest
+
+                flat = [k for k in self.to_flat_dict() if "." in k]
+                raise ValueError(f"unknown model parameter {key!r}{suggest(key, flat)}")
+        kw: dict[str, object] = dict(top)
+        for g, ch in groups.items():
+            kw[g] = replace(getattr(self, g), **ch)
+        if horns:
+            kw["horns"] = {
+                h: replace(p, **horns[h]) if h in horns else p
+                for h, p in self.horns.items()
+            }
+        if ligs:
+            kw["ligaments"] = tuple(
+                replace(lg, **ligs[lg.name]) if lg.name in ligs else lg
+                for lg in self.ligaments
+            )
+        return replace(self, **kw)
 
     def replace(self, **kw) -> KneeModel:
         """``dataclasses.replace`` for the top-level fields."""
         return replace(self, **kw)
+
+
+_GROUP_FIELDS = {
+    g: frozenset(f.name for f in fields(cls))
+    for g, cls in (
+        ("medial", Condyle),
+        ("lateral", Condyle),
+        ("ml_restraint", MLRestraint),
+        ("load", JointLoad),
+    )
+}
+_HORN_FIELDS = frozenset(f.name for f in fields(ContactPoint))
+_LIG_FIELDS = frozenset(f.name for f in fields(Ligament)) - {"name"}
+
+
+def parameter_names(horns=HORN_NAMES, ligaments: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """The dotted names of the numeric (scalar) parameters of a model with these horns
+    and ligaments: ``lateral.a_mm``, ``horns.medial_anterior.stiffness_x_n_per_mm``,
+    ``ml_restraint.stiffness_n_per_mm``, ``ligaments.<name>.stiffness_n`` ...
+
+    Available before any model is built, so that input files can be checked up front.
+    """
+
+    def scalars(cls) -> list[str]:
+        return [f.name for f in fields(cls) if f.type in ("float", "bool")]
+
+    out = [f"{g}.{n}" for g in ("medial", "lateral") for n in scalars(Condyle)]
+    out += [f"horns.{h}.{n}" for h in horns for n in scalars(ContactPoint)]
+    out += [f"ml_restraint.{n}" for n in scalars(MLRestraint)]
+    out += [f"load.{n}" for n in scalars(JointLoad)]
+    out += [f"ligaments.{lg}.{n}" for lg in ligaments for n in scalars(Ligament)]
+    return tuple(out)

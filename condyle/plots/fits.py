@@ -86,3 +86,18 @@ def plot_ellipse_fit(
     ax.set_title(title or (f"{fit.method} fit" if fit else f"fit failed: {fit.message}"))
     ax.legend(loc="best")
     return ax
+
+
+def plot_fit_figure(points, fit):
+    """A two-panel figure: the points with the fitted ellipse, and the residuals."""
+    import matplotlib.pyplot as plt
+
+    fig, (ax0, ax1) = plt.subplots(
+        1,
+        2,
+        figsize=(10, 4.2),
+        layout="constrained",
+        gridspec_kw={"width_ratios": [1.1, 1]},
+    )
+    plot_ellipse_fit(points, fit, ax=ax0, ax_residuals=ax1)
+    return fig

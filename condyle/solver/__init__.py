@@ -1,7 +1,7 @@
 """Quasi-static contact solver: imposed flexion to secondary motions and forces."""
 
+from condyle.solver.outputs import STATUS, gs_translations, status_names
 from condyle.solver.solve import (
-    STATUS,
     Kinematics,
     KinematicsBatch,
     pack_model,
@@ -13,7 +13,9 @@ __all__ = [
     "STATUS",
     "Kinematics",
     "KinematicsBatch",
+    "gs_translations",
     "pack_model",
     "solve",
     "solve_batch",
+    "status_names",
 ]

@@ -67,15 +67,17 @@ P_LIG = 52  # n x [fx, fy, fz, tx, ty, tz, k, eps_l, L0, iso, L_iso]
 LIG_SIZE = 11
 HORN_CONDYLE = (0, 0, 1, 1)
 
-# ---- frame status codes (messages in condyle.solver._status) ----------------------
-ST_OK = 0
-ST_UNSTABLE = 1
-ST_NO_CONVERGENCE = -1
-ST_FOLD = -2
-ST_ACTIVE_SET = -3
-ST_LOST_CONTACT = -4
-ST_AFTER_FOLD = -5
-ST_BAD_START = -6
+# ---- frame status codes (names and messages in condyle.solver.outputs) -----------
+from condyle.solver.outputs import (  # noqa: E402  (the status codes, defined once)
+    ST_ACTIVE_SET,
+    ST_AFTER_FOLD,
+    ST_BAD_START,
+    ST_FOLD,
+    ST_LOST_CONTACT,
+    ST_NO_CONVERGENCE,
+    ST_OK,
+    ST_UNSTABLE,
+)
 
 L_SCALE = 20.0  # mm: rotations are scaled to arc lengths at this radius
 MAX_NEWTON = 40

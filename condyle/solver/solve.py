@@ -5,28 +5,15 @@ mirror image (z -> -z), which leaves the anatomical angles unchanged; translatio
 contact points and displacements are mirrored back, so every output is in the knee's
 own frames (x anterior, y proximal, z right).
 
-Frame status (``status`` column; ``converged`` is True for the first two):
-
-==== ============== ===========================================================
- 0   ok             converged, stable equilibrium
- 1   unstable       converged to an equilibrium that is NOT stable (a saddle: the
-                    reduced Hessian on the tangent space of the active contacts has a
-                    negative eigenvalue); reported, never passed off as the answer
--1   no_convergence Newton's method did not converge at this flexion
--2   fold           no equilibrium: the branch ends (a limit point) or could only be
-                    continued by jumping to another branch
--3   active_set     contacts kept lifting off and touching down; no settled active set
--4   lost_contact   contacts lifted off and the rest cannot hold the tibia
--5   not_reached    not solved: the path ended at an earlier frame
--6   bad_start      no equilibrium near the reference pose to start from
-==== ============== ===========================================================
+Frame statuses, output columns and the Grood & Suntay translations are defined once,
+in :mod:`condyle.solver.outputs` (its docstring has the status table).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,6 +21,7 @@ from condyle._typing import ArrayLike, FloatArray
 from condyle.geometry.frames import jcs_from_rotation, jcs_rotation
 from condyle.model.model import HORN_NAMES, KneeModel
 from condyle.solver import _kernels as K
+from condyle.solver.outputs import STATUS, frame_columns, gs_translations, is_converged
 
 __all__ = [
     "STATUS",
@@ -43,35 +31,6 @@ __all__ = [
     "solve",
     "solve_batch",
 ]
-
-STATUS: dict[int, tuple[str, str]] = {
-    K.ST_OK: ("ok", "converged; stable equilibrium"),
-    K.ST_UNSTABLE: (
-        "unstable",
-        "converged to an unstable equilibrium (saddle): the "
-        "reduced Hessian has a negative eigenvalue",
-    ),
-    K.ST_NO_CONVERGENCE: ("no_convergence", "Newton's method did not converge"),
-    K.ST_FOLD: (
-        "fold",
-        "no equilibrium: the equilibrium branch ends here (limit point) "
-        "or continues only by jumping to another branch",
-    ),
-    K.ST_ACTIVE_SET: ("active_set", "the contact active set did not settle"),
-    K.ST_LOST_CONTACT: (
-        "lost_contact",
-        "contacts lifted off and the remaining ones cannot hold the tibia",
-    ),
-    K.ST_AFTER_FOLD: (
-        "not_reached",
-        "not solved: the flexion path ended at an earlier "
-        "frame (fold, lift-off or active-set failure)",
-    ),
-    K.ST_BAD_START: (
-        "bad_start",
-        "no equilibrium near the reference pose to start the flexion path from",
-    ),
-}
 
 _M = np.diag([1.0, 1.0, -1.0])
 
@@ -229,6 +188,7 @@ class Kinematics:
     stiffness_min_n_per_mm: FloatArray
     n_iter: np.ndarray
     residual_norm: FloatArray
+    _raw: dict = field(repr=False)
 
     @property
     def messages(self) -> list[str]:
@@ -236,41 +196,27 @@ class Kinematics:
         return [STATUS[int(s)][1] for s in self.status]
 
     def to_dataframe(self):
-        """Tidy table, one row per frame."""
+        """Tidy table, one row per frame (columns: :mod:`condyle.solver.outputs`)."""
         import pandas as pd
 
-        d = {
-            "flexion_deg": self.flexion_deg,
-            "adduction_deg": self.adduction_deg,
-            "internal_rotation_deg": self.internal_rotation_deg,
-            "tx_mm": self.translation_mm[:, 0],
-            "ty_mm": self.translation_mm[:, 1],
-            "tz_mm": self.translation_mm[:, 2],
-            "lateral_shift_mm": self.lateral_shift_mm,
-            "anterior_drawer_mm": self.anterior_drawer_mm,
-            "compression_mm": self.compression_mm,
-        }
-        for k, h in enumerate(HORN_NAMES):
-            d[f"force_{h}_n"] = self.contact_forces_n[:, k]
-        for k, h in enumerate(HORN_NAMES):
-            for i, ax in enumerate("xyz"):
-                d[f"delta_{h}_{ax}_mm"] = self.meniscus_displacement_mm[:, k, i]
-        for k, h in enumerate(HORN_NAMES):
-            for i, ax in enumerate("xyz"):
-                d[f"contact_{h}_{ax}_mm"] = self.contact_points_mm[:, k, i]
-        for k, h in enumerate(HORN_NAMES):
-            d[f"active_{h}"] = self.active[:, k]
-        d.update(
-            {
-                "converged": self.converged,
-                "stable": self.stable,
-                "stiffness_min_n_per_mm": self.stiffness_min_n_per_mm,
-                "status": [STATUS[int(s)][0] for s in self.status],
-                "n_iter": self.n_iter,
-                "residual_norm": self.residual_norm,
-            }
+        r = self._raw
+        cols = frame_columns(
+            flexion_deg=self.flexion_deg,
+            q=r["q"],
+            side_sign=np.full(
+                len(self.flexion_deg), -1.0 if self.side == "left" else 1.0
+            ),
+            status=self.status,
+            stable=r["stable"],
+            forces_n=r["lam"],
+            delta_mm=r["delta"],
+            kmin=r["kmin"],
+            n_iter=self.n_iter,
+            residual=self.residual_norm,
+            contact_points_mm=r["x"],
+            active=r["active"],
         )
-        return pd.DataFrame(d)
+        return pd.DataFrame({"flexion_deg": self.flexion_deg, **cols})
 
 
 def _kinematics(
@@ -280,27 +226,13 @@ def _kinematics(
     mz = np.array([1.0, 1.0, -1.0]) if left else np.ones(3)
     q = o["q"][m]
     status = o["status"][m]
-    conv = (status == K.ST_OK) | (status == K.ST_UNSTABLE)
-    n = len(flexion_deg)
+    conv = is_converged(status)
     add = np.degrees(q[:, 0])
     rot = np.degrees(q[:, 1])
     t = q[:, 2:5] * mz
-    shift = np.full(n, np.nan)
-    drawer = np.full(n, np.nan)
-    comp = np.full(n, np.nan)
-    for f in range(n):
-        if not conv[f]:
-            continue
-        r = jcs_rotation(
-            math.radians(flexion_deg[f]), math.radians(add[f]), math.radians(rot[f]), side
-        )
-        e1 = np.array([0.0, 0.0, 1.0])
-        e3 = r[:, 1]
-        e2 = np.cross(e3, e1)
-        e2 /= np.linalg.norm(e2)
-        shift[f] = (t[f] @ e1) * (-1.0 if left else 1.0)
-        drawer[f] = t[f] @ e2
-        comp[f] = t[f] @ e3
+    shift, drawer, comp = gs_translations(q[:, 2:5], np.radians(flexion_deg), q[:, 0])
+    for a in (shift, drawer, comp):
+        a[~conv] = np.nan
     bad = ~conv
 
     def mask(a):
@@ -329,6 +261,7 @@ def _kinematics(
         stiffness_min_n_per_mm=mask(o["kmin"][m]),
         n_iter=o["iter"][m].copy(),
         residual_norm=o["res"][m].copy(),
+        _raw={k: o[k][m] for k in ("q", "lam", "delta", "x", "active", "stable", "kmin")},
     )
 
 

@@ -27,9 +27,7 @@ import json
 import logging
 import math
 import os
-import platform
 import shutil
-import subprocess
 import time
 import traceback
 from dataclasses import dataclass
@@ -37,7 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from condyle.model.model import HORN_NAMES, KneeModel
+from condyle._provenance import code_version, git_revision, versions
+from condyle.model.model import KneeModel
+from condyle.solver.outputs import FLOAT_COLUMNS, frame_columns
 from condyle.study.designs import Design, make_design
 from condyle.study.spec import StudyError, StudySpec
 
@@ -46,18 +46,6 @@ __all__ = ["StudyResult", "load_results", "run_study", "study_status"]
 log = logging.getLogger(__name__)
 
 FORMAT = "condyle.study/1"
-STATUS_NAMES = {
-    0: "ok",
-    1: "unstable",
-    -1: "no_convergence",
-    -2: "fold",
-    -3: "active_set",
-    -4: "lost_contact",
-    -5: "not_reached",
-    -6: "bad_start",
-}
-
-
 SERIAL_FRAMES = 100_000  # at ~100k frames/s: a second of work
 
 
@@ -84,74 +72,30 @@ def _columns(case_ids, names, values, varied, level, seeds, flex, time_s, raw, n
     cols["case_seed"] = np.repeat(np.asarray(seeds, np.int64), n_f)
     if raw is None:
         return cols
-    status = raw["status"].reshape(-1)
-    conv = (status == 0) | (status == 1)
-    q = raw["q"].reshape(-1, 5).copy()
-    q[~conv] = np.nan
-    sides = raw["side_sign"]  # +1 right, -1 left (per case)
-    zs = np.repeat(sides, n_f)
-    alpha = np.radians(cols["flexion_deg"])
-    beta = q[:, 0]
-    t = q[:, 2:5]
-    cols["adduction_deg"] = np.degrees(beta)
-    cols["internal_rotation_deg"] = np.degrees(q[:, 1])
-    cols["tx_mm"] = t[:, 0]
-    cols["ty_mm"] = t[:, 1]
-    cols["tz_mm"] = t[:, 2] * zs
-    # Grood & Suntay translations (right-knee convention of the kernel; the same
-    # anatomical numbers for a mirrored left knee): e2 = (cos a, -sin a, 0),
-    # e3 = (sin a cos b, cos a cos b, sin b)
-    cols["lateral_shift_mm"] = t[:, 2]
-    cols["anterior_drawer_mm"] = t[:, 0] * np.cos(alpha) - t[:, 1] * np.sin(alpha)
-    cols["compression_mm"] = (
-        t[:, 0] * np.sin(alpha) * np.cos(beta)
-        + t[:, 1] * np.cos(alpha) * np.cos(beta)
-        + t[:, 2] * np.sin(beta)
+    n_f = len(flex)
+    cols.update(
+        frame_columns(
+            flexion_deg=cols["flexion_deg"],
+            q=raw["q"],
+            side_sign=np.repeat(raw["side_sign"], n_f),
+            status=raw["status"],
+            stable=raw["stable"],
+            forces_n=raw["lam"],
+            delta_mm=raw["delta"],
+            kmin=raw["kmin"],
+            n_iter=raw["iter"],
+            residual=raw["res"],
+        )
     )
-    lam = raw["lam"].reshape(-1, 4).copy()
-    lam[~conv] = np.nan
-    delta = raw["delta"].reshape(-1, 4, 3).copy()
-    delta[~conv] = np.nan
-    delta[:, :, 2] *= zs[:, None]
-    for k, h in enumerate(HORN_NAMES):
-        cols[f"force_{h}_n"] = lam[:, k]
-    for k, h in enumerate(HORN_NAMES):
-        for i, ax in enumerate("xyz"):
-            cols[f"delta_{h}_{ax}_mm"] = delta[:, k, i]
-    cols["converged"] = conv
-    cols["stable"] = raw["stable"].reshape(-1) & conv
-    km = raw["kmin"].reshape(-1).copy()
-    km[~conv] = np.nan
-    cols["stiffness_min_n_per_mm"] = km
-    cols["status"] = np.array(
-        [STATUS_NAMES.get(int(s), str(s)) for s in status], dtype=object
-    )
-    cols["n_iter"] = raw["iter"].reshape(-1).astype(np.int64)
-    cols["residual_norm"] = raw["res"].reshape(-1)
     return cols
 
 
-OUTPUT_FLOATS = (
-    [
-        "adduction_deg",
-        "internal_rotation_deg",
-        "tx_mm",
-        "ty_mm",
-        "tz_mm",
-        "lateral_shift_mm",
-        "anterior_drawer_mm",
-        "compression_mm",
-    ]
-    + [f"force_{h}_n" for h in HORN_NAMES]
-    + [f"delta_{h}_{ax}_mm" for h in HORN_NAMES for ax in "xyz"]
-    + ["stiffness_min_n_per_mm", "residual_norm"]
-)
-
-
-def solve_cases(base: dict, names, values, case_ids, varied, level, seeds, flex, time_s):
+def solve_cases(
+    base_model: KneeModel, names, values, case_ids, varied, level, seeds, flex, time_s
+):
     """Solve a batch of cases (a top-level, picklable task). Returns a DataFrame.
 
-    ``base`` is the base model's flat dict. A case whose model cannot be built (e.g. a
+    ``base_model`` is the study's base model (pickled to the worker as it is). A case whose model cannot be built (e.g. a
     non-positive semi-axis) or whose solve raises is recorded as ``case_status =
     "error"`` with the reason; the other cases of the batch are unaffected.
     """
@@ -159,7 +103,6 @@ def solve_cases(base: dict, names, values, case_ids, varied, level, seeds, flex,
 
     from condyle.solver.solve import solve_batch
 
-    base_model = KneeModel.from_flat_dict(base)
     models, ok_idx, errors = [], [], {}
     for i in range(len(case_ids)):
         try:
@@ -215,7 +158,7 @@ def solve_cases(base: dict, names, values, case_ids, varied, level, seeds, flex,
             len(sel) * n_f,
         )
         df = pd.DataFrame(cols)
-        for c in OUTPUT_FLOATS:
+        for c in FLOAT_COLUMNS:
             df[c] = np.nan
         df["converged"] = False
         df["stable"] = False
@@ -229,33 +172,39 @@ def solve_cases(base: dict, names, values, case_ids, varied, level, seeds, flex,
 
 
 # ------------------------------------------------------------------ results folder
-def _versions() -> dict:
-    import importlib.metadata as md
-
-    out = {"python": platform.python_version()}
-    for pkg in ("condyle", "numpy", "scipy", "pandas", "pyarrow", "numba", "trimesh"):
-        try:
-            out[pkg] = md.version(pkg)
-        except md.PackageNotFoundError:
-            out[pkg] = None
-    return out
-
-
-def _git_revision() -> str | None:
-    try:
-        r = subprocess.run(
-            ["git", "describe", "--always", "--dirty", "--tags"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            cwd=Path(__file__).resolve().parents[2],
+def _check_version(old: dict, man_path: Path, allow: bool) -> None:
+    """Refuse to resume a folder written by another code version (unless ``allow``, in
+    which case the resume is recorded in the manifest)."""
+    now = code_version()
+    was = old.get("code_version")
+    if was == now:
+        return
+    if not allow:
+        raise StudyError(
+            f"{man_path.parent} was written by condyle {was or 'of an unknown version'}, "
+            f"this is {now}: resuming would mix results of two code versions. Use "
+            "another output folder, or allow it explicitly (--allow-version-mismatch; "
+            "recorded in the manifest)"
         )
-        return r.stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        return None
+    old.setdefault("resumed_by_other_versions", []).append(
+        {"code_version": now, "at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    )
+    _write_manifest(man_path, old)
 
 
-def _prepare_folder(spec: StudySpec, out: Path, design: Design, batch_size: int) -> dict:
+def _write_manifest(man_path: Path, manifest: dict) -> None:
+    tmp = man_path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(manifest, indent=2, default=str))
+    tmp.replace(man_path)
+
+
+def _prepare_folder(
+    spec: StudySpec,
+    out: Path,
+    design: Design,
+    batch_size: int,
+    allow_version_mismatch: bool = False,
+) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     (out / "parts").mkdir(exist_ok=True)
     for stale in (out / "parts").glob("part-*.parquet.tmp*"):  # from a killed run
@@ -275,6 +224,7 @@ def _prepare_folder(spec: StudySpec, out: Path, design: Design, batch_size: int)
                 f"{str(old.get('study_hash'))[:12]}); refusing to mix results: choose "
                 "another output folder"
             )
+        _check_version(old, man_path, allow_version_mismatch)
         return old
     manifest = {
         "format": FORMAT,
@@ -287,15 +237,14 @@ def _prepare_folder(spec: StudySpec, out: Path, design: Design, batch_size: int)
         "n_batches": math.ceil(design.n_cases / batch_size),
         "parameters": list(design.names),
         "design": spec.design,
-        "versions": _versions(),
-        "git": _git_revision(),
+        "code_version": code_version(),
+        "versions": versions(),
+        "git": git_revision(),
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "report": spec.report,
         "study": spec.resolved(),
     }
-    tmp = man_path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(manifest, indent=2, default=str))
-    tmp.replace(man_path)
+    _write_manifest(man_path, manifest)
     if spec.source_file and Path(spec.source_file).is_file():
         shutil.copyfile(spec.source_file, out / "study.toml")
     return manifest
@@ -433,6 +382,7 @@ def run_study(
     output: str | Path | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
+    allow_version_mismatch: bool = False,
 ) -> StudyResult:
     """Run (or resume) a study.
 
@@ -450,15 +400,18 @@ def run_study(
         as ``progress(done_cases, total_cases)`` after each batch.
     output : path, optional
         Results folder (default: the study's ``output``, else ``results/<name>``).
+    allow_version_mismatch : bool
+        Resume a folder written by another condyle version or git revision (refused by
+        default with ``StudyError``; an allowed resume is recorded in the manifest).
     """
     design = make_design(spec)
     out = Path(output or spec.output or Path("results") / spec.name)
     bs = spec.batch_size or default_batch_size(design.n_cases)
-    manifest = _prepare_folder(spec, out, design, bs)
+    manifest = _prepare_folder(spec, out, design, bs, allow_version_mismatch)
     n_batches = int(manifest["n_batches"])
     todo = [k for k in range(n_batches) if not _part_path(out, k).exists()]
     skipped = n_batches - len(todo)
-    base = spec.base_model.to_flat_dict()
+    base = spec.base_model
     flex = np.asarray(spec.flexion_deg, float)
 
     def payload(k):
@@ -489,11 +442,17 @@ def run_study(
             unit="case",
             desc=spec.name,
             dynamic_ncols=True,
+            # no bar (and no carriage returns) when stderr is redirected to a log: the
+            # batches are logged instead (below)
+            disable=None,
         )
 
     def report(k):
         nonlocal done_cases
         done_cases += cases_in(k)
+        log.info(
+            "%s: batch %d done, %d of %d cases", spec.name, k, done_cases, design.n_cases
+        )
         if bar is not None:
             bar.update(cases_in(k))
         elif callable(progress):

@@ -44,15 +44,17 @@ from pathlib import Path
 
 import numpy as np
 
+from condyle.config import ConfigError, check_keys, integer, number, suggest
 from condyle.model.model import KneeModel
 
 __all__ = ["DESIGNS", "ParameterSpec", "StudyError", "StudySpec", "load_study"]
 
 DESIGNS = ("oat", "grid", "lhs", "sobol", "morris", "sobol_indices")
 SA_DESIGNS = ("morris", "sobol_indices")
+REPORT_KEYS = ("meniscus_flexion_deg",)  # the [report] table: options of plot_study
 
 
-class StudyError(ValueError):
+class StudyError(ConfigError):
     """A malformed study file (the message names the key and the problem)."""
 
 
@@ -122,9 +124,7 @@ def _err(src: str, key: str, msg: str) -> StudyError:
 
 
 def _num(src, key, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise _err(src, key, f"expected a finite number, got {v!r}")
-    return float(v)
+    return number(v, src, key, error=StudyError)
 
 
 def read_flexion_file(path: Path, column: str, time_column: str | None, src: str):
@@ -185,13 +185,11 @@ def read_flexion_file(path: Path, column: str, time_column: str | None, src: str
 def _flexion(d, src, base_dir: Path):
     if not isinstance(d, dict):
         raise _err(src, "[flexion]", "must be a table")
+    allowed = {"range_deg", "values_deg", "file", "column", "time_column"}
+    check_keys(d, allowed, f"{src}: [flexion]", error=StudyError)
     keys = {"range_deg", "values_deg", "file"} & set(d)
     if len(keys) != 1:
         raise _err(src, "[flexion]", "give exactly one of range_deg, values_deg or file")
-    allowed = {"range_deg", "values_deg", "file", "column", "time_column"}
-    bad = sorted(set(d) - allowed)
-    if bad:
-        raise _err(src, "[flexion]", f"unknown keys {bad}")
     t = None
     if "range_deg" in d:
         r = d["range_deg"]
@@ -235,9 +233,7 @@ def _model(d, src, base_dir: Path):
     if not isinstance(d, dict):
         raise _err(src, "[model]", "must be a table")
     allowed = {"file", "femur", "tibia", "menisci", "side", "set", "joint_consistent"}
-    bad = sorted(set(d) - allowed)
-    if bad:
-        raise _err(src, "[model]", f"unknown keys {bad}")
+    check_keys(d, allowed, f"{src}: [model]", error=StudyError)
 
     def path_of(key):
         p = Path(d[key])
@@ -306,7 +302,7 @@ def _parameters(d, src, model: KneeModel, design: str):
             known = sorted(
                 k for k, v in flat.items() if isinstance(v, float) and "." in k
             )
-            raise _err(src, key, f"not a numeric model parameter (e.g. {known[:6]} ...)")
+            raise _err(src, key, f"not a numeric model parameter{suggest(name, known)}")
         base = float(flat[name])
         if not isinstance(spec, dict):
             raise _err(
@@ -315,9 +311,7 @@ def _parameters(d, src, model: KneeModel, design: str):
                 "expected a table like {delta = 2.0, levels = 11}, "
                 "{levels = [...]} or {range = [lo, hi]}",
             )
-        bad = sorted(set(spec) - {"levels", "delta", "range"})
-        if bad:
-            raise _err(src, key, f"unknown keys {bad}")
+        check_keys(spec, {"levels", "delta", "range"}, f"{src}: {key}", error=StudyError)
         levels_v = spec.get("levels")
         low = high = None
         if "range" in spec:
@@ -372,8 +366,13 @@ def study_from_dict(
     src: str = "study",
     base_dir: Path | None = None,
     output: str | Path | None = None,
+    model: KneeModel | None = None,
 ) -> StudySpec:
-    """Validate a parsed study (see :func:`load_study`)."""
+    """Validate a parsed study (see :func:`load_study`).
+
+    ``model`` gives the base model in memory (then the study has no ``[model]`` table):
+    how the paper study runs its parameter study on the model it has just built.
+    """
     base_dir = base_dir or Path.cwd()
     allowed = {
         "name",
@@ -386,20 +385,19 @@ def study_from_dict(
         "run",
         "report",
     }
-    bad = sorted(set(d) - allowed)
-    if bad:
-        raise StudyError(
-            f"{src}: unknown top-level keys {bad} (allowed: {sorted(allowed)})"
-        )
-    for req in ("model", "flexion", "design", "parameters"):
-        if req not in d:
-            raise StudyError(f"{src}: missing [{req}]")
+    check_keys(
+        d,
+        allowed,
+        src,
+        required=("flexion", "design", "parameters") + (() if model else ("model",)),
+        error=StudyError,
+    )
+    if model is not None and "model" in d:
+        raise _err(src, "[model]", "the base model is given in memory; drop [model]")
     name = d.get("name", Path(src).stem)
     if not isinstance(name, str) or not name or any(c in name for c in "/\\"):
         raise _err(src, "name", f"must be a plain non-empty string, got {name!r}")
-    seed = d.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise _err(src, "seed", f"must be a non-negative integer, got {seed!r}")
+    seed = integer(d.get("seed", 0), src, "seed", low=0, error=StudyError)
     design_d = d["design"]
     if not isinstance(design_d, dict) or "kind" not in design_d:
         raise _err(src, "[design]", "needs kind = one of " + ", ".join(DESIGNS))
@@ -408,7 +406,8 @@ def study_from_dict(
         raise _err(
             src,
             "[design] kind",
-            f"unknown design {kind!r} (choose from {', '.join(DESIGNS)})",
+            f"unknown design {kind!r}{suggest(str(kind), DESIGNS)} "
+            f"(choose from {', '.join(DESIGNS)})",
         )
     options = {k: v for k, v in design_d.items() if k != "kind"}
     allowed_opts = {
@@ -419,36 +418,52 @@ def study_from_dict(
         "morris": {"n", "levels"},
         "sobol_indices": {"n"},
     }[kind]
-    bad = sorted(set(options) - allowed_opts)
-    if bad:
-        raise _err(src, "[design]", f"unknown options {bad} for kind {kind!r}")
+    check_keys(
+        options, allowed_opts, f"{src}: [design] (kind {kind!r})", error=StudyError
+    )
     if kind in ("lhs", "sobol", "morris", "sobol_indices"):
-        n = options.get("n")
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        if "n" not in options:
             raise _err(src, "[design] n", f"design {kind!r} needs n = a positive integer")
+        integer(options["n"], src, "[design] n", low=1, error=StudyError)
     if kind == "morris":
-        lv = options.get("levels", 4)
-        if isinstance(lv, bool) or not isinstance(lv, int) or lv < 2 or lv % 2:
-            raise _err(
-                src, "[design] levels", "Morris levels must be an even integer >= 2"
-            )
-        options["levels"] = lv
-    model, msrc = _model(d["model"], src, base_dir)
+        options["levels"] = integer(
+            options.get("levels", 4),
+            src,
+            "[design] levels",
+            low=2,
+            even=True,
+            error=StudyError,
+        )
+    if model is None:
+        model, msrc = _model(d["model"], src, base_dir)
+    else:
+        msrc = {"in_memory": model.name}
     flex, t, fsrc = _flexion(d["flexion"], src, base_dir)
     params = _parameters(d["parameters"], src, model, kind)
     run = d.get("run", {})
-    if not isinstance(run, dict) or sorted(set(run) - {"batch_size"}):
-        raise _err(src, "[run]", "only batch_size is allowed")
+    if not isinstance(run, dict):
+        raise _err(src, "[run]", "must be a table")
+    check_keys(run, {"batch_size"}, f"{src}: [run]", error=StudyError)
     bs = run.get("batch_size")
-    if bs is not None and (isinstance(bs, bool) or not isinstance(bs, int) or bs < 1):
-        raise _err(src, "[run] batch_size", f"must be a positive integer, got {bs!r}")
+    if bs is not None:
+        bs = integer(bs, src, "[run] batch_size", low=1, error=StudyError)
     report = d.get("report", {})
     if not isinstance(report, dict):
         raise _err(src, "[report]", "must be a table")
+    check_keys(report, REPORT_KEYS, f"{src}: [report]", error=StudyError)
+    if "meniscus_flexion_deg" in report:
+        number(
+            report["meniscus_flexion_deg"],
+            src,
+            "[report] meniscus_flexion_deg",
+            low=-170,
+            high=170,
+            error=StudyError,
+        )
     out = output if output is not None else d.get("output")
     return StudySpec(
         name=name,
-        seed=int(seed),
+        seed=seed,
         base_model=model,
         model_source=msrc,
         flexion_deg=flex,

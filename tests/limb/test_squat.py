@@ -140,7 +140,7 @@ def test_cli_squat(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text("[subject]\nweight = 3\n")
     assert main(["limb", "squat", str(bad), "--out", str(out)]) == 1
-    assert "unknown keys ['weight']" in capsys.readouterr().err
+    assert "unknown key 'weight'" in capsys.readouterr().err
 
 
 def test_load_squat_errors(tmp_path):

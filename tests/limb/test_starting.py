@@ -143,7 +143,7 @@ def test_velocity_tables_are_rad_per_s_and_only_roughly_the_derivative():
         (lambda t: t.replace('force_function = "f21"', 'force_function = "f29"'), "f29"),
         (
             lambda t: t.replace("[simulation]", "[simulation]\nspeed = 1"),
-            "unknown keys \\['speed'\\]",
+            "unknown key 'speed'",
         ),
         (lambda t: t.replace("m1_kg = 7.727\n", ""), "missing \\['m1_kg'\\]"),
         (lambda t: t.replace('"knee_damping_nms_per_rad"]', '"knee_mass"]'), "knee_mass"),

@@ -76,7 +76,7 @@ def test_malformed_files(tmp_path):
     save_model(symmetric_model(), bad)
     text = bad.read_text().replace("[lateral]", "[lateral]\nd_mm = 3.0")
     bad.write_text(text)
-    with pytest.raises(ValueError, match=r"\[lateral\] has unknown keys \['d_mm'\]"):
+    with pytest.raises(ValueError, match=r"\[lateral\]: unknown key 'd_mm'"):
         load_model(bad)
     bad.write_text(
         bad.read_text().replace("d_mm = 3.0\n", "").replace('side = "right"\n', "")

@@ -258,12 +258,12 @@ def test_flexion_from_csv_and_opensim(tmp_path):
             ("range_deg = [0, 30, 10]", "range_deg = [0, 30]"),
             r"range_deg: expected \[start",
         ),
-        (("seed = 3", "seed = -1"), "seed: must be a non-negative integer"),
+        (("seed = 3", "seed = -1"), "seed: must be an integer >= 0"),
         (
             ('file = "MODEL"', 'file = "nope.toml"'),
             r"\[model\] file: model file not found",
         ),
-        (("[flexion]", "[flexionn]"), "unknown top-level keys"),
+        (("[flexion]", "[flexionn]"), r"unknown key 'flexionn' \(did you mean 'flexion'"),
         (
             ('"lateral.a_mm" = { levels = [25.0, 26.0] }', '"lateral.a_mm" = 3'),
             "expected a table",

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from condyle.cli import main
-from condyle.pipeline import PaperStudyError, load_gait, run_paper_study
+from condyle.paper import PaperStudyError, load_gait, run_paper_study
 
 ROOT = Path(__file__).resolve().parents[2]
 GAIT = ROOT / "studies" / "data" / "gray2019_biplane_tibiofemoral_gait_mean_sd.csv"
@@ -147,13 +147,26 @@ def test_calibration_section(mini_run):
     [
         (
             lambda t: t.replace('name = "mini"', 'name = "mini"\nbogus = 1'),
-            "unknown keys",
+            "unknown key 'bogus'",
         ),
-        (lambda t: t.replace("[gait]", "[gaiiit]"), "missing table \\[gait\\]"),
+        (
+            lambda t: t.replace("[gait]", "[gaiiit]"),
+            r"unknown key 'gaiiit' \(did you mean 'gait'\?\)",
+        ),
+        (lambda t: t.replace("[gait]", "[other]"), r"unknown key 'other'"),
+        (
+            lambda t: t.replace("levels = 3", "levels = -3"),
+            r"\[oat\]: levels: must be an integer >= 2",
+        ),
+        (
+            lambda t: t.replace('"lateral.theta_deg"]', '"lateral.theta_dg"]'),
+            r"'lateral.theta_dg' is not a numeric model parameter \(did you mean "
+            r"'lateral.theta_deg'\?\)",
+        ),
         (lambda t: t.replace("levels = 3", "levels = 3 3"), "not valid TOML"),
         (
             lambda t: t.replace("levels = 3", "level = 3"),
-            "\\[oat\\] has unknown keys \\['level'\\]",
+            r"\[oat\]: unknown key 'level' \(did you mean 'levels'\?\)",
         ),
     ],
 )

@@ -1,0 +1,5 @@
+import sys
+
+from condyle.cli import main
+
+sys.exit(main())

@@ -1,0 +1,101 @@
+"""``condyle solve``: :func:`condyle.solver.solve` of a model along a flexion path."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from condyle.cli._common import CliError, inputs, strict_code
+
+
+def add_parsers(sub, parent) -> None:
+    p = sub.add_parser(
+        "solve", parents=[parent], help="secondary motions along a flexion path"
+    )
+    p.add_argument("model", help="model file (.toml or .json; a KneeGeometry JSON works)")
+    p.add_argument("--flexion", default="0:120:1", help="START:STOP:STEP or a,b,c (deg)")
+    p.add_argument(
+        "--out", required=True, help="CSV of the kinematics (one row per frame)"
+    )
+    p.add_argument("--plot", metavar="OUT.png", help="rotations and translations")
+    p.add_argument("--strict", action="store_true", help="exit 3 if any frame fails")
+    p.set_defaults(func=solve)
+
+
+def parse_flexion(spec: str):
+    """``start:stop:step`` (inclusive of stop) or a comma list, in degrees."""
+    import numpy as np
+
+    try:
+        if ":" in spec:
+            parts = [float(v) for v in spec.split(":")]
+            if len(parts) != 3 or parts[2] == 0:
+                raise ValueError
+            start, stop, step = parts
+            n = int(np.floor((stop - start) / step + 1e-9)) + 1
+            if n < 1:
+                raise ValueError
+            return start + step * np.arange(n)
+        return np.array([float(v) for v in spec.split(",")])
+    except ValueError:
+        raise CliError(
+            f"--flexion {spec!r}: expected START:STOP:STEP or a comma "
+            "list of angles in degrees"
+        ) from None
+
+
+def _print_summary(model, flex, kin) -> None:
+    import numpy as np
+
+    print(
+        f"{model.name} ({model.side} knee): {len(flex)} frames, "
+        f"{int(kin.converged.sum())} converged, {int(kin.stable.sum())} stable"
+    )
+    if kin.converged.any():
+        print(
+            f"  internal rotation {np.nanmin(kin.internal_rotation_deg):.2f} .. "
+            f"{np.nanmax(kin.internal_rotation_deg):.2f} deg, adduction "
+            f"{np.nanmin(kin.adduction_deg):.2f} .. {np.nanmax(kin.adduction_deg):.2f} deg"
+        )
+    bad = [
+        (f, m) for f, m, c in zip(flex, kin.messages, kin.converged, strict=True) if not c
+    ]
+    for f, m in bad[:5]:
+        print(f"  {f:g} deg: {m}")
+    if len(bad) > 5:
+        print(f"  ... {len(bad) - 5} more failed frames")
+    unstable = [
+        f
+        for f, c, st in zip(flex, kin.converged, kin.stable, strict=True)
+        if c and not st
+    ]
+    if unstable:
+        print(
+            f"  warning: {len(unstable)} frames are unstable equilibria (saddles), from "
+            f"{unstable[0]:g} deg: see the 'stable' column"
+        )
+
+
+def solve(args: argparse.Namespace) -> int:
+    from condyle.model import load_model
+    from condyle.solver import solve as solve_model
+
+    with inputs():
+        model = load_model(args.model)
+    flex = parse_flexion(args.flexion)
+    with inputs(ValueError):
+        kin = solve_model(model, flex)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    kin.to_dataframe().to_csv(out, index=False)
+    _print_summary(model, flex, kin)
+    print(f"wrote {out}")
+    if args.plot:
+        from condyle.plots.kinematics import plot_kinematics
+        from condyle.plots.output import figure_session, save_figure
+
+        with figure_session():
+            fig = plot_kinematics(kin, title=f"{model.name} ({model.side} knee)")
+            save_figure(fig, args.plot)
+        print(f"wrote {args.plot}")
+    return strict_code(args.strict, not kin.converged.all())

@@ -1,0 +1,298 @@
+"""The paper-study file (``studies/paper.toml``), validated completely before any work.
+
+::
+
+    name = "paper"            # results go to results/<name> unless --out is given
+    seed = 20261213
+    [knee]                    # femur, tibia (required), menisci = [medial, lateral], side
+    [model]                   # optional overrides by dotted name ("ml_restraint....")
+    [gait]                    # file (required), stance_end_pct (default 61.58)
+    [oat]                     # parameters (default: the ten ellipse parameters), levels,
+                              # delta_mm, delta_deg, flexion_range_deg = [start, stop, step]
+    [meniscus]                # flexion_deg (default 11.459, the paper's)
+    [uncertainty]             # samples (default 200), seed (default 1)
+    [calibration]             # parameters = {name = half-width}, outputs = [...]
+
+Every key, number, range, parameter name and file is checked by :func:`load_paper_config`
+and refused with :class:`PaperStudyError` naming it, before the first mesh is read.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from condyle.config import ConfigError, check_keys, integer, number, string, table
+from condyle.io import read_toml
+
+__all__ = [
+    "CALIBRATION_OUTPUTS",
+    "TEN",
+    "CalibrationConfig",
+    "OatConfig",
+    "PaperConfig",
+    "PaperStudyError",
+    "load_paper_config",
+]
+
+TEN = tuple(
+    f"{s}.{p}"
+    for s in ("lateral", "medial")
+    for p in ("a_mm", "b_mm", "xc_mm", "yc_mm", "theta_deg")
+)
+CALIBRATION_OUTPUTS = ("internal_rotation_deg", "adduction_deg")
+
+
+class PaperStudyError(ConfigError):
+    """A missing or malformed input of the paper study (the message names it)."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class OatConfig:
+    """The one-at-a-time study of paper figures 3-12."""
+
+    parameters: tuple[str, ...] = TEN
+    levels: int = 11
+    delta_mm: float = 2.5
+    delta_deg: float = 10.0
+    flexion_range_deg: tuple[float, float, float] = (0.0, 60.0, 1.0)
+
+    def delta_of(self, name: str) -> float:
+        """The half-range of a parameter: degrees for ``*_deg``, else millimetres."""
+        return self.delta_deg if name.endswith("_deg") else self.delta_mm
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CalibrationConfig:
+    """Calibration of condyle parameters: half-widths of the bounds about the extracted
+    values, and the curves fitted."""
+
+    half_widths: dict[str, float]
+    outputs: tuple[str, ...] = ("internal_rotation_deg",)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PaperConfig:
+    """A validated paper-study file; paths are resolved against the file's folder."""
+
+    source: Path
+    name: str
+    seed: int
+    femur: Path
+    tibia: Path
+    menisci: tuple[Path, Path] | None
+    side: str | None
+    model_overrides: dict[str, float] = field(default_factory=dict)
+    gait_file: Path
+    stance_end_pct: float = 61.58
+    oat: OatConfig = field(default_factory=OatConfig)
+    meniscus_flexion_deg: float = 11.459
+    uncertainty_samples: int = 200
+    uncertainty_seed: int = 1
+    calibration: CalibrationConfig | None = None
+
+
+_TABLES = {
+    "knee": {"femur", "tibia", "menisci", "side"},
+    "gait": {"file", "stance_end_pct"},
+    "oat": {"parameters", "levels", "delta_mm", "delta_deg", "flexion_range_deg"},
+    "meniscus": {"flexion_deg"},
+    "uncertainty": {"samples", "seed"},
+    "calibration": {"parameters", "outputs"},
+    "model": None,  # dotted parameter names, checked against the model's names
+}
+
+
+def _resolve(base: Path, p: object, where: str) -> Path:
+    q = Path(string(p, where, error=PaperStudyError))
+    if not q.is_absolute() and not q.exists():
+        q = base / q
+    return q
+
+
+def _existing(base: Path, p: object, where: str, what: str) -> Path:
+    q = _resolve(base, p, where)
+    if not q.is_file():
+        raise PaperStudyError(f"{what} not found: {q} ({where})")
+    return q
+
+
+def _param_name(name: object, where: str, names: tuple[str, ...]) -> str:
+    from condyle.config import suggest
+
+    if not isinstance(name, str) or name not in names:
+        raise PaperStudyError(
+            f"{where}: {name!r} is not a numeric model parameter{suggest(str(name), names)}"
+        )
+    return name
+
+
+def _oat(d: dict, src: str, names: tuple[str, ...]) -> OatConfig:
+    w = f"{src}: [oat]"
+    params = d.get("parameters", list(TEN))
+    if not isinstance(params, list) or not params:
+        raise PaperStudyError(f"{w} parameters: expected a non-empty list of names")
+    fr = d.get("flexion_range_deg", [0, 60, 1])
+    if not isinstance(fr, list) or len(fr) != 3:
+        raise PaperStudyError(f"{w} flexion_range_deg: expected [start, stop, step]")
+    a, b, s = (number(v, w, "flexion_range_deg", error=PaperStudyError) for v in fr)
+    if s == 0 or (b - a) / s < 0 or max(abs(a), abs(b)) > 170:
+        raise PaperStudyError(
+            f"{w} flexion_range_deg: step {s:g} must go from {a:g} to {b:g} within "
+            "-170..170 deg"
+        )
+    return OatConfig(
+        parameters=tuple(_param_name(p, f"{w} parameters", names) for p in params),
+        levels=integer(d.get("levels", 11), w, "levels", low=2, error=PaperStudyError),
+        delta_mm=number(
+            d.get("delta_mm", 2.5),
+            w,
+            "delta_mm",
+            low=0,
+            low_open=True,
+            error=PaperStudyError,
+        ),
+        delta_deg=number(
+            d.get("delta_deg", 10.0),
+            w,
+            "delta_deg",
+            low=0,
+            low_open=True,
+            error=PaperStudyError,
+        ),
+        flexion_range_deg=(a, b, s),
+    )
+
+
+def _calibration(d: dict, src: str, names: tuple[str, ...]) -> CalibrationConfig:
+    w = f"{src}: [calibration]"
+    params = table(
+        d.get("parameters", {"lateral.xc_mm": 2.0, "medial.xc_mm": 2.0}),
+        f"{w} parameters",
+    )
+    if not params:
+        raise PaperStudyError(f"{w} parameters: give at least one name = half-width")
+    half = {
+        _param_name(k, f"{w} parameters", names): number(
+            v, w, f"parameters.{k}", low=0, low_open=True, error=PaperStudyError
+        )
+        for k, v in params.items()
+    }
+    outputs = d.get("outputs", ["internal_rotation_deg"])
+    if not isinstance(outputs, list) or not outputs:
+        raise PaperStudyError(f"{w} outputs: expected a non-empty list")
+    outs = tuple(
+        string(o, w, "outputs", choices=CALIBRATION_OUTPUTS, error=PaperStudyError)
+        for o in outputs
+    )
+    return CalibrationConfig(half_widths=half, outputs=outs)
+
+
+def load_paper_config(path: str | Path) -> PaperConfig:
+    """Read and validate a paper-study file (``PaperStudyError`` names the problem)."""
+    from condyle.model.model import parameter_names
+
+    p = Path(path)
+    cfg = read_toml(p, "study file", missing=PaperStudyError, malformed=PaperStudyError)
+    src = str(p)
+    check_keys(
+        cfg,
+        {"name", "seed", *_TABLES},
+        src,
+        required=("knee", "gait"),
+        error=PaperStudyError,
+    )
+    try:
+        tabs = {k: table(cfg.get(k, {}), f"{src}: [{k}]") for k in _TABLES}
+    except ConfigError as exc:
+        raise PaperStudyError(str(exc)) from None
+    for k, allowed in _TABLES.items():
+        if allowed is not None:
+            check_keys(tabs[k], allowed, f"{src}: [{k}]", error=PaperStudyError)
+    base = p.parent
+    names = parameter_names()
+    knee = tabs["knee"]
+    check_keys(
+        knee,
+        _TABLES["knee"],
+        f"{src}: [knee]",
+        required=("femur", "tibia"),
+        error=PaperStudyError,
+    )
+    men = knee.get("menisci")
+    if men is not None and (not isinstance(men, list) or len(men) != 2):
+        raise PaperStudyError(f"{src}: [knee] menisci: expected [medial, lateral] paths")
+    gait = tabs["gait"]
+    check_keys(
+        gait, _TABLES["gait"], f"{src}: [gait]", required=("file",), error=PaperStudyError
+    )
+    unc = tabs["uncertainty"]
+    name = cfg.get("name", p.stem)
+    if not isinstance(name, str) or not name or any(c in name for c in "/\\"):
+        raise PaperStudyError(f"{src}: name: must be a plain non-empty string")
+    side = knee.get("side")
+    if side is not None:
+        string(
+            side,
+            f"{src}: [knee]",
+            "side",
+            choices=("right", "left"),
+            error=PaperStudyError,
+        )
+    overrides = {
+        _param_name(k, f"{src}: [model]", names): number(
+            v, f"{src}: [model]", k, error=PaperStudyError
+        )
+        for k, v in tabs["model"].items()
+    }
+    mf = number(
+        tabs["meniscus"].get("flexion_deg", 11.459),
+        f"{src}: [meniscus]",
+        "flexion_deg",
+        low=0,
+        high=170,
+        error=PaperStudyError,
+    )
+    return PaperConfig(
+        source=p,
+        name=name,
+        seed=integer(cfg.get("seed", 0), src, "seed", low=0, error=PaperStudyError),
+        femur=_existing(base, knee["femur"], f"{src}: [knee] femur", "mesh file"),
+        tibia=_existing(base, knee["tibia"], f"{src}: [knee] tibia", "mesh file"),
+        menisci=None
+        if men is None
+        else tuple(  # type: ignore[arg-type]
+            _existing(base, m, f"{src}: [knee] menisci", "mesh file") for m in men
+        ),
+        side=side,
+        model_overrides=overrides,
+        gait_file=_existing(base, gait["file"], f"{src}: [gait] file", "gait data file"),
+        stance_end_pct=number(
+            gait.get("stance_end_pct", 61.58),
+            f"{src}: [gait]",
+            "stance_end_pct",
+            low=0,
+            low_open=True,
+            high=100,
+            error=PaperStudyError,
+        ),
+        oat=_oat(tabs["oat"], src, names),
+        meniscus_flexion_deg=mf,
+        uncertainty_samples=integer(
+            unc.get("samples", 200),
+            f"{src}: [uncertainty]",
+            "samples",
+            low=0,
+            error=PaperStudyError,
+        ),
+        uncertainty_seed=integer(
+            unc.get("seed", 1),
+            f"{src}: [uncertainty]",
+            "seed",
+            low=0,
+            error=PaperStudyError,
+        ),
+        calibration=_calibration(tabs["calibration"], src, names)
+        if tabs["calibration"]
+        else None,
+    )

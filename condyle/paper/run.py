@@ -1,0 +1,122 @@
+"""``condyle run studies/paper.toml``: the orchestrator of the paper study."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+from condyle.paper.cache import StageCache, jsonable
+from condyle.paper.config import PaperConfig, load_paper_config
+from condyle.paper.report import PaperSummary, render_report
+from condyle.paper.stages import (
+    GEOMETRY_FIELDS,
+    stage_calibration,
+    stage_geometry,
+    stage_meniscus,
+    stage_oat,
+    stage_stance,
+    stage_uncertainty,
+)
+
+__all__ = ["run_paper_study"]
+
+log = logging.getLogger(__name__)
+
+
+class _Progress:
+    """Stage lines with the elapsed time, on stderr (``progress=True``) and the log."""
+
+    def __init__(self, show: bool) -> None:
+        self.show = show
+        self.t0 = time.perf_counter()
+
+    @property
+    def seconds(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def __call__(self, msg: str) -> None:
+        text = f"[{self.seconds:6.1f} s] {msg}"
+        if self.show:
+            sys.stderr.write(text + "\n")
+            sys.stderr.flush()
+        log.info(text)
+
+
+def _summary_json(s: PaperSummary, reused: dict) -> dict:
+    return {
+        "stance": s.stance,
+        "oat_effects": s.effects.to_dict(orient="records"),
+        "meniscus": s.meniscus.to_dict(orient="records"),
+        "calibration": s.calibration,
+        "geometry": {
+            k: {f: getattr(v, f) for f in GEOMETRY_FIELDS}
+            for k, v in s.geometry.condyles.items()
+        },
+        "horn_method": s.geometry.horn_method,
+        "seconds": s.seconds,
+        "oat_cases": s.oat_result.n_cases,
+        "oat_batches_skipped": s.oat_result.batches_skipped,
+        "reused": reused,
+    }
+
+
+def run_paper_study(
+    study: str | Path | PaperConfig,
+    *,
+    output: str | Path | None = None,
+    progress: bool = True,
+) -> dict:
+    """Run the paper's study end to end (see :mod:`condyle.paper`).
+
+    The study file is validated completely first (``PaperStudyError`` names the problem
+    before any work). Returns ``{"folder", "report", "summary"}``: the results folder,
+    the report path and the summary written to ``summary.json``.
+    """
+    say = _Progress(progress)
+    cfg = study if isinstance(study, PaperConfig) else load_paper_config(study)
+    out = Path(output) if output else Path("results") / cfg.name
+    out.mkdir(parents=True, exist_ok=True)
+    cache = StageCache(out)
+    from condyle import _warmup
+
+    say("1/7 condyle profiles, ellipse fits and horn points from the meshes")
+    warm = _warmup.start()  # the solver compiles in a child while we fit (cold start)
+    geo = stage_geometry(cfg, out, cache)
+    _warmup.finish(warm)
+    say("2/7 stance-phase kinematics vs in-vivo data")
+    stance = stage_stance(cfg, geo.model, out)
+    _, reused_bands = stage_uncertainty(cfg, geo, stance, out, cache)
+    say("3/7 ten-parameter one-at-a-time study (figures 3-12)")
+    oat = stage_oat(cfg, geo.model, out, progress)
+    say("4/7 meniscus displacement at the paper's flexion (figure 13)")
+    men = stage_meniscus(cfg, geo.model, out)
+    if cfg.calibration is not None:
+        say("5/7 calibration of condyle parameters to the in-vivo rotation")
+    cal, reused_cal = stage_calibration(cfg, geo, stance, out, cache)
+    say("6/7 report")
+    summary = PaperSummary(
+        name=cfg.name,
+        source=cfg.source,
+        geometry=geo.geometry,
+        stance=stance.metrics,
+        effects=oat.effects,
+        meniscus=men,
+        calibration=cal,
+        oat_spec=oat.spec,
+        oat_result=oat.result,
+        seconds=say.seconds,
+    )
+    reused = {
+        "geometry": geo.reused,
+        "uncertainty": reused_bands,
+        "oat_batches": f"{oat.result.batches_skipped} of {oat.result.n_batches}",
+        "calibration": reused_cal,
+    }
+    data = _summary_json(summary, reused)
+    (out / "summary.json").write_text(json.dumps(data, indent=2, default=jsonable))
+    (out / "report.md").write_text(render_report(summary))
+    say(f"7/7 done: {out / 'report.md'}")
+    return {"folder": out, "report": out / "report.md", "summary": data}

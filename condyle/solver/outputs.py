@@ -1,0 +1,229 @@
+"""The solver's outputs, defined once: frame statuses, output columns and the
+Grood & Suntay translations.
+
+:class:`condyle.solver.Kinematics` (``to_dataframe``) and the study runner
+(:mod:`condyle.study.runner`) both build their tables from these definitions, so a
+status name, a column name or a translation formula cannot differ between them.
+This module imports neither numba nor the compiled kernels.
+
+Frame status (``status`` column; ``converged`` is True for the first two):
+
+==== ============== ===========================================================
+ 0   ok             converged, stable equilibrium
+ 1   unstable       converged to an equilibrium that is NOT stable (a saddle: the
+                    reduced Hessian on the tangent space of the active contacts has a
+                    negative eigenvalue); reported, never passed off as the answer
+-1   no_convergence Newton's method did not converge at this flexion
+-2   fold           no equilibrium: the branch ends (a limit point) or could only be
+                    continued by jumping to another branch
+-3   active_set     contacts kept lifting off and touching down; no settled active set
+-4   lost_contact   contacts lifted off and the rest cannot hold the tibia
+-5   not_reached    not solved: the path ended at an earlier frame
+-6   bad_start      no equilibrium near the reference pose to start from
+==== ============== ===========================================================
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from condyle._typing import FloatArray
+from condyle.model.model import HORN_NAMES
+
+__all__ = [
+    "CONVERGED_CODES",
+    "FLOAT_COLUMNS",
+    "STATUS",
+    "ST_ACTIVE_SET",
+    "ST_AFTER_FOLD",
+    "ST_BAD_START",
+    "ST_FOLD",
+    "ST_LOST_CONTACT",
+    "ST_NO_CONVERGENCE",
+    "ST_OK",
+    "ST_UNSTABLE",
+    "frame_columns",
+    "gs_translations",
+    "is_converged",
+    "status_names",
+]
+
+ST_OK = 0
+ST_UNSTABLE = 1
+ST_NO_CONVERGENCE = -1
+ST_FOLD = -2
+ST_ACTIVE_SET = -3
+ST_LOST_CONTACT = -4
+ST_AFTER_FOLD = -5
+ST_BAD_START = -6
+CONVERGED_CODES = (ST_OK, ST_UNSTABLE)
+
+STATUS: dict[int, tuple[str, str]] = {
+    ST_OK: ("ok", "converged; stable equilibrium"),
+    ST_UNSTABLE: (
+        "unstable",
+        "converged to an unstable equilibrium (saddle): the "
+        "reduced Hessian has a negative eigenvalue",
+    ),
+    ST_NO_CONVERGENCE: ("no_convergence", "Newton's method did not converge"),
+    ST_FOLD: (
+        "fold",
+        "no equilibrium: the equilibrium branch ends here (limit point) "
+        "or continues only by jumping to another branch",
+    ),
+    ST_ACTIVE_SET: ("active_set", "the contact active set did not settle"),
+    ST_LOST_CONTACT: (
+        "lost_contact",
+        "contacts lifted off and the remaining ones cannot hold the tibia",
+    ),
+    ST_AFTER_FOLD: (
+        "not_reached",
+        "not solved: the flexion path ended at an earlier "
+        "frame (fold, lift-off or active-set failure)",
+    ),
+    ST_BAD_START: (
+        "bad_start",
+        "no equilibrium near the reference pose to start the flexion path from",
+    ),
+}
+
+
+def is_converged(status: np.ndarray) -> np.ndarray:
+    """True where a status code is a converged frame (``ok`` or ``unstable``)."""
+    status = np.asarray(status)
+    return (status == ST_OK) | (status == ST_UNSTABLE)
+
+
+def status_names(status: np.ndarray) -> np.ndarray:
+    """The status name of each code (object array; an unknown code stays as text)."""
+    flat = np.asarray(status).reshape(-1)
+    return np.array(
+        [STATUS[int(s)][0] if int(s) in STATUS else str(s) for s in flat], dtype=object
+    )
+
+
+def gs_translations(
+    t_mm: FloatArray, flexion_rad: FloatArray, adduction_rad: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Grood & Suntay translations of the tibial origin, the floating-axis decomposition.
+
+    Parameters
+    ----------
+    t_mm : (n, 3) array
+        The tibial origin in the femoral frame, in the right-knee convention of the
+        compiled solver (a left knee mirrored, so +z is lateral for either side).
+    flexion_rad, adduction_rad : (n,) arrays
+        The joint angles.
+
+    Returns
+    -------
+    lateral_shift_mm, anterior_drawer_mm, compression_mm : (n,) arrays
+        ``q1, q2, q3`` of ``t = q1 e1 + q2 e2 + q3 e3`` (Grood & Suntay 1983), with
+        ``e1 = (0, 0, 1)`` the femoral flexion axis, ``e3 = (sin a cos b, cos a cos b,
+        sin b)`` the tibial long axis and ``e2 = e3 x e1 / |e3 x e1| = (cos a, -sin a, 0)``
+        the floating axis (a flexion, b adduction). ``e1`` and ``e3`` are not orthogonal
+        (``e1 . e3 = sin b``), so ``q1`` and ``q3`` are the components along them, not the
+        projections ``t . e1`` and ``t . e3`` (which differ by ``sin b`` times the other
+        component: several mm at 15 deg of adduction); ``q2 = t . e2`` since ``e2`` is
+        orthogonal to both.
+    """
+    t = np.asarray(t_mm, float).reshape(-1, 3)
+    a = np.asarray(flexion_rad, float).reshape(-1)
+    b = np.asarray(adduction_rad, float).reshape(-1)
+    sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
+    t_e1 = t[:, 2]
+    t_e3 = t[:, 0] * sa * cb + t[:, 1] * ca * cb + t[:, 2] * sb
+    drawer = t[:, 0] * ca - t[:, 1] * sa
+    det = cb * cb  # 1 - (e1 . e3)^2
+    shift = (t_e1 - sb * t_e3) / det
+    compression = (t_e3 - sb * t_e1) / det
+    return shift, drawer, compression
+
+
+# The float output columns of a frame table, in order (study runner and Kinematics).
+FLOAT_COLUMNS: tuple[str, ...] = (
+    "adduction_deg",
+    "internal_rotation_deg",
+    "tx_mm",
+    "ty_mm",
+    "tz_mm",
+    "lateral_shift_mm",
+    "anterior_drawer_mm",
+    "compression_mm",
+    *(f"force_{h}_n" for h in HORN_NAMES),
+    *(f"delta_{h}_{ax}_mm" for h in HORN_NAMES for ax in "xyz"),
+    "stiffness_min_n_per_mm",
+    "residual_norm",
+)
+
+
+def frame_columns(
+    *,
+    flexion_deg: FloatArray,
+    q: FloatArray,
+    side_sign: FloatArray,
+    status: np.ndarray,
+    stable: np.ndarray,
+    forces_n: FloatArray,
+    delta_mm: FloatArray,
+    kmin: FloatArray,
+    n_iter: np.ndarray,
+    residual: FloatArray,
+    contact_points_mm: FloatArray | None = None,
+    active: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """The output columns of ``n`` solved frames, from the compiled solver's raw arrays.
+
+    ``q`` (n, 5) = (adduction, internal rotation, tx, ty, tz) in the kernel's right-knee
+    convention, ``side_sign`` (n,) = +1 right, -1 left, ``forces_n`` (n, 4), ``delta_mm``
+    and ``contact_points_mm`` (n, 4, 3) in the kernel's convention. Frames that did not
+    converge get NaN outputs. Contact points and active flags are added when given.
+    """
+    status = np.asarray(status).reshape(-1)
+    conv = is_converged(status)
+    q = np.array(q, float).reshape(-1, 5)
+    q[~conv] = np.nan
+    zs = np.asarray(side_sign, float).reshape(-1)
+    flex = np.asarray(flexion_deg, float).reshape(-1)
+    t = q[:, 2:5]
+    shift, drawer, comp = gs_translations(t, np.radians(flex), q[:, 0])
+    cols: dict[str, np.ndarray] = {
+        "adduction_deg": np.degrees(q[:, 0]),
+        "internal_rotation_deg": np.degrees(q[:, 1]),
+        "tx_mm": t[:, 0],
+        "ty_mm": t[:, 1],
+        "tz_mm": t[:, 2] * zs,
+        "lateral_shift_mm": shift,
+        "anterior_drawer_mm": drawer,
+        "compression_mm": comp,
+    }
+    lam = np.array(forces_n, float).reshape(-1, 4)
+    lam[~conv] = np.nan
+    delta = np.array(delta_mm, float).reshape(-1, 4, 3)
+    delta[~conv] = np.nan
+    delta[:, :, 2] *= zs[:, None]
+    for k, h in enumerate(HORN_NAMES):
+        cols[f"force_{h}_n"] = lam[:, k]
+    for k, h in enumerate(HORN_NAMES):
+        for i, ax in enumerate("xyz"):
+            cols[f"delta_{h}_{ax}_mm"] = delta[:, k, i]
+    if contact_points_mm is not None:
+        x = np.array(contact_points_mm, float).reshape(-1, 4, 3)
+        x[~conv] = np.nan
+        x[:, :, 2] *= zs[:, None]
+        for k, h in enumerate(HORN_NAMES):
+            for i, ax in enumerate("xyz"):
+                cols[f"contact_{h}_{ax}_mm"] = x[:, k, i]
+    if active is not None:
+        act = np.asarray(active, bool).reshape(-1, 4) & conv[:, None]
+        for k, h in enumerate(HORN_NAMES):
+            cols[f"active_{h}"] = act[:, k]
+    km = np.array(kmin, float).reshape(-1)
+    km[~conv] = np.nan
+    cols["converged"] = conv
+    cols["stable"] = np.asarray(stable, bool).reshape(-1) & conv
+    cols["stiffness_min_n_per_mm"] = km
+    cols["status"] = status_names(status)
+    cols["n_iter"] = np.asarray(n_iter).reshape(-1).astype(np.int64)
+    cols["residual_norm"] = np.asarray(residual, float).reshape(-1)
+    return cols
