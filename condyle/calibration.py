@@ -143,6 +143,105 @@ def _covariance(jm, r, names, at_bound, n_offsets):
     return cov, se, notes
 
 
+def _check_inputs(model, flexion_deg, target, parameters, outputs):
+    """Validated (flex, names, target curves, start, low, high) of a calibration."""
+    flex = np.asarray(flexion_deg, dtype=float)
+    names = tuple(parameters)
+    flat = model.to_flat_dict()
+    for n in names:
+        if n not in flat:
+            raise ValueError(f"calibrate: unknown model parameter {n!r}")
+    for o in outputs:
+        if o not in OUTPUTS:
+            raise ValueError(f"calibrate: outputs must be among {OUTPUTS}, got {o!r}")
+        if o not in target or len(np.asarray(target[o])) != len(flex):
+            raise ValueError(
+                f"calibrate: target[{o!r}] must have one value per flexion "
+                f"angle ({len(flex)})"
+            )
+    tgt = {o: np.asarray(target[o], dtype=float) for o in outputs}
+    x0 = np.array([float(flat[n]) for n in names])
+    lo = np.array([float(parameters[n][0]) for n in names])
+    hi = np.array([float(parameters[n][1]) for n in names])
+    if np.any(lo >= hi) or np.any(x0 < lo) or np.any(x0 > hi):
+        raise ValueError(
+            "calibrate: every bound must be (low, high) with low < start < high"
+        )
+    return flex, names, tgt, x0, lo, hi
+
+
+class _Objective:
+    """Residuals of a calibration and their central-difference Jacobian; every
+    Jacobian's perturbed models are solved together by the batch solver."""
+
+    FAILED = 1e3  # residual of a failed solve: steers the optimiser away
+
+    def __init__(self, model, names, flex, tgt, outputs, steps, lo, hi) -> None:
+        self.model, self.names, self.flex, self.tgt = model, names, flex, tgt
+        self.outputs, self.steps, self.lo, self.hi = outputs, steps, lo, hi
+        self.weights = {o: 1.0 for o in outputs}
+        self.n_eval = 0
+        self.cache: dict[tuple, np.ndarray | None] = {}
+
+    def model_at(self, x):
+        return self.model.with_params(
+            **{n: float(v) for n, v in zip(self.names, x, strict=True)}
+        )
+
+    def resid_many(self, xs):
+        curves = _curves([self.model_at(x) for x in xs], self.flex, self.outputs)
+        self.n_eval += len(xs)
+        return [_residuals(c, self.tgt, self.outputs, self.weights) for c in curves]
+
+    def fun(self, x):
+        key = tuple(np.round(x, 12))
+        if key not in self.cache:
+            self.cache[key] = self.resid_many([x])[0]
+        r = self.cache[key]
+        if r is None:
+            return np.full(len(self.flex) * len(self.outputs), self.FAILED)
+        return r
+
+    def _plan(self, x):
+        # central differences (one-sided next to a bound): forward differences are
+        # biased by the curvature, which would hide exact degeneracies such as moving
+        # both condyle centres together
+        pts, plan = [x], []
+        steps, lo, hi = self.steps, self.lo, self.hi
+        for j in range(len(x)):
+            hp = steps[j] if x[j] + steps[j] <= hi[j] else 0.0
+            hm = steps[j] if x[j] - steps[j] >= lo[j] else 0.0
+            if hp == 0.0 and hm == 0.0:
+                hp = hm = 0.5 * min(hi[j] - x[j], x[j] - lo[j])
+            ip = im = 0
+            if hp > 0:
+                xp = x.copy()
+                xp[j] += hp
+                pts.append(xp)
+                ip = len(pts) - 1
+            if hm > 0:
+                xm = x.copy()
+                xm[j] -= hm
+                pts.append(xm)
+                im = len(pts) - 1
+            plan.append((ip, hp, im, hm))
+        return pts, plan
+
+    def jac(self, x):
+        pts, plan = self._plan(x)
+        rs = self.resid_many(pts)
+        jm = np.zeros((len(self.flex) * len(self.outputs), len(x)))
+        if rs[0] is None:
+            return jm
+        for j, (ip, hp, im, hm) in enumerate(plan):
+            rp = rs[ip] if ip else rs[0]
+            rm = rs[im] if im else rs[0]
+            if rp is None or rm is None:
+                continue
+            jm[:, j] = (rp - rm) / ((hp if ip else 0.0) + (hm if im else 0.0))
+        return jm
+
+
 def calibrate(
     model: KneeModel,
     flexion_deg,
@@ -178,90 +277,16 @@ def calibrate(
     """
     from scipy.optimize import least_squares
 
-    flex = np.asarray(flexion_deg, dtype=float)
-    names = tuple(parameters)
-    flat = model.to_flat_dict()
-    for n in names:
-        if n not in flat:
-            raise ValueError(f"calibrate: unknown model parameter {n!r}")
-    for o in outputs:
-        if o not in OUTPUTS:
-            raise ValueError(f"calibrate: outputs must be among {OUTPUTS}, got {o!r}")
-        if o not in target or len(np.asarray(target[o])) != len(flex):
-            raise ValueError(
-                f"calibrate: target[{o!r}] must have one value per flexion "
-                f"angle ({len(flex)})"
-            )
-    tgt = {o: np.asarray(target[o], dtype=float) for o in outputs}
-    x0 = np.array([float(flat[n]) for n in names])
-    lo = np.array([float(parameters[n][0]) for n in names])
-    hi = np.array([float(parameters[n][1]) for n in names])
-    if np.any(lo >= hi) or np.any(x0 < lo) or np.any(x0 > hi):
-        raise ValueError(
-            "calibrate: every bound must be (low, high) with low < start < high"
-        )
+    flex, names, tgt, x0, lo, hi = _check_inputs(
+        model, flexion_deg, target, parameters, outputs
+    )
     steps = np.array(
         [(step or {}).get(n, 0.2 if n.endswith("_deg") else 0.05) for n in names]
     )
-    weights = {o: 1.0 for o in outputs}
-    n_eval = [0]
-    cache: dict[tuple, np.ndarray | None] = {}
-
-    def model_at(x):
-        return model.with_params(**{n: float(v) for n, v in zip(names, x, strict=True)})
-
-    def resid_many(xs):
-        models = [model_at(x) for x in xs]
-        curves = _curves(models, flex, outputs)
-        n_eval[0] += len(xs)
-        return [_residuals(c, tgt, outputs, weights) for c in curves]
-
-    def fun(x):
-        key = tuple(np.round(x, 12))
-        if key not in cache:
-            r = resid_many([x])[0]
-            cache[key] = r
-        r = cache[key]
-        if r is None:
-            return np.full(len(flex) * len(outputs), 1e3)  # a failed solve: steer away
-        return r
-
-    def jac(x):
-        # central differences (one-sided next to a bound): forward differences are
-        # biased by the curvature, which would hide exact degeneracies such as moving
-        # both condyle centres together
-        pts, plan = [x], []
-        for j in range(len(x)):
-            hp = steps[j] if x[j] + steps[j] <= hi[j] else 0.0
-            hm = steps[j] if x[j] - steps[j] >= lo[j] else 0.0
-            if hp == 0.0 and hm == 0.0:
-                hp = hm = 0.5 * min(hi[j] - x[j], x[j] - lo[j])
-            ip = im = 0
-            if hp > 0:
-                xp = x.copy()
-                xp[j] += hp
-                pts.append(xp)
-                ip = len(pts) - 1
-            if hm > 0:
-                xm = x.copy()
-                xm[j] -= hm
-                pts.append(xm)
-                im = len(pts) - 1
-            plan.append((ip, hp, im, hm))
-        rs = resid_many(pts)
-        jm = np.zeros((len(flex) * len(outputs), len(x)))
-        if rs[0] is None:
-            return jm
-        for j, (ip, hp, im, hm) in enumerate(plan):
-            rp = rs[ip] if ip else rs[0]
-            rm = rs[im] if im else rs[0]
-            if rp is None or rm is None:
-                continue
-            jm[:, j] = (rp - rm) / ((hp if ip else 0.0) + (hm if im else 0.0))
-        return jm
-
+    obj = _Objective(model, names, flex, tgt, outputs, steps, lo, hi)
+    fun, jac, model_at = obj.fun, obj.jac, obj.model_at
     r_init = fun(x0)
-    if np.all(r_init == 1e3):
+    if np.all(r_init == obj.FAILED):
         raise ValueError(
             "calibrate: the starting model does not solve along the flexion path"
         )
@@ -299,7 +324,7 @@ def calibrate(
         rms_deg=float(np.sqrt(np.mean(r**2))),
         success=bool(sol.success),
         message=str(sol.message),
-        n_evaluations=n_eval[0],
+        n_evaluations=obj.n_eval,
         flexion_deg=flex,
         target=tgt,
         model_initial=curves0,

@@ -166,7 +166,7 @@ def load_knee_geometry(path: str | Path) -> KneeGeometry:
 def _frontal_radius(
     local: FloatArray, faces, centre_x: float, plane_z: float, half_width: float
 ) -> float:
-    from condyle.anatomy.frames import _section_points
+    from condyle.anatomy._features import _section_points
     from condyle.anatomy.mesh import mesh_from_arrays
 
     m = mesh_from_arrays(local, faces, units="mm")

@@ -82,16 +82,14 @@ def _report(setup, result, errors, consistency) -> dict:
 
 
 def simulate(args: argparse.Namespace) -> int:
+    from condyle.limb.identify import identify_hinges, table_consistency, table_errors
     from condyle.limb.starting import (
         PAPER000_TABLES,
         TABLE_NAMES,
         LimbStudyError,
-        identify_hinges,
-        load_starting_motion,
         simulate,
-        table_consistency,
-        table_errors,
     )
+    from condyle.limb.starting_file import load_starting_motion
 
     with inputs(LimbStudyError):
         setup, ident = load_starting_motion(args.study)

@@ -188,13 +188,8 @@ def _calibration(d: dict, src: str, names: tuple[str, ...]) -> CalibrationConfig
     return CalibrationConfig(half_widths=half, outputs=outs)
 
 
-def load_paper_config(path: str | Path) -> PaperConfig:
-    """Read and validate a paper-study file (``PaperStudyError`` names the problem)."""
-    from condyle.model.model import parameter_names
-
-    p = Path(path)
-    cfg = read_toml(p, "study file", missing=PaperStudyError, malformed=PaperStudyError)
-    src = str(p)
+def _tables(cfg: dict, src: str) -> dict[str, dict]:
+    """Every table of the file (empty when absent), with its keys checked."""
     check_keys(
         cfg,
         {"name", "seed", *_TABLES},
@@ -206,92 +201,98 @@ def load_paper_config(path: str | Path) -> PaperConfig:
         tabs = {k: table(cfg.get(k, {}), f"{src}: [{k}]") for k in _TABLES}
     except ConfigError as exc:
         raise PaperStudyError(str(exc)) from None
+    required = {"knee": ("femur", "tibia"), "gait": ("file",)}
     for k, allowed in _TABLES.items():
         if allowed is not None:
-            check_keys(tabs[k], allowed, f"{src}: [{k}]", error=PaperStudyError)
-    base = p.parent
-    names = parameter_names()
-    knee = tabs["knee"]
-    check_keys(
-        knee,
-        _TABLES["knee"],
-        f"{src}: [knee]",
-        required=("femur", "tibia"),
-        error=PaperStudyError,
-    )
+            check_keys(
+                tabs[k],
+                allowed,
+                f"{src}: [{k}]",
+                required=required.get(k, ()),
+                error=PaperStudyError,
+            )
+    return tabs
+
+
+def _knee(knee: dict, src: str, base: Path) -> dict:
+    """The ``[knee]`` table: existing mesh files and the side."""
+    w = f"{src}: [knee]"
     men = knee.get("menisci")
     if men is not None and (not isinstance(men, list) or len(men) != 2):
-        raise PaperStudyError(f"{src}: [knee] menisci: expected [medial, lateral] paths")
-    gait = tabs["gait"]
-    check_keys(
-        gait, _TABLES["gait"], f"{src}: [gait]", required=("file",), error=PaperStudyError
-    )
-    unc = tabs["uncertainty"]
-    name = cfg.get("name", p.stem)
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\"):
-        raise PaperStudyError(f"{src}: name: must be a plain non-empty string")
+        raise PaperStudyError(f"{w} menisci: expected [medial, lateral] paths")
     side = knee.get("side")
     if side is not None:
-        string(
-            side,
-            f"{src}: [knee]",
-            "side",
-            choices=("right", "left"),
-            error=PaperStudyError,
-        )
-    overrides = {
-        _param_name(k, f"{src}: [model]", names): number(
-            v, f"{src}: [model]", k, error=PaperStudyError
-        )
-        for k, v in tabs["model"].items()
-    }
-    mf = number(
-        tabs["meniscus"].get("flexion_deg", 11.459),
-        f"{src}: [meniscus]",
-        "flexion_deg",
-        low=0,
-        high=170,
-        error=PaperStudyError,
-    )
-    return PaperConfig(
-        source=p,
-        name=name,
-        seed=integer(cfg.get("seed", 0), src, "seed", low=0, error=PaperStudyError),
-        femur=_existing(base, knee["femur"], f"{src}: [knee] femur", "mesh file"),
-        tibia=_existing(base, knee["tibia"], f"{src}: [knee] tibia", "mesh file"),
-        menisci=None
+        string(side, w, "side", choices=("right", "left"), error=PaperStudyError)
+    return {
+        "femur": _existing(base, knee["femur"], f"{w} femur", "mesh file"),
+        "tibia": _existing(base, knee["tibia"], f"{w} tibia", "mesh file"),
+        "menisci": None
         if men is None
-        else tuple(  # type: ignore[arg-type]
-            _existing(base, m, f"{src}: [knee] menisci", "mesh file") for m in men
-        ),
-        side=side,
-        model_overrides=overrides,
-        gait_file=_existing(base, gait["file"], f"{src}: [gait] file", "gait data file"),
-        stance_end_pct=number(
+        else tuple(_existing(base, m, f"{w} menisci", "mesh file") for m in men),
+        "side": side,
+    }
+
+
+def _scalars(tabs: dict, src: str) -> dict:
+    """The numbers of ``[gait]``, ``[meniscus]`` and ``[uncertainty]``."""
+    err = {"error": PaperStudyError}
+    gait, unc = tabs["gait"], tabs["uncertainty"]
+    return {
+        "stance_end_pct": number(
             gait.get("stance_end_pct", 61.58),
             f"{src}: [gait]",
             "stance_end_pct",
             low=0,
             low_open=True,
             high=100,
-            error=PaperStudyError,
+            **err,
         ),
+        "meniscus_flexion_deg": number(
+            tabs["meniscus"].get("flexion_deg", 11.459),
+            f"{src}: [meniscus]",
+            "flexion_deg",
+            low=0,
+            high=170,
+            **err,
+        ),
+        "uncertainty_samples": integer(
+            unc.get("samples", 200), f"{src}: [uncertainty]", "samples", low=0, **err
+        ),
+        "uncertainty_seed": integer(
+            unc.get("seed", 1), f"{src}: [uncertainty]", "seed", low=0, **err
+        ),
+    }
+
+
+def load_paper_config(path: str | Path) -> PaperConfig:
+    """Read and validate a paper-study file (``PaperStudyError`` names the problem)."""
+    from condyle.model.model import parameter_names
+
+    p = Path(path)
+    cfg = read_toml(p, "study file", missing=PaperStudyError, malformed=PaperStudyError)
+    src = str(p)
+    tabs = _tables(cfg, src)
+    names = parameter_names()
+    name = cfg.get("name", p.stem)
+    if not isinstance(name, str) or not name or any(c in name for c in "/\\"):
+        raise PaperStudyError(f"{src}: name: must be a plain non-empty string")
+    overrides = {
+        _param_name(k, f"{src}: [model]", names): number(
+            v, f"{src}: [model]", k, error=PaperStudyError
+        )
+        for k, v in tabs["model"].items()
+    }
+    return PaperConfig(
+        source=p,
+        name=name,
+        seed=integer(cfg.get("seed", 0), src, "seed", low=0, error=PaperStudyError),
+        **_knee(tabs["knee"], src, p.parent),
+        model_overrides=overrides,
+        gait_file=_existing(
+            p.parent, tabs["gait"]["file"], f"{src}: [gait] file", "gait data file"
+        ),
+        **_scalars(tabs, src),
         oat=_oat(tabs["oat"], src, names),
-        meniscus_flexion_deg=mf,
-        uncertainty_samples=integer(
-            unc.get("samples", 200),
-            f"{src}: [uncertainty]",
-            "samples",
-            low=0,
-            error=PaperStudyError,
-        ),
-        uncertainty_seed=integer(
-            unc.get("seed", 1),
-            f"{src}: [uncertainty]",
-            "seed",
-            low=0,
-            error=PaperStudyError,
-        ),
         calibration=_calibration(tabs["calibration"], src, names)
         if tabs["calibration"]
         else None,

@@ -23,11 +23,9 @@ be built or solved; such a case never stops the study).
 from __future__ import annotations
 
 import concurrent.futures as cf
-import json
 import logging
 import math
 import os
-import shutil
 import time
 import traceback
 from dataclasses import dataclass
@@ -35,17 +33,22 @@ from pathlib import Path
 
 import numpy as np
 
-from condyle._provenance import code_version, git_revision, versions
 from condyle.model.model import KneeModel
 from condyle.solver.outputs import FLOAT_COLUMNS, frame_columns
 from condyle.study.designs import Design, make_design
-from condyle.study.spec import StudyError, StudySpec
+from condyle.study.spec import StudySpec
+from condyle.study.store import (
+    load_results,
+    part_path,
+    prepare_folder,
+    study_status,
+    write_part,
+)
 
 __all__ = ["StudyResult", "load_results", "run_study", "study_status"]
 
 log = logging.getLogger(__name__)
 
-FORMAT = "condyle.study/1"
 SERIAL_FRAMES = 100_000  # at ~100k frames/s: a second of work
 
 
@@ -171,145 +174,6 @@ def solve_cases(
     return out.sort_values(["case_id", "flexion_deg"], kind="stable", ignore_index=True)
 
 
-# ------------------------------------------------------------------ results folder
-def _check_version(old: dict, man_path: Path, allow: bool) -> None:
-    """Refuse to resume a folder written by another code version (unless ``allow``, in
-    which case the resume is recorded in the manifest)."""
-    now = code_version()
-    was = old.get("code_version")
-    if was == now:
-        return
-    if not allow:
-        raise StudyError(
-            f"{man_path.parent} was written by condyle {was or 'of an unknown version'}, "
-            f"this is {now}: resuming would mix results of two code versions. Use "
-            "another output folder, or allow it explicitly (--allow-version-mismatch; "
-            "recorded in the manifest)"
-        )
-    old.setdefault("resumed_by_other_versions", []).append(
-        {"code_version": now, "at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-    )
-    _write_manifest(man_path, old)
-
-
-def _write_manifest(man_path: Path, manifest: dict) -> None:
-    tmp = man_path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(manifest, indent=2, default=str))
-    tmp.replace(man_path)
-
-
-def _prepare_folder(
-    spec: StudySpec,
-    out: Path,
-    design: Design,
-    batch_size: int,
-    allow_version_mismatch: bool = False,
-) -> dict:
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "parts").mkdir(exist_ok=True)
-    for stale in (out / "parts").glob("part-*.parquet.tmp*"):  # from a killed run
-        stale.unlink(missing_ok=True)
-    man_path = out / "manifest.json"
-    h = spec.study_hash()
-    if man_path.exists():
-        try:
-            old = json.loads(man_path.read_text())
-        except json.JSONDecodeError:
-            raise StudyError(
-                f"{man_path}: unreadable manifest; move the folder away"
-            ) from None
-        if old.get("study_hash") != h:
-            raise StudyError(
-                f"{out} holds a different study ({old.get('name')!r}, hash "
-                f"{str(old.get('study_hash'))[:12]}); refusing to mix results: choose "
-                "another output folder"
-            )
-        _check_version(old, man_path, allow_version_mismatch)
-        return old
-    manifest = {
-        "format": FORMAT,
-        "name": spec.name,
-        "study_hash": h,
-        "seed": spec.seed,
-        "n_cases": design.n_cases,
-        "n_frames": len(spec.flexion_deg),
-        "batch_size": batch_size,
-        "n_batches": math.ceil(design.n_cases / batch_size),
-        "parameters": list(design.names),
-        "design": spec.design,
-        "code_version": code_version(),
-        "versions": versions(),
-        "git": git_revision(),
-        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "report": spec.report,
-        "study": spec.resolved(),
-    }
-    _write_manifest(man_path, manifest)
-    if spec.source_file and Path(spec.source_file).is_file():
-        shutil.copyfile(spec.source_file, out / "study.toml")
-    return manifest
-
-
-def _part_path(out: Path, k: int) -> Path:
-    return out / "parts" / f"part-{k:06d}.parquet"
-
-
-def _write_part(df, path: Path) -> None:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    table = pa.Table.from_pandas(df, preserve_index=False)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)  # atomic: a part file is complete or absent
-
-
-def load_results(folder: str | Path, columns: list[str] | None = None):
-    """All results of a study folder as one DataFrame (sorted by case and frame)."""
-    import pandas as pd
-    import pyarrow.parquet as pq
-
-    parts = sorted((Path(folder) / "parts").glob("part-*.parquet"))
-    if not parts:
-        raise FileNotFoundError(f"{folder}: no results (no parts/part-*.parquet)")
-    frames = [pq.read_table(p, columns=columns).to_pandas() for p in parts]
-    df = pd.concat(frames, ignore_index=True)
-    return df.sort_values(["case_id", "flexion_deg"], kind="stable", ignore_index=True)
-
-
-def study_status(folder: str | Path) -> dict:
-    """Done / failed / remaining cases of a study folder."""
-    import pyarrow.parquet as pq
-
-    folder = Path(folder)
-    man_path = folder / "manifest.json"
-    if not man_path.is_file():
-        raise FileNotFoundError(f"{folder}: not a study folder (no manifest.json)")
-    man = json.loads(man_path.read_text())
-    done = 0
-    failed = 0
-    frames_failed = 0
-    for p in sorted((folder / "parts").glob("part-*.parquet")):
-        t = pq.read_table(p, columns=["case_id", "converged", "case_status"]).to_pandas()
-        g = t.groupby("case_id")
-        done += g.ngroups
-        bad = g.apply(
-            lambda x: (x["case_status"] != "ok").any() or not x["converged"].all(),
-            include_groups=False,
-        )
-        failed += int(bad.sum())
-        frames_failed += int((~t["converged"]).sum())
-    return {
-        "name": man["name"],
-        "n_cases": man["n_cases"],
-        "done": done,
-        "failed": failed,
-        "remaining": man["n_cases"] - done,
-        "frames_failed": frames_failed,
-        "n_batches": man["n_batches"],
-    }
-
-
 # ------------------------------------------------------------------------- running
 @dataclass
 class StudyResult:
@@ -374,6 +238,90 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
     return ex, lambda: ex.shutdown(wait=True, cancel_futures=True)
 
 
+class _Batches:
+    """Batch ``k`` of a study: its cases and the arguments of :func:`solve_cases`."""
+
+    def __init__(self, spec: StudySpec, design: Design, batch_size: int) -> None:
+        self.spec, self.design, self.bs = spec, design, batch_size
+        self.flex = np.asarray(spec.flexion_deg, float)
+
+    def cases_in(self, k: int) -> int:
+        return min((k + 1) * self.bs, self.design.n_cases) - k * self.bs
+
+    def payload(self, k: int) -> tuple:
+        d = self.design
+        lo, hi = k * self.bs, min((k + 1) * self.bs, d.n_cases)
+        return (
+            self.spec.base_model,
+            list(d.names),
+            d.values[lo:hi],
+            list(range(lo, hi)),
+            list(d.varied[lo:hi]),
+            d.level[lo:hi],
+            d.seeds[lo:hi],
+            self.flex,
+            self.spec.time_s,
+        )
+
+
+class _Progress:
+    """Cases done: a tqdm bar on a terminal (none, and no carriage returns, when stderr
+    is redirected to a log), a log line per batch, or a callback."""
+
+    def __init__(self, name: str, total: int, progress) -> None:
+        self.name, self.total, self.progress = name, total, progress
+        self.bar = None
+        self.done = 0
+
+    def start(self, done: int) -> None:
+        self.done = done
+        if self.progress is True:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=self.total,
+                initial=done,
+                unit="case",
+                desc=self.name,
+                dynamic_ncols=True,
+                disable=None,  # disabled when stderr is not a terminal
+            )
+
+    def advance(self, k: int, n: int) -> None:
+        self.done += n
+        log.info("%s: batch %d done, %d of %d cases", self.name, k, self.done, self.total)
+        if self.bar is not None:
+            self.bar.update(n)
+        elif callable(self.progress):
+            self.progress(self.done, self.total)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _run_parallel(todo, batches: _Batches, done, executor, workers, scheduler) -> None:
+    """Submit the batches (at most two per worker in flight), record each as it ends."""
+    close = None
+    if executor is None:
+        executor, close = make_executor(workers, scheduler)
+    try:
+        limit = 2 * max(1, workers or os.cpu_count() or 1)
+        pending: dict[cf.Future, int] = {}
+        queue = list(todo)
+        while queue or pending:
+            while queue and len(pending) < limit:
+                k = queue.pop(0)
+                pending[executor.submit(solve_cases, *batches.payload(k))] = k
+            finished, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
+            for fut in finished:
+                k = pending.pop(fut)
+                done(k, fut.result())
+    finally:
+        if close is not None:
+            close()
+
+
 def run_study(
     spec: StudySpec,
     executor: cf.Executor | None = None,
@@ -407,97 +355,42 @@ def run_study(
     design = make_design(spec)
     out = Path(output or spec.output or Path("results") / spec.name)
     bs = spec.batch_size or default_batch_size(design.n_cases)
-    manifest = _prepare_folder(spec, out, design, bs, allow_version_mismatch)
+    manifest = prepare_folder(spec, out, design, bs, allow_version_mismatch)
     n_batches = int(manifest["n_batches"])
-    todo = [k for k in range(n_batches) if not _part_path(out, k).exists()]
+    todo = [k for k in range(n_batches) if not part_path(out, k).exists()]
     skipped = n_batches - len(todo)
-    base = spec.base_model
-    flex = np.asarray(spec.flexion_deg, float)
-
-    def payload(k):
-        lo, hi = k * bs, min((k + 1) * bs, design.n_cases)
-        return (
-            base,
-            list(design.names),
-            design.values[lo:hi],
-            list(range(lo, hi)),
-            list(design.varied[lo:hi]),
-            design.level[lo:hi],
-            design.seeds[lo:hi],
-            flex,
-            spec.time_s,
-        )
-
-    def cases_in(k):
-        return min((k + 1) * bs, design.n_cases) - k * bs
-
-    bar = None
-    done_cases = sum(cases_in(k) for k in range(n_batches) if k not in set(todo))
-    if progress is True:
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=design.n_cases,
-            initial=done_cases,
-            unit="case",
-            desc=spec.name,
-            dynamic_ncols=True,
-            # no bar (and no carriage returns) when stderr is redirected to a log: the
-            # batches are logged instead (below)
-            disable=None,
-        )
-
-    def report(k):
-        nonlocal done_cases
-        done_cases += cases_in(k)
-        log.info(
-            "%s: batch %d done, %d of %d cases", spec.name, k, done_cases, design.n_cases
-        )
-        if bar is not None:
-            bar.update(cases_in(k))
-        elif callable(progress):
-            progress(done_cases, design.n_cases)
-
+    batches = _Batches(spec, design, bs)
+    tracker = _Progress(spec.name, design.n_cases, progress)
+    tracker.start(sum(batches.cases_in(k) for k in range(n_batches) if k not in todo))
     t0 = time.perf_counter()
-    close = None
-    try:
-        # small studies run in this process unless workers are asked for: starting a
-        # pool (and loading the compiled kernels in every worker) costs ~1-2 s
-        small = sum(cases_in(k) for k in todo) * len(flex) <= SERIAL_FRAMES
-        serial = (
-            executor is None
-            and scheduler is None
-            and (
-                workers == 1
-                or len(todo) <= 1
-                or (workers or os.cpu_count() or 1) == 1
-                or (workers is None and small)
-            )
+
+    def done(k, df):
+        write_part(df, part_path(out, k))
+        tracker.advance(k, batches.cases_in(k))
+
+    # small studies run in this process unless workers are asked for: starting a
+    # pool (and loading the compiled kernels in every worker) costs ~1-2 s
+    small = (
+        sum(batches.cases_in(k) for k in todo) * len(spec.flexion_deg) <= SERIAL_FRAMES
+    )
+    serial = (
+        executor is None
+        and scheduler is None
+        and (
+            workers == 1
+            or len(todo) <= 1
+            or (workers or os.cpu_count() or 1) == 1
+            or (workers is None and small)
         )
+    )
+    try:
         if serial:
             for k in todo:
-                _write_part(solve_cases(*payload(k)), _part_path(out, k))
-                report(k)
+                done(k, solve_cases(*batches.payload(k)))
         else:
-            if executor is None:
-                executor, close = make_executor(workers, scheduler)
-            limit = 2 * max(1, workers or os.cpu_count() or 1)
-            pending: dict[cf.Future, int] = {}
-            queue = list(todo)
-            while queue or pending:
-                while queue and len(pending) < limit:
-                    k = queue.pop(0)
-                    pending[executor.submit(solve_cases, *payload(k))] = k
-                finished, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
-                for fut in finished:
-                    k = pending.pop(fut)
-                    _write_part(fut.result(), _part_path(out, k))
-                    report(k)
+            _run_parallel(todo, batches, done, executor, workers, scheduler)
     finally:
-        if bar is not None:
-            bar.close()
-        if close is not None:
-            close()
+        tracker.close()
     return StudyResult(
         folder=out,
         n_cases=design.n_cases,

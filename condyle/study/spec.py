@@ -360,6 +360,46 @@ def load_study(path: str | Path, *, output: str | Path | None = None) -> StudySp
     return study_from_dict(d, src=str(p), base_dir=p.parent, output=output)
 
 
+def _design(design_d, src: str) -> tuple[str, dict]:
+    """The ``[design]`` table: its kind and validated options."""
+    if not isinstance(design_d, dict) or "kind" not in design_d:
+        raise _err(src, "[design]", "needs kind = one of " + ", ".join(DESIGNS))
+    kind = design_d["kind"]
+    if kind not in DESIGNS:
+        raise _err(
+            src,
+            "[design] kind",
+            f"unknown design {kind!r}{suggest(str(kind), DESIGNS)} "
+            f"(choose from {', '.join(DESIGNS)})",
+        )
+    options = {k: v for k, v in design_d.items() if k != "kind"}
+    allowed_opts = {
+        "oat": set(),
+        "grid": set(),
+        "lhs": {"n"},
+        "sobol": {"n"},
+        "morris": {"n", "levels"},
+        "sobol_indices": {"n"},
+    }[kind]
+    check_keys(
+        options, allowed_opts, f"{src}: [design] (kind {kind!r})", error=StudyError
+    )
+    if kind in ("lhs", "sobol", "morris", "sobol_indices"):
+        if "n" not in options:
+            raise _err(src, "[design] n", f"design {kind!r} needs n = a positive integer")
+        integer(options["n"], src, "[design] n", low=1, error=StudyError)
+    if kind == "morris":
+        options["levels"] = integer(
+            options.get("levels", 4),
+            src,
+            "[design] levels",
+            low=2,
+            even=True,
+            error=StudyError,
+        )
+    return kind, options
+
+
 def study_from_dict(
     d: dict,
     *,
@@ -398,42 +438,7 @@ def study_from_dict(
     if not isinstance(name, str) or not name or any(c in name for c in "/\\"):
         raise _err(src, "name", f"must be a plain non-empty string, got {name!r}")
     seed = integer(d.get("seed", 0), src, "seed", low=0, error=StudyError)
-    design_d = d["design"]
-    if not isinstance(design_d, dict) or "kind" not in design_d:
-        raise _err(src, "[design]", "needs kind = one of " + ", ".join(DESIGNS))
-    kind = design_d["kind"]
-    if kind not in DESIGNS:
-        raise _err(
-            src,
-            "[design] kind",
-            f"unknown design {kind!r}{suggest(str(kind), DESIGNS)} "
-            f"(choose from {', '.join(DESIGNS)})",
-        )
-    options = {k: v for k, v in design_d.items() if k != "kind"}
-    allowed_opts = {
-        "oat": set(),
-        "grid": set(),
-        "lhs": {"n"},
-        "sobol": {"n"},
-        "morris": {"n", "levels"},
-        "sobol_indices": {"n"},
-    }[kind]
-    check_keys(
-        options, allowed_opts, f"{src}: [design] (kind {kind!r})", error=StudyError
-    )
-    if kind in ("lhs", "sobol", "morris", "sobol_indices"):
-        if "n" not in options:
-            raise _err(src, "[design] n", f"design {kind!r} needs n = a positive integer")
-        integer(options["n"], src, "[design] n", low=1, error=StudyError)
-    if kind == "morris":
-        options["levels"] = integer(
-            options.get("levels", 4),
-            src,
-            "[design] levels",
-            low=2,
-            even=True,
-            error=StudyError,
-        )
+    kind, options = _design(d["design"], src)
     if model is None:
         model, msrc = _model(d["model"], src, base_dir)
     else:

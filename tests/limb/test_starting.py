@@ -9,17 +9,15 @@ import numpy as np
 import pytest
 
 from condyle.cli import main
+from condyle.limb.identify import identify_hinges, table_consistency
 from condyle.limb.starting import (
     FORCE_FUNCTIONS,
     PAPER000_TABLES,
     Hinges,
     LimbStudyError,
-    identify_hinges,
-    load_starting_motion,
-    paper000_setup,
     simulate,
-    table_consistency,
 )
+from condyle.limb.starting_file import load_starting_motion, paper000_setup
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "studies" / "starting_motion.toml"
