@@ -249,6 +249,24 @@ def _condyle(
     )
 
 
+def _horns(tf, tm: BoneMesh, menisci):
+    """The four horn points (from the menisci, or by the rule) and a note on how."""
+    notes = []
+    if menisci is not None:
+        men = [
+            m if isinstance(m, BoneMesh) else load_mesh(m, units=tm.units)
+            for m in menisci
+        ]
+        horns = horns_from_menisci(tf, men[0], men[1])
+    else:
+        horns = horns_from_rule(tf)
+        notes.append(
+            "horn points placed by the rule of condyle.anatomy.tibia.HORN_RULE "
+            "(fractions measured on the mskt set-B menisci)"
+        )
+    return horns, notes
+
+
 def extract_knee(
     femur: BoneMesh | str | Path,
     tibia: BoneMesh | str | Path,
@@ -300,19 +318,7 @@ def extract_knee(
     condyles = {
         k: _condyle(local, fm.faces, p, ff.lobe_z_mm[k]) for k, p in profiles.items()
     }
-    notes = []
-    if menisci is not None:
-        men = [
-            m if isinstance(m, BoneMesh) else load_mesh(m, units=tm.units)
-            for m in menisci
-        ]
-        horns = horns_from_menisci(tf, men[0], men[1])
-    else:
-        horns = horns_from_rule(tf)
-        notes.append(
-            "horn points placed by the rule of condyle.anatomy.tibia.HORN_RULE "
-            "(fractions measured on the mskt set-B menisci)"
-        )
+    horns, notes = _horns(tf, tm, menisci)
     for k, c in condyles.items():
         if c.short_arc:
             notes.append(

@@ -101,6 +101,29 @@ class FemurFrame:
     circle_radii_mm: dict[str, float]
 
 
+def _side(side: str | None, low_neg: float, low_pos: float) -> tuple[str, bool, float]:
+    """(side, inferred?, margin): the medial condyle reaches further distally; a given
+    side that contradicts a clear margin (>= 3 mm) is kept with a warning."""
+    margin = float(abs(low_pos - low_neg))
+    inferred = "left" if low_pos < low_neg else "right"  # the medial condyle is lower
+    if side is None:
+        if margin < SIDE_MARGIN_MM:
+            raise AnatomyError(
+                f"cannot infer the side: the condyles reach the same depth (within "
+                f"{margin:.2f} mm); pass side='right' or 'left'"
+            )
+        return inferred, True, margin
+    if side != inferred and margin >= 3.0:
+        log.warning(
+            "side given as %s, but the condyles look like a %s knee "
+            "(medial condyle %.1f mm lower)",
+            side,
+            inferred,
+            margin,
+        )
+    return side, False, margin
+
+
 def femur_frame(
     mesh: BoneMesh, *, side: str | None = None, plane_z_mm: dict[str, float] | None = None
 ) -> FemurFrame:
@@ -137,26 +160,7 @@ def femur_frame(
     lobe_neg, lobe_pos = _lobes(local, ymin, z_notch, depth)
     low_neg = local[local[:, 2] < z_notch][:, 1].min()
     low_pos = local[local[:, 2] > z_notch][:, 1].min()
-    margin = float(abs(low_pos - low_neg))
-    inferred = "left" if low_pos < low_neg else "right"  # the medial condyle is lower
-    if side is None:
-        if margin < SIDE_MARGIN_MM:
-            raise AnatomyError(
-                f"cannot infer the side: the condyles reach the same depth (within "
-                f"{margin:.2f} mm); pass side='right' or 'left'"
-            )
-        side = inferred
-        side_inferred = True
-    else:
-        side_inferred = False
-        if side != inferred and margin >= 3.0:
-            log.warning(
-                "side given as %s, but the condyles look like a %s knee "
-                "(medial condyle %.1f mm lower)",
-                side,
-                inferred,
-                margin,
-            )
+    side, side_inferred, margin = _side(side, low_neg, low_pos)
     right = side == "right"
     lobes = {
         "medial": lobe_neg if right else lobe_pos,

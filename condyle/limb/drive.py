@@ -55,6 +55,27 @@ def _stiffened(model, factor: float):
     return out.replace(ligaments=ligs) if ligs else out
 
 
+def _check_drive(time_s, flexion_deg, compression_n, levels, min_load_n, stiffening):
+    """Validated (time, flexion, compression) arrays of :func:`drive_knee`."""
+    t = np.asarray(time_s, dtype=float)
+    flex = np.asarray(flexion_deg, dtype=float)
+    comp = np.asarray(compression_n, dtype=float)
+    if not (t.shape == flex.shape == comp.shape) or t.ndim != 1 or len(t) == 0:
+        raise ValueError(
+            "drive_knee: time, flexion and force must be 1-D of equal length"
+        )
+    for name, v in (("time_s", t), ("flexion_deg", flex), ("compression_n", comp)):
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"drive_knee: {name} has NaN or inf")
+    if levels < 2:
+        raise ValueError("drive_knee: levels must be >= 2")
+    if not min_load_n > 0:
+        raise ValueError("drive_knee: min_load_n must be > 0")
+    if stiffening not in ("proportional", "none"):
+        raise ValueError("drive_knee: stiffening must be 'proportional' or 'none'")
+    return t, flex, comp
+
+
 def drive_knee(
     model,
     time_s,
@@ -74,26 +95,13 @@ def drive_knee(
     """
     import pandas as pd
 
-    from condyle.model.model import JointLoad
+    from condyle.model.model import HORN_NAMES, JointLoad
     from condyle.solver import solve_batch
-    from condyle.solver.solve import STATUS
+    from condyle.solver.outputs import status_names
 
-    t = np.asarray(time_s, dtype=float)
-    flex = np.asarray(flexion_deg, dtype=float)
-    comp = np.asarray(compression_n, dtype=float)
-    if not (t.shape == flex.shape == comp.shape) or t.ndim != 1 or len(t) == 0:
-        raise ValueError(
-            "drive_knee: time, flexion and force must be 1-D of equal length"
-        )
-    for name, v in (("time_s", t), ("flexion_deg", flex), ("compression_n", comp)):
-        if not np.all(np.isfinite(v)):
-            raise ValueError(f"drive_knee: {name} has NaN or inf")
-    if levels < 2:
-        raise ValueError("drive_knee: levels must be >= 2")
-    if not min_load_n > 0:
-        raise ValueError("drive_knee: min_load_n must be > 0")
-    if stiffening not in ("proportional", "none"):
-        raise ValueError("drive_knee: stiffening must be 'proportional' or 'none'")
+    t, flex, comp = _check_drive(
+        time_s, flexion_deg, compression_n, levels, min_load_n, stiffening
+    )
     f_ref = float(np.linalg.norm(model.load.force_n))
     if stiffening == "proportional" and f_ref <= 0:
         raise ValueError("drive_knee: proportional stiffening needs a model with a load")
@@ -136,16 +144,10 @@ def drive_knee(
     for c, axis in enumerate("xyz"):
         df[f"translation_{axis}_mm"] = tr[:, c]
     forces = interp(lambda k: k.contact_forces_n)
-    horns = (
-        "medial_anterior",
-        "medial_posterior",
-        "lateral_anterior",
-        "lateral_posterior",
-    )
-    for c, h in enumerate(horns):
+    for c, h in enumerate(HORN_NAMES):
         df[f"force_{h}_n"] = forces[:, c]
     ok = np.array([k.converged for k in kin])
-    status = np.array([[STATUS[int(s)][0] for s in k.status] for k in kin], dtype=object)
+    status = np.array([status_names(k.status) for k in kin], dtype=object)
     good = ok[j, frames] & ok[j + 1, frames]
     df["converged"] = good
     df["status"] = np.where(

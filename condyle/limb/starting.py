@@ -322,6 +322,13 @@ def simulate(
             "knee_velocity_rad_s": out[:, 3],
         }
     )
+    for k, v in _loads(setup, rhs, times_s, out).items():
+        df[k] = v
+    return df
+
+
+def _loads(setup: StartingMotion, rhs, times_s, out) -> dict[str, list]:
+    """Hinge torques, muscle forces and the knee joint force at each output time."""
     extra = {
         k: []
         for k in (
@@ -361,9 +368,7 @@ def simulate(
         # the part of N along the shank that presses the tibia distally: what the
         # condyle contacts carry (muscles crossing the knee load it through N)
         extra["knee_compression_n"].append(-(n @ yb2))
-    for k, v in extra.items():
-        df[k] = v
-    return df
+    return extra
 
 
 def _slug(name: str) -> str:

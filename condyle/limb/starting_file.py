@@ -144,19 +144,8 @@ def _pair(where: str, v) -> tuple[float, float]:
     return _num(where, v[0]), _num(where, v[1])
 
 
-def starting_motion_from_dict(
-    d: dict, *, src: str = "study"
-) -> tuple[StartingMotion, dict]:
-    """Build a setup from a parsed study file; returns (setup, identification options)."""
-    _check_keys(src, d, {"name", "limb", "hinges", "simulation", "muscles"})
-    for key in ("limb", "muscles"):
-        if key not in d:
-            raise LimbStudyError(
-                f"{src}: missing [{key}]"
-                if key == "limb"
-                else f"{src}: missing [[muscles]]"
-            )
-    lt = d["limb"]
+def _limb(lt, src: str) -> TwoLinkLimb:
+    """The ``[limb]`` table (Table 1: lengths, masses, inertias, centres of mass)."""
     _check_keys(f"{src} [limb]", lt, _LIMB_KEYS)
     need = sorted(_LIMB_KEYS - {"g_m_s2"} - set(lt))
     if need:
@@ -188,18 +177,15 @@ def starting_motion_from_dict(
         )
     except ValueError as exc:
         raise LimbStudyError(f"{src} [limb]: {exc}") from None
-    ht = dict(d.get("hinges", {}))
-    _check_keys(f"{src} [hinges]", ht, _HINGE_KEYS)
-    ident = ht.pop("identify", [])
-    vw = _num(f"{src} [hinges] velocity_weight_s", ht.pop("velocity_weight_s", 0.05))
-    bad = [p for p in ident if p not in IDENTIFIABLE]
-    if bad:
-        raise LimbStudyError(f"{src} [hinges] identify: {bad} not among {IDENTIFIABLE}")
-    hinges = Hinges(**{k: _num(f"{src} [hinges] {k}", v) for k, v in ht.items()})
+    return limb
+
+
+def _muscles(table, src: str) -> list[Muscle]:
+    """The ``[[muscles]]`` array (Tables 3 and 4)."""
     muscles = []
-    if not isinstance(d["muscles"], list) or not d["muscles"]:
+    if not isinstance(table, list) or not table:
         raise LimbStudyError(f"{src}: [[muscles]] must be a non-empty array of tables")
-    for i, m in enumerate(d["muscles"]):
+    for i, m in enumerate(table):
         where = f"{src} [[muscles]] #{i + 1}"
         _check_keys(where, m, _MUSCLE_KEYS)
         miss = sorted(_MUSCLE_KEYS - set(m))
@@ -218,6 +204,31 @@ def starting_motion_from_dict(
                 active_s=tuple(_pair(f"{where} active_s", w) for w in m["active_s"]),
             )
         )
+    return muscles
+
+
+def starting_motion_from_dict(
+    d: dict, *, src: str = "study"
+) -> tuple[StartingMotion, dict]:
+    """Build a setup from a parsed study file; returns (setup, identification options)."""
+    _check_keys(src, d, {"name", "limb", "hinges", "simulation", "muscles"})
+    for key in ("limb", "muscles"):
+        if key not in d:
+            raise LimbStudyError(
+                f"{src}: missing [{key}]"
+                if key == "limb"
+                else f"{src}: missing [[muscles]]"
+            )
+    limb = _limb(d["limb"], src)
+    ht = dict(d.get("hinges", {}))
+    _check_keys(f"{src} [hinges]", ht, _HINGE_KEYS)
+    ident = ht.pop("identify", [])
+    vw = _num(f"{src} [hinges] velocity_weight_s", ht.pop("velocity_weight_s", 0.05))
+    bad = [p for p in ident if p not in IDENTIFIABLE]
+    if bad:
+        raise LimbStudyError(f"{src} [hinges] identify: {bad} not among {IDENTIFIABLE}")
+    hinges = Hinges(**{k: _num(f"{src} [hinges] {k}", v) for k, v in ht.items()})
+    muscles = _muscles(d["muscles"], src)
     st = dict(d.get("simulation", {}))
     _check_keys(f"{src} [simulation]", st, _SIM_KEYS)
     t_end = _num(f"{src} [simulation] t_end_s", st.get("t_end_s", 0.4))

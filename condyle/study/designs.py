@@ -66,81 +66,95 @@ def salib_problem(spec: StudySpec) -> dict:
     }
 
 
+def _oat(spec: StudySpec, base_vals):
+    """The baseline, then each parameter through its levels with the others at base."""
+    rows, varied, level = [base_vals.copy()], [""], [-1]
+    for j, p in enumerate(spec.parameters):
+        for i, v in enumerate(p.levels):
+            r = base_vals.copy()
+            r[j] = v
+            rows.append(r)
+            varied.append(p.name)
+            level.append(i)
+    return np.array(rows), varied, level
+
+
+def _grid(spec: StudySpec, base_vals):
+    values = np.array(
+        list(itertools.product(*[p.levels for p in spec.parameters])), dtype=float
+    ).reshape(-1, len(spec.parameters))
+    return values, None, None
+
+
+def _qmc(spec: StudySpec, base_vals):
+    """Latin hypercube or scrambled Sobol' points scaled to the ranges."""
+    import warnings
+
+    from scipy.stats import qmc
+
+    d = len(spec.parameters)
+    rng = np.random.default_rng(spec.seed)
+    if spec.design == "lhs":
+        sampler = qmc.LatinHypercube(d=d, seed=rng)
+    else:
+        sampler = qmc.Sobol(d=d, scramble=True, seed=rng)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Sobol' balance warning for n != 2^m
+        u = sampler.random(int(spec.design_options["n"]))
+    lo = np.array([p.low for p in spec.parameters])
+    hi = np.array([p.high for p in spec.parameters])
+    return qmc.scale(u, lo, hi), None, None
+
+
+def _morris(spec: StudySpec, base_vals):
+    _need_salib()
+    from SALib.sample import morris
+
+    values = morris.sample(
+        salib_problem(spec),
+        int(spec.design_options["n"]),
+        num_levels=int(spec.design_options["levels"]),
+        seed=spec.seed,
+    )
+    return values, None, None
+
+
+def _sobol_indices(spec: StudySpec, base_vals):
+    _need_salib()
+    import warnings
+
+    from SALib.sample import sobol as sobol_sample
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        values = sobol_sample.sample(
+            salib_problem(spec),
+            int(spec.design_options["n"]),
+            calc_second_order=False,
+            seed=spec.seed,
+        )
+    return values, None, None
+
+
+_MAKERS = {
+    "oat": _oat,
+    "grid": _grid,
+    "lhs": _qmc,
+    "sobol": _qmc,
+    "morris": _morris,
+    "sobol_indices": _sobol_indices,
+}
+
+
 def make_design(spec: StudySpec) -> Design:
     """The cases of ``spec`` (deterministic given the study's seed)."""
     names = tuple(p.name for p in spec.parameters)
     base = spec.base_model.to_flat_dict()
     base_vals = np.array([float(base[n]) for n in names])
-    d = len(names)
-    varied: list[str] = []
-    level: list[int] = []
-    if spec.design == "oat":
-        rows = [base_vals.copy()]
-        varied.append("")
-        level.append(-1)
-        for j, p in enumerate(spec.parameters):
-            for i, v in enumerate(p.levels):
-                r = base_vals.copy()
-                r[j] = v
-                rows.append(r)
-                varied.append(p.name)
-                level.append(i)
-        values = np.array(rows)
-    elif spec.design == "grid":
-        values = np.array(
-            list(itertools.product(*[p.levels for p in spec.parameters])), dtype=float
-        ).reshape(-1, d)
-        varied = [""] * len(values)
-        level = [-1] * len(values)
-    elif spec.design in ("lhs", "sobol"):
-        from scipy.stats import qmc
-
-        n = int(spec.design_options["n"])
-        if spec.design == "lhs":
-            sampler = qmc.LatinHypercube(d=d, seed=np.random.default_rng(spec.seed))
-        else:
-            sampler = qmc.Sobol(d=d, scramble=True, seed=np.random.default_rng(spec.seed))
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # Sobol' balance warning for n != 2^m
-            u = sampler.random(n)
-        lo = np.array([p.low for p in spec.parameters])
-        hi = np.array([p.high for p in spec.parameters])
-        values = qmc.scale(u, lo, hi)
-        varied = [""] * n
-        level = [-1] * n
-    elif spec.design == "morris":
-        _need_salib()
-        from SALib.sample import morris
-
-        values = morris.sample(
-            salib_problem(spec),
-            int(spec.design_options["n"]),
-            num_levels=int(spec.design_options["levels"]),
-            seed=spec.seed,
-        )
-        varied = [""] * len(values)
-        level = [-1] * len(values)
-    elif spec.design == "sobol_indices":
-        _need_salib()
-        import warnings
-
-        from SALib.sample import sobol as sobol_sample
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            values = sobol_sample.sample(
-                salib_problem(spec),
-                int(spec.design_options["n"]),
-                calc_second_order=False,
-                seed=spec.seed,
-            )
-        varied = [""] * len(values)
-        level = [-1] * len(values)
-    else:  # pragma: no cover - validated in spec
-        raise ValueError(spec.design)
+    values, varied, level = _MAKERS[spec.design](spec, base_vals)
     n_cases = values.shape[0]
+    if varied is None:  # designs that vary every parameter at once
+        varied, level = [""] * n_cases, [-1] * n_cases
     seeds = np.array(
         [
             s.generate_state(1)[0]
