@@ -29,3 +29,16 @@ def rng():
     import numpy as np
 
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session")
+def knee_a_geometry():
+    """The shipped MRI knee, extracted once per session."""
+    from condyle._paths import repo_root
+    from condyle.anatomy import extract_knee
+
+    root = repo_root()
+    return extract_knee(
+        root / "meshes" / "mskt_kneeA_R_femur_bone.ply",
+        root / "meshes" / "mskt_kneeA_R_tibia_bone.ply",
+    )

@@ -5,9 +5,12 @@ import json
 import numpy as np
 import pytest
 
+from condyle._paths import repo_root
 from condyle.cli import main
 from condyle.geometry import Ellipse
 from condyle.testing import noisy_arc
+
+ROOT = repo_root()
 
 
 @pytest.fixture
@@ -95,8 +98,8 @@ def test_extract_writes_geometry_and_figure(tmp_path, capsys):
     rc = main(
         [
             "extract",
-            "meshes/mskt_setB_R_tibia_bone.ply",
-            "meshes/mskt_setB_R_tibia_bone.ply",
+            str(ROOT / "meshes/mskt_setB_R_tibia_bone.ply"),
+            str(ROOT / "meshes/mskt_setB_R_tibia_bone.ply"),
             "--out",
             str(out),
         ]
@@ -106,11 +109,11 @@ def test_extract_writes_geometry_and_figure(tmp_path, capsys):
     rc = main(
         [
             "extract",
-            "meshes/mskt_kneeA_R_femur_bone.ply",
-            "meshes/mskt_setB_R_tibia_bone.ply",
+            str(ROOT / "meshes/mskt_kneeA_R_femur_bone.ply"),
+            str(ROOT / "meshes/mskt_setB_R_tibia_bone.ply"),
             "--menisci",
-            "meshes/mskt_setB_R_meniscus_medial.ply",
-            "meshes/mskt_setB_R_meniscus_lateral.ply",
+            str(ROOT / "meshes/mskt_setB_R_meniscus_medial.ply"),
+            str(ROOT / "meshes/mskt_setB_R_meniscus_lateral.ply"),
             "--out",
             str(out),
             "--plot",
@@ -147,7 +150,7 @@ def test_solve_command(tmp_path, capsys):
     rc = main(
         [
             "solve",
-            "studies/models/knee_a.toml",
+            str(ROOT / "studies/models/knee_a.toml"),
             "--flexion",
             "0:60:10",
             "--out",
@@ -179,7 +182,7 @@ def test_solve_command_errors(tmp_path, capsys):
         main(
             [
                 "solve",
-                "studies/models/knee_a.toml",
+                str(ROOT / "studies/models/knee_a.toml"),
                 "--flexion",
                 "0:x",
                 "--out",

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from condyle._paths import repo_root
 from condyle.anatomy import (
     AnatomyError,
     extract_knee,
@@ -23,15 +24,20 @@ from condyle.anatomy.tibia import HORN_RULE, horns_from_menisci, rule_constants
 from condyle.geometry import Ellipse
 from condyle.testing import synthetic_femur
 
-KNEE_A = ("meshes/mskt_kneeA_R_femur_bone.ply", "meshes/mskt_kneeA_R_tibia_bone.ply")
-ATLAS = (
-    "meshes/gias_LLP26mean_L_distal_femur.ply",
-    "meshes/gias_LLP26mean_L_proximal_tibia.ply",
+ROOT = repo_root()
+
+KNEE_A = (
+    str(ROOT / "meshes/mskt_kneeA_R_femur_bone.ply"),
+    str(ROOT / "meshes/mskt_kneeA_R_tibia_bone.ply"),
 )
-SET_B = "meshes/mskt_setB_R_tibia_bone.ply"
+ATLAS = (
+    str(ROOT / "meshes/gias_LLP26mean_L_distal_femur.ply"),
+    str(ROOT / "meshes/gias_LLP26mean_L_proximal_tibia.ply"),
+)
+SET_B = str(ROOT / "meshes/mskt_setB_R_tibia_bone.ply")
 MENISCI = (
-    "meshes/mskt_setB_R_meniscus_medial.ply",
-    "meshes/mskt_setB_R_meniscus_lateral.ply",
+    str(ROOT / "meshes/mskt_setB_R_meniscus_medial.ply"),
+    str(ROOT / "meshes/mskt_setB_R_meniscus_lateral.ply"),
 )
 
 

@@ -6,10 +6,13 @@ import numpy as np
 import pytest
 import trimesh
 
+from condyle._paths import repo_root
 from condyle.anatomy import UnitsWarning, load_mesh, mesh_from_arrays
 from condyle.anatomy.mesh import detect_units
 
-FEMUR = "meshes/mskt_kneeA_R_femur_bone.ply"
+ROOT = repo_root()
+
+FEMUR = str(ROOT / "meshes/mskt_kneeA_R_femur_bone.ply")
 
 
 @pytest.fixture(scope="module")

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from condyle._paths import repo_root
 from condyle.model import (
     Condyle,
     ContactPoint,
@@ -15,6 +16,8 @@ from condyle.model import (
     save_model,
 )
 from condyle.testing import symmetric_model
+
+ROOT = repo_root()
 
 
 def test_flat_dict_round_trip():
@@ -94,7 +97,8 @@ def test_from_geometry_and_geometry_json(tmp_path):
     from condyle.anatomy import extract_knee
 
     g = extract_knee(
-        "meshes/mskt_kneeA_R_femur_bone.ply", "meshes/mskt_kneeA_R_tibia_bone.ply"
+        str(ROOT / "meshes/mskt_kneeA_R_femur_bone.ply"),
+        str(ROOT / "meshes/mskt_kneeA_R_tibia_bone.ply"),
     )
     m = model_from_geometry(g)
     assert m.side == "right"

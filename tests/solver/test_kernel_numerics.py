@@ -6,10 +6,13 @@ import math
 import numpy as np
 import pytest
 
+from condyle._paths import repo_root
 from condyle.model import model_from_geometry
 from condyle.solver import _kernels as K
 from condyle.solver import solve_batch
 from condyle.solver.solve import pack_model
+
+ROOT = repo_root()
 
 
 def _random_symmetric(rng, n, eig):
@@ -84,7 +87,8 @@ def test_reported_stiffness_is_that_of_the_converged_state():
     from condyle.anatomy import extract_knee
 
     g = extract_knee(
-        "meshes/mskt_kneeA_R_femur_bone.ply", "meshes/mskt_kneeA_R_tibia_bone.ply"
+        str(ROOT / "meshes/mskt_kneeA_R_femur_bone.ply"),
+        str(ROOT / "meshes/mskt_kneeA_R_tibia_bone.ply"),
     )
     model = model_from_geometry(g)
     flex = np.arange(0.0, 91.0, 3.0)

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from condyle._paths import repo_root
 from condyle.model import (
     HORN_NAMES,
     Condyle,
@@ -20,13 +21,16 @@ from condyle.solver.reference import reference_residual
 from condyle.solver.solve import pack_model
 from condyle.testing import symmetric_model
 
+ROOT = repo_root()
+
 
 @pytest.fixture(scope="module")
 def knee_a_geometry():
     from condyle.anatomy import extract_knee
 
     return extract_knee(
-        "meshes/mskt_kneeA_R_femur_bone.ply", "meshes/mskt_kneeA_R_tibia_bone.ply"
+        str(ROOT / "meshes/mskt_kneeA_R_femur_bone.ply"),
+        str(ROOT / "meshes/mskt_kneeA_R_tibia_bone.ply"),
     )
 
 

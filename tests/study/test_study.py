@@ -6,12 +6,12 @@ import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from condyle._paths import repo_root
 from condyle.study import (
     StudyError,
     load_results,
@@ -22,7 +22,9 @@ from condyle.study import (
     study_status,
 )
 
-MODEL = str(Path("studies/models/knee_a.toml").resolve())
+ROOT = repo_root()
+
+MODEL = str(ROOT / "studies/models/knee_a.toml")
 
 
 def write_study(tmp_path, body, name="s"):

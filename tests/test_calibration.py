@@ -4,13 +4,21 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
-from condyle.calibration import calibrate, propagate_fit_uncertainty
+from condyle.calibration import (
+    calibrate,
+    parse_bounds,
+    propagate_fit_uncertainty,
+    read_target,
+)
+from condyle.cli import main
+from condyle.config import ConfigError
 from condyle.model import load_model
 from condyle.solver import solve
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 FLEX = np.linspace(0.0, 50.0, 26)
 
 
@@ -152,3 +160,81 @@ def test_uncertainty_bands_grow_with_fit_covariance(knee_a_geometry):
     base = solve(knee_a, FLEX).internal_rotation_deg
     assert np.all(small["internal_rotation_deg"][0] <= base + 1e-9)
     assert np.all(small["internal_rotation_deg"][2] >= base - 1e-9)
+
+
+def test_cli_calibrate_to_a_subject_curve(tmp_path, capsys):
+    from condyle.model import load_model
+    from condyle.solver import solve
+
+    model_file = ROOT / "studies" / "models" / "knee_a.toml"
+    model = load_model(model_file)
+    flat = model.to_flat_dict()
+    flex = np.linspace(0, 40, 21)
+    true_xc = flat["lateral.xc_mm"] + 0.7
+    k = solve(model.with_params(**{"lateral.xc_mm": true_xc}), flex)
+    csv = tmp_path / "subject.csv"
+    pd.DataFrame(
+        {
+            "flexion_deg": flex,
+            "internal_rotation_deg": k.internal_rotation_deg + 2,
+            "adduction_deg": k.adduction_deg,
+        }
+    ).to_csv(csv, index=False)
+    lo, hi = flat["lateral.xc_mm"] - 2, flat["lateral.xc_mm"] + 2
+    rc = main(
+        [
+            "calibrate",
+            str(model_file),
+            "--target",
+            str(csv),
+            "--parameters",
+            f"lateral.xc_mm={lo}:{hi}",
+            "--out",
+            str(tmp_path / "cal"),
+        ]
+    )
+    assert rc == 0
+    table = pd.read_csv(tmp_path / "cal" / "calibration.csv")
+    assert table["fitted"].iloc[0] == pytest.approx(true_xc, abs=1e-3)
+    assert (tmp_path / "cal" / "calibration.png").is_file()
+    assert load_model(tmp_path / "cal" / "calibrated_model.toml").to_flat_dict()[
+        "lateral.xc_mm"
+    ] == pytest.approx(true_xc, abs=1e-3)
+    rc = main(
+        [
+            "calibrate",
+            str(model_file),
+            "--target",
+            str(csv),
+            "--parameters",
+            "lateral.xc_mm=oops",
+            "--out",
+            str(tmp_path / "cal2"),
+        ]
+    )
+    assert rc == 1 and "expected name=low:high" in capsys.readouterr().err
+
+
+def test_read_target_and_parse_bounds(tmp_path):
+    flex, curves = read_target("gray2019")
+    assert len(flex) == len(curves["internal_rotation_deg"]) == 124
+    assert set(curves) == {"internal_rotation_deg", "adduction_deg"}
+    csv = tmp_path / "t.csv"
+    pd.DataFrame(
+        {"flexion_deg": [0.0, 10.0], "internal_rotation_deg": [1.0, 2.0]}
+    ).to_csv(csv, index=False)
+    flex, curves = read_target(str(csv))
+    assert list(flex) == [0.0, 10.0] and list(curves) == ["internal_rotation_deg"]
+    pd.DataFrame({"flexion_deg": [0.0], "adduction_deg": [1.0]}).to_csv(csv, index=False)
+    with pytest.raises(ConfigError, match="needs a column internal_rotation_deg"):
+        read_target(str(csv))
+    with pytest.raises(ConfigError, match="target file not found"):
+        read_target(str(tmp_path / "nope.csv"))
+    assert parse_bounds(["lateral.xc_mm=-1:4", "medial.theta_deg=0:20"]) == {
+        "lateral.xc_mm": (-1.0, 4.0),
+        "medial.theta_deg": (0.0, 20.0),
+    }
+    with pytest.raises(ConfigError, match="needs low < high"):
+        parse_bounds(["lateral.xc_mm=4:-1"])
+    with pytest.raises(ConfigError, match="expected name=low:high"):
+        parse_bounds(["lateral.xc_mm"])
