@@ -1,7 +1,7 @@
-"""Frames, profiles, ellipses and horn points from real and synthetic meshes."""
+"""extract_knee: the knee geometry record from real meshes (pose and unit invariance,
+the shipped knees, horn points, JSON, errors)."""
 
 import json
-import logging
 import warnings
 
 import numpy as np
@@ -16,13 +16,10 @@ from condyle.anatomy import (
     load_knee_geometry,
     load_mesh,
     mesh_from_arrays,
-    sagittal_profile,
     tibia_frame,
 )
-from condyle.anatomy.extract import _condyle
 from condyle.anatomy.tibia import HORN_RULE, horns_from_menisci, rule_constants
 from condyle.geometry import Ellipse
-from condyle.testing import synthetic_femur
 
 ROOT = repo_root()
 
@@ -123,40 +120,6 @@ def test_frame_is_orthonormal_and_knee_a_frames_agree(knee_a):
     # both bones of knee A come from one scan: the tibial frame is nearly the femoral one
     r = np.asarray(rec.tibia_in_femur)[:3, :3]
     assert np.degrees(np.arccos((np.trace(r) - 1) / 2)) < 10.0
-
-
-def test_synthetic_femur_recovers_its_condyles():
-    mesh, truth = synthetic_femur()
-    fr = femur_frame(mesh)
-    assert fr.side == "right" and fr.side_inferred
-    local = fr.transform.apply(mesh.vertices_mm)
-    for n in ("medial", "lateral"):
-        prof = sagittal_profile(local, mesh.faces, fr.plane_z_mm[n])
-        c = _condyle(local, mesh.faces, prof, fr.lobe_z_mm[n])
-        t = truth[n]
-        centre = fr.transform.apply(t["centre"])
-        assert c.a_mm == pytest.approx(t["a"], abs=0.1)
-        assert c.b_mm == pytest.approx(t["b"], abs=0.1)
-        dth = (np.radians(c.theta_deg) - t["theta"] + np.pi / 2) % np.pi - np.pi / 2
-        assert abs(np.degrees(dth)) < 1.5
-        assert c.xc_mm == pytest.approx(centre[0], abs=0.1)
-        assert c.yc_mm == pytest.approx(centre[1], abs=0.1)
-        assert fr.plane_z_mm[n] == pytest.approx(centre[2], abs=0.5)
-        assert c.c_mm == pytest.approx(t["c"], rel=0.1)
-
-
-def test_synthetic_left_femur():
-    mesh, _ = synthetic_femur(side="left")
-    fr = femur_frame(mesh)
-    assert fr.side == "left"
-    assert fr.plane_z_mm["medial"] > 0 > fr.plane_z_mm["lateral"]
-
-
-def test_given_side_contradicting_geometry_is_logged(knee_a, caplog):
-    with caplog.at_level(logging.WARNING):
-        fr = femur_frame(knee_a[0], side="left")
-    assert fr.side == "left" and not fr.side_inferred
-    assert "look like a right knee" in caplog.text
 
 
 def test_horns_from_real_menisci_match_shipped_points():
