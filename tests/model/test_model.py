@@ -117,18 +117,27 @@ def test_from_geometry_and_geometry_json(tmp_path):
 
 def test_with_params_names_the_nearest_parameter():
     m = symmetric_model()
-    with pytest.raises(ValueError, match=r"'lateral.a_mn' \(did you mean 'lateral.a_mm'\?\)"):
+    with pytest.raises(
+        ValueError, match=r"'lateral.a_mn' \(did you mean 'lateral.a_mm'\?\)"
+    ):
         m.with_params(**{"lateral.a_mn": 27.0})
-    with pytest.raises(ValueError, match=r"did you mean 'horns.medial_anterior.stiffness_x"):
+    with pytest.raises(
+        ValueError, match=r"did you mean 'horns.medial_anterior.stiffness_x"
+    ):
         m.with_params(**{"horns.medial_anterior.stiffnes_x_n_per_mm": 5.0})
-    with pytest.raises(ValueError, match="unknown model parameter 'ligaments.ACL.stiffness_n'"):
+    with pytest.raises(
+        ValueError, match=r"unknown model parameter 'ligaments.ACL.stiffness_n'"
+    ):
         m.with_params(**{"ligaments.ACL.stiffness_n": 5.0})
     # a change goes through the validation of the part it changes
     with pytest.raises(ValueError, match="a_mm must be > 0"):
         m.with_params(**{"lateral.a_mm": -1.0})
     m2 = m.with_params(**{"lateral.a_mm": 27.0, "horns.lateral_anterior.x_mm": 15.0})
     assert m2.lateral.a_mm == 27.0 and m2.horns["lateral_anterior"].x_mm == 15.0
-    assert m2.medial == m.medial and m2.horns["medial_anterior"] == m.horns["medial_anterior"]
+    assert (
+        m2.medial == m.medial
+        and m2.horns["medial_anterior"] == m.horns["medial_anterior"]
+    )
 
 
 def test_parameter_names_are_the_flat_numeric_names():

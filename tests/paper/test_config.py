@@ -1,10 +1,11 @@
 """The paper-study file: every problem refused up front, naming the key."""
 
 import pytest
-from _paper_study import write_study
 
 from condyle.cli import main
 from condyle.paper import PaperStudyError, load_paper_config, run_paper_study
+
+from ._paper_study import write_study
 
 
 @pytest.mark.parametrize(

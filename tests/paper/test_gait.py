@@ -3,10 +3,11 @@
 import numpy as np
 import pandas as pd
 import pytest
-from _paper_study import GAIT
 
 from condyle.paper import PaperStudyError, load_gait
 from condyle.paper.gait import stance_metrics
+
+from ._paper_study import GAIT
 
 
 def test_gait_table_missing_columns(tmp_path):

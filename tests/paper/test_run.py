@@ -6,9 +6,10 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from _paper_study import GAIT, ROOT, write_study
 
 from condyle.paper import run_paper_study
+
+from ._paper_study import GAIT, ROOT, write_study
 
 
 @pytest.fixture(scope="module")

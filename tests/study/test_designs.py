@@ -2,12 +2,13 @@
 
 import numpy as np
 import pytest
-from _study_files import OAT, write_study
 
 from condyle.study import (
     load_study,
     make_design,
 )
+
+from ._study_files import OAT, write_study
 
 
 def test_oat_design_is_the_hand_written_list(tmp_path):

@@ -3,7 +3,6 @@
 import numpy as np
 import pandas as pd
 import pytest
-from _study_files import OAT, ROOT, write_study
 
 from condyle.study import (
     load_results,
@@ -11,6 +10,8 @@ from condyle.study import (
     plot_study,
     run_study,
 )
+
+from ._study_files import OAT, ROOT, write_study
 
 
 def test_morris_sensitivity_and_figures(tmp_path):

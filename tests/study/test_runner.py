@@ -8,7 +8,6 @@ import time
 
 import pandas as pd
 import pytest
-from _study_files import OAT, write_study
 
 from condyle.study import (
     StudyError,
@@ -17,6 +16,8 @@ from condyle.study import (
     run_study,
     study_status,
 )
+
+from ._study_files import OAT, write_study
 
 
 def test_run_writes_tidy_table_and_resumes(tmp_path):

@@ -3,12 +3,13 @@
 import numpy as np
 import pandas as pd
 import pytest
-from _study_files import MODEL, OAT, write_study
 
 from condyle.study import (
     StudyError,
     load_study,
 )
+
+from ._study_files import MODEL, OAT, write_study
 
 
 def test_flexion_from_csv_and_opensim(tmp_path):
