@@ -181,38 +181,20 @@ def test_cli_calibrate_to_a_subject_curve(tmp_path, capsys):
         }
     ).to_csv(csv, index=False)
     lo, hi = flat["lateral.xc_mm"] - 2, flat["lateral.xc_mm"] + 2
-    rc = main(
-        [
-            "calibrate",
-            str(model_file),
-            "--target",
-            str(csv),
-            "--parameters",
-            f"lateral.xc_mm={lo}:{hi}",
-            "--out",
-            str(tmp_path / "cal"),
-        ]
-    )
-    assert rc == 0
+
+    def cli(bounds, out):
+        args = ["calibrate", str(model_file), "--target", str(csv), "--parameters"]
+        return main([*args, bounds, "--out", str(tmp_path / out)])
+
+    assert cli(f"lateral.xc_mm={lo}:{hi}", "cal") == 0
     table = pd.read_csv(tmp_path / "cal" / "calibration.csv")
     assert table["fitted"].iloc[0] == pytest.approx(true_xc, abs=1e-3)
     assert (tmp_path / "cal" / "calibration.png").is_file()
     assert load_model(tmp_path / "cal" / "calibrated_model.toml").to_flat_dict()[
         "lateral.xc_mm"
     ] == pytest.approx(true_xc, abs=1e-3)
-    rc = main(
-        [
-            "calibrate",
-            str(model_file),
-            "--target",
-            str(csv),
-            "--parameters",
-            "lateral.xc_mm=oops",
-            "--out",
-            str(tmp_path / "cal2"),
-        ]
-    )
-    assert rc == 1 and "expected name=low:high" in capsys.readouterr().err
+    assert cli("lateral.xc_mm=oops", "cal2") == 1
+    assert "expected name=low:high" in capsys.readouterr().err
 
 
 def test_read_target_and_parse_bounds(tmp_path):

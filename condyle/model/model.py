@@ -12,7 +12,7 @@ and signs in :mod:`condyle.geometry.frames`):
     frame, on an elastic meniscus: a linear spring with stiffness per tibial direction
     (``stiffness_x/y/z_n_per_mm``; ``inf`` = rigid). The contact force ``lambda`` along
     the condyle's surface normal ``n`` displaces the point by ``delta = C lambda n``
-    (``C`` the compliance, tibial frame; DESIGN.md writes it with the tibial normal).
+    (``C`` the compliance, ``n`` the normal in the tibial frame).
 ``Ligament``
     A spring between a femoral and a tibial insertion with the force law of Blankevoort
     et al. (1991, J Biomech Eng 113:263-269): ``f = 0`` for ``eps < 0``,
@@ -25,7 +25,7 @@ and signs in :mod:`condyle.geometry.frames`):
     A linear spring on the mediolateral position of the tibial origin (femoral z),
     standing in for the collateral ligaments and tibial spines. Four point contacts under
     a compressive load alone leave the tibia free to slide mediolaterally while tilting,
-    and that equilibrium is a saddle (DESIGN.md). The default ``200 N/mm`` is a modelling
+    and that equilibrium is a saddle (measured below). The default ``200 N/mm`` is a modelling
     choice, not a measurement: on the shipped MRI knee under 700 N the four-contact
     equilibrium is a saddle at every flexion without it (minimum reduced stiffness -45 to
     -62 N/mm), has no equilibrium near the reference pose at 50 N/mm, folds beyond about

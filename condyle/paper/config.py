@@ -144,22 +144,10 @@ def _oat(d: dict, src: str, names: tuple[str, ...]) -> OatConfig:
     return OatConfig(
         parameters=tuple(_param_name(p, f"{w} parameters", names) for p in params),
         levels=integer(d.get("levels", 11), w, "levels", low=2, error=PaperStudyError),
-        delta_mm=number(
-            d.get("delta_mm", 2.5),
-            w,
-            "delta_mm",
-            low=0,
-            low_open=True,
-            error=PaperStudyError,
-        ),
-        delta_deg=number(
-            d.get("delta_deg", 10.0),
-            w,
-            "delta_deg",
-            low=0,
-            low_open=True,
-            error=PaperStudyError,
-        ),
+        **{
+            k: number(d.get(k, v), w, k, low=0, low_open=True, error=PaperStudyError)
+            for k, v in (("delta_mm", 2.5), ("delta_deg", 10.0))
+        },
         flexion_range_deg=(a, b, s),
     )
 
