@@ -18,9 +18,10 @@ def add_parsers(sub, parent) -> None:
     )
     p.add_argument(
         "--loss",
-        default="linear",
-        choices=["linear", "soft_l1", "huber"],
-        help="robust loss for outliers (geometric method)",
+        default="auto",
+        choices=["auto", "linear", "soft_l1", "huber"],
+        help="loss (geometric method): auto = least squares, robust when the residuals "
+        "show outliers (default)",
     )
     p.add_argument(
         "--f-scale",
@@ -30,7 +31,16 @@ def add_parsers(sub, parent) -> None:
     )
     p.add_argument("--json", metavar="OUT.json", help="write the fit as JSON")
     p.add_argument("--plot", metavar="OUT.png", help="plot points, fit and residuals")
-    p.add_argument("--strict", action="store_true", help="exit 3 if the fit fails")
+    p.add_argument(
+        "--size-bound",
+        type=float,
+        default=10.0,
+        help="where no finite least-squares ellipse exists: semi-axes at most this "
+        "times the points' extent (flagged capped)",
+    )
+    p.add_argument(
+        "--strict", action="store_true", help="exit 3 if the fit fails or is capped"
+    )
     p.set_defaults(func=fit)
 
 
@@ -42,7 +52,12 @@ def fit(args: argparse.Namespace) -> int:
         points = read_points_csv(args.points)
     with inputs(ValueError, prefix=f"{args.points}: "):
         result = fit_ellipse(
-            points, method=args.method, loss=args.loss, f_scale=args.f_scale
+            points,
+            method=args.method,
+            loss=args.loss,
+            f_scale=args.f_scale,
+            size_bound=args.size_bound,
+            strict=args.strict,
         )
     print(f"{args.points}: {points.shape[0]} points")
     print(result.summary())

@@ -40,10 +40,20 @@ COLLINEAR = -2
 NOT_ELLIPSE = -3
 DIVERGED = -4
 NUMERICAL = -5
+CIRCLE = 3  # set by condyle.fitting.ellipse_fit: no ellipse fit converged, best circle
 
 LOSS_LINEAR = 0
 LOSS_SOFT_L1 = 1
 LOSS_HUBER = 2
+LOSS_AUTO = 3  # linear, switching to soft-L1 when the residuals show outliers
+
+# the outlier test of LOSS_AUTO: a residual beyond OUTLIER_Z robust standard deviations
+# (1.4826 x the median absolute residual); for 200 Gaussian residuals the chance of a
+# false alarm is about 1e-4
+OUTLIER_Z = 5.0
+# residuals below this (in units of the data's RMS radius, ~1e-5 mm on a condyle) are
+# exact for the outlier test and for the hyperbola-or-ellipse comparison
+_EXACT = 1.0e-6
 
 METHOD_ALGEBRAIC = 0
 METHOD_DIRECT = 1
@@ -1338,6 +1348,35 @@ def arc_span(p, x, y, w):
 
 # ------------------------------------------------------------------- one point set
 @jit
+def _has_outliers(res, mask):
+    """Outliers in the residuals of a plain least-squares fit: one beyond OUTLIER_Z
+    robust SDs (1.4826 x the median absolute residual), more than 2% (and at least 4)
+    beyond 3 robust SDs (a Gaussian sample of 200 has 0.5 such points on average:
+    P(>= 4) = 0.2%), or an RMS residual above 1.5 robust SDs (1.0 for Gaussian
+    residuals, with a sampling SD of about 0.05 at 200 points): outliers that pull the
+    fit far enough to hide among the residuals still inflate their RMS. Residuals below
+    the exact-data floor never count."""
+    sd = 1.4826 * _median_abs(res, mask)
+    thr_far = max(OUTLIER_Z * sd, _EXACT)
+    thr = max(3.0 * sd, _EXACT)
+    m = 0
+    beyond = 0
+    ss = 0.0
+    for i in range(res.shape[0]):
+        if mask[i]:
+            m += 1
+            r = abs(res[i])
+            ss += r * r
+            if r > thr_far:
+                return True
+            if r > thr:
+                beyond += 1
+    if beyond >= max(4, 0.02 * m):
+        return True
+    return math.sqrt(ss / max(m, 1)) > max(1.5 * sd, _EXACT)
+
+
+@jit
 def _trim(res, w, allmask):
     """Keep points within 3 robust SD (w = 1), drop the rest (w = 0); returns count."""
     thr = 3.0 * _robust_scale(res, allmask)
@@ -1366,11 +1405,17 @@ def fit_one(
     max_iter,
     prior_in,
     bounds_in,
+    size_bound,
     params_out,
     cov_out,
     inlier_out,
 ):
     """Fit one point set. Returns (status, n_iter, rms, span, n_inliers, rms_all).
+
+    ``size_bound``: where the
+    least-squares ellipse runs off to infinite size, the semi-axes are held below
+    ``size_bound`` times the extent of the points (twice the largest distance from their
+    centroid) and the result is flagged ``BOUNDED``.
 
     ``params_out`` receives (xc, yc, a, b, theta) in data units, canonical;
     ``cov_out`` the 5x5 covariance; ``inlier_out`` the points used in the final fit.
@@ -1408,6 +1453,10 @@ def fit_one(
         y[i] = (y_in[i] - my) / scale
     if not has_distinct(x, y, 1e-12, 5):
         return TOO_FEW_DISTINCT, 0, np.nan, np.nan, 0, np.nan
+    r_max = 0.0
+    for i in range(n):
+        r_max = max(r_max, x[i] * x[i] + y[i] * y[i])
+    cap = size_bound * 2.0 * math.sqrt(r_max)  # the size bound, normalised units
     # collinearity: smallest eigenvalue of the 2x2 scatter (normalised, trace = 1)
     tr = (sxx + syy) / (n * scale * scale)
     det = (sxx * syy - sxy * sxy) / (n * scale * scale) ** 2
@@ -1487,7 +1536,7 @@ def fit_one(
         )
         n_iter += it2
         typ_e = _median_abs(res, allmask)
-        if not _is_ellipse(ce) or typ_e > 2.0 * typ_u + 1e-9:
+        if not _is_ellipse(ce) or typ_e > 2.0 * typ_u + _EXACT:
             return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
         cu = ce
     if method == METHOD_GEOMETRIC:
@@ -1537,7 +1586,7 @@ def fit_one(
             )
             n_iter += it3
             xc, yc, a, b, th, ok = conic_to_params(c)
-            if not ok or a > _DIVERGE:
+            if not ok or a > cap:
                 # On short noisy arcs the least-squares problem can descend towards a
                 # parabola (its infimum lies at infinite size) while a finite local
                 # minimum exists near the data: look for it from the other starts.
@@ -1567,7 +1616,7 @@ def fit_one(
                         1e-4,
                         True,
                         jtj6,
-                        _DIVERGE / 10.0,
+                        cap,
                     )
                     n_iter += itk
                     pk = conic_to_params(cs)
@@ -1583,7 +1632,7 @@ def fit_one(
                 xc, yc, a, b, th, ok = conic_to_params(c)
                 # a minimum on the trust-region boundary is no finite minimum: the
                 # capped ellipse is returned, flagged (not a success)
-                capped = ok and a >= 0.09 * _DIVERGE
+                capped = ok and a >= 0.9 * cap
             if not ok:
                 return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
             p[0] = xc
@@ -1701,6 +1750,7 @@ def fit_batch(
     max_iter,
     prior,
     bounds,
+    size_bound,
     params,
     covs,
     status,
@@ -1710,25 +1760,65 @@ def fit_batch(
     n_in,
     rms_all,
     inliers,
+    switched,
 ):
-    """Fit every set ``xs[offsets[k]:offsets[k+1]]`` (one core, sequential)."""
+    """Fit every set ``xs[offsets[k]:offsets[k+1]]`` (one core, sequential).
+
+    ``LOSS_AUTO``: a plain least-squares fit, then, if the exact orthogonal residuals
+    at that ellipse show outliers (:func:`_has_outliers`), the soft-L1 fit with the
+    trimmed refit (``switched[k] = 1``).
+    """
+    nopr = np.zeros(5)
+    jtj = np.zeros((5, 5))
+    g = np.zeros(5)
+    p = np.empty(5)
     for k in range(offsets.shape[0] - 1):
         lo = offsets[k]
         hi = offsets[k + 1]
+        x = xs[lo:hi]
+        y = ys[lo:hi]
+        first = LOSS_LINEAR if loss == LOSS_AUTO else loss
         st, it, r, sp, m, ra = fit_one(
-            xs[lo:hi],
-            ys[lo:hi],
+            x,
+            y,
             method,
-            loss,
+            first,
             f_scale,
             trim,
             max_iter,
             prior,
             bounds,
+            size_bound,
             params[k],
             covs[k],
             inliers[lo:hi],
         )
+        switched[k] = 0
+        if loss == LOSS_AUTO and (st == OK or st == MAX_ITER or st == BOUNDED):
+            n = hi - lo
+            res = np.empty(n)
+            w = np.ones(n)
+            for j in range(5):
+                p[j] = params[k, j]
+            _param_pass(p, x, y, w, LOSS_LINEAR, 1.0, RES_ORTHOGONAL, nopr, res, jtj, g)
+            if _has_outliers(res, inliers[lo:hi]):
+                st, it2, r, sp, m, ra = fit_one(
+                    x,
+                    y,
+                    method,
+                    LOSS_SOFT_L1,
+                    f_scale,
+                    trim,
+                    max_iter,
+                    prior,
+                    bounds,
+                    size_bound,
+                    params[k],
+                    covs[k],
+                    inliers[lo:hi],
+                )
+                it += it2
+                switched[k] = 1
         status[k] = st
         n_iter[k] = it
         rms[k] = r

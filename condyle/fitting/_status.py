@@ -9,9 +9,15 @@ STATUS_MESSAGES: dict[int, str] = {
     k.MAX_ITER: "iteration limit reached before convergence (the result is the last "
     "iterate; raise max_iter)",
     k.BOUNDED: "no finite least-squares ellipse: the fit runs off to infinite size "
-    "(the arc is nearly parabolic, typical of short noisy arcs); the returned ellipse "
-    "is capped at 100 times the data's size - its curve is usable near the data, its "
-    "semi-axes are not",
+    "(the arc is nearly straight or parabolic, typical of short noisy arcs); the "
+    "returned ellipse is the best one within the size bound (semi-axes at most "
+    "size_bound times the points' extent), so its size is set by the bound, not by the "
+    "data: its curve follows the points, its semi-axes and centre are not determined "
+    "(see their standard errors)",
+    k.CIRCLE: "no ellipse fit converged within the size bound (the arc is too short or "
+    "too noisy to tell an ellipse from a straight line): the returned ellipse is the "
+    "best-fitting circle, a bounded answer whose curve follows the points; its "
+    "orientation is undetermined and its size is not an ellipse's",
     k.TOO_FEW_DISTINCT: "fewer than 5 distinct points: an ellipse has 5 parameters",
     k.COLLINEAR: "points are collinear: no ellipse passes through a straight line",
     k.NOT_ELLIPSE: "the points lie on a hyperbola or parabola, not an ellipse (the best "

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -64,7 +65,12 @@ _METHODS = {
     "direct": _k.METHOD_DIRECT,
     "geometric": _k.METHOD_GEOMETRIC,
 }
-_LOSSES = {"linear": _k.LOSS_LINEAR, "soft_l1": _k.LOSS_SOFT_L1, "huber": _k.LOSS_HUBER}
+_LOSSES = {
+    "linear": _k.LOSS_LINEAR,
+    "soft_l1": _k.LOSS_SOFT_L1,
+    "huber": _k.LOSS_HUBER,
+    "auto": _k.LOSS_AUTO,
+}
 
 
 # ------------------------------------------------------------------------ validation
@@ -121,13 +127,15 @@ def fit_ellipse(
     points: ArrayLike,
     *,
     method: str = "geometric",
-    loss: str = "linear",
+    loss: str = "auto",
     f_scale: float | None = None,
     trim: bool = True,
     max_iter: int = 100,
     semi_axis_bounds: tuple[float, float] | None = None,
     semi_axis_prior: tuple[tuple[float, float], tuple[float, float]] | None = None,
     short_arc_rel_se: float = 0.05,
+    size_bound: float = 10.0,
+    strict: bool = False,
 ) -> EllipseFit:
     """Fit an ellipse to 2-D points (or to 3-D points lying near a plane).
 
@@ -139,10 +147,15 @@ def fit_ellipse(
         plane is returned with the fit.
     method : {"geometric", "direct", "algebraic"}
         See the module docstring. ``"algebraic"`` reproduces paper 001 eq. 1.
-    loss : {"linear", "soft_l1", "huber"}
+    loss : {"auto", "linear", "soft_l1", "huber"}
         Loss on the residuals. A robust loss down-weights outliers; with ``trim`` the
         fit is then repeated by plain least squares on the points within three robust
-        standard deviations.
+        standard deviations. ``"auto"`` (default) fits by plain least squares (the
+        maximum-likelihood fit for Gaussian noise) unless a residual lies beyond five
+        robust standard deviations (1.4826 x the median absolute residual) of that fit,
+        in which case it fits again with ``"soft_l1"`` and the trimmed refit
+        (``EllipseFit.loss`` says which was used). A false alarm on 200 Gaussian
+        residuals has a chance of about 1e-4.
     f_scale : float, optional
         Residual scale of the robust loss (data units). Default: estimated from the data
         (1.4826 x median absolute residual, re-estimated between stages).
@@ -157,13 +170,24 @@ def fit_ellipse(
         short arcs, where the curve is determined but a and b individually are not.
     short_arc_rel_se : float
         Relative standard error of a or b above which ``short_arc`` is set.
+    size_bound : float
+        Where the least-squares ellipse runs off to infinite size (a nearly straight or
+        parabolic arc: short noisy arcs), the fit returns the best ellipse whose
+        semi-axes are at most ``size_bound`` times the extent of the points (twice the
+        largest distance of a point from their centroid), flagged ``capped=True``,
+        ``short_arc=True``, status 2, with a message saying that its size is set by the
+        bound. Its covariance, taken at the bound, gives the semi-axes and the centre
+        very large standard errors: the data do not determine them. (Geometric method
+        without ``semi_axis_bounds``/``semi_axis_prior``, which bound the fit already.)
+    strict : bool
+        Count a capped fit as a failure (falsy) instead of a bounded answer.
 
     Returns
     -------
     EllipseFit
-        Truthy on success. Degenerate data (fewer than 5 distinct points, collinear
-        points, points on a hyperbola or parabola) give a failed fit with a message,
-        never a wrong ellipse.
+        Truthy on success (a capped fit included, unless ``strict``). Degenerate data
+        (fewer than 5 distinct points, collinear points, points on a hyperbola) give a
+        failed fit with a message, never a wrong ellipse.
 
     Raises
     ------
@@ -190,18 +214,19 @@ def fit_ellipse(
         except ValueError:
             return _failed(_k.COLLINEAR, method, loss, p.shape[0])
         p = plane.to_plane(p)
-    batch = _fit_arrays(
-        [np.ascontiguousarray(p)],
-        method,
-        loss,
-        f_scale,
-        trim,
-        max_iter,
-        semi_axis_bounds,
-        semi_axis_prior,
-        short_arc_rel_se,
-        [plane] if plane is not None else None,
+    opts = _FitOptions(
+        method=method,
+        loss=loss,
+        f_scale=f_scale,
+        trim=trim,
+        max_iter=max_iter,
+        semi_axis_bounds=semi_axis_bounds,
+        semi_axis_prior=semi_axis_prior,
+        short_arc_rel_se=short_arc_rel_se,
+        size_bound=size_bound,
+        strict=strict,
     )
+    batch = _fit_arrays([np.ascontiguousarray(p)], opts, [plane] if plane else None)
     return batch[0]
 
 
@@ -209,13 +234,15 @@ def fit_ellipses(
     point_sets: Sequence[ArrayLike] | np.ndarray,
     *,
     method: str = "geometric",
-    loss: str = "linear",
+    loss: str = "auto",
     f_scale: float | None = None,
     trim: bool = True,
     max_iter: int = 100,
     semi_axis_bounds: tuple[float, float] | None = None,
     semi_axis_prior: tuple[tuple[float, float], tuple[float, float]] | None = None,
     short_arc_rel_se: float = 0.05,
+    size_bound: float = 10.0,
+    strict: bool = False,
 ) -> EllipseFitBatch:
     """Fit many point sets at once (the fast path); same answers as :func:`fit_ellipse`.
 
@@ -255,95 +282,236 @@ def fit_ellipses(
         else:
             planes.append(None)
         arrays.append(np.ascontiguousarray(p))
-    return _fit_arrays(
-        arrays,
-        method,
-        loss,
-        f_scale,
-        trim,
-        max_iter,
-        semi_axis_bounds,
-        semi_axis_prior,
-        short_arc_rel_se,
-        planes if any3d else None,
-        no_plane,
+    opts = _FitOptions(
+        method=method,
+        loss=loss,
+        f_scale=f_scale,
+        trim=trim,
+        max_iter=max_iter,
+        semi_axis_bounds=semi_axis_bounds,
+        semi_axis_prior=semi_axis_prior,
+        short_arc_rel_se=short_arc_rel_se,
+        size_bound=size_bound,
+        strict=strict,
     )
+    return _fit_arrays(arrays, opts, planes if any3d else None, no_plane)
 
 
-def _fit_arrays(
-    arrays: list[FloatArray],
-    method,
-    loss,
-    f_scale,
-    trim,
-    max_iter,
-    semi_axis_bounds,
-    semi_axis_prior,
-    short_arc_rel_se,
-    planes,
-    no_plane=(),
-) -> EllipseFitBatch:
-    mcode, lcode, fs, mi, prior, bounds = _options(
-        method, loss, f_scale, max_iter, semi_axis_bounds, semi_axis_prior
-    )
-    if not (math.isfinite(short_arc_rel_se) and short_arc_rel_se > 0):
-        raise ValueError(f"short_arc_rel_se must be > 0, got {short_arc_rel_se}")
+@dataclass(frozen=True, slots=True, kw_only=True)
+class _FitOptions:
+    """The options of :func:`fit_ellipse` / :func:`fit_ellipses` (validated by
+    :func:`_options`)."""
+
+    method: str
+    loss: str
+    f_scale: float | None
+    trim: bool
+    max_iter: int
+    semi_axis_bounds: tuple[float, float] | None
+    semi_axis_prior: tuple[tuple[float, float], tuple[float, float]] | None
+    short_arc_rel_se: float
+    size_bound: float
+    strict: bool
+
+
+def _run_kernel(arrays, mcode, lcode, fs, trim, mi, prior, bounds, size_bound) -> dict:
+    """The compiled batch fit of ``arrays``; its outputs by name."""
     n_sets = len(arrays)
     sizes = np.array([a.shape[0] for a in arrays], dtype=np.int64)
     offsets = np.zeros(n_sets + 1, dtype=np.int64)
     np.cumsum(sizes, out=offsets[1:])
     allp = np.concatenate(arrays, axis=0)
-    xs = np.ascontiguousarray(allp[:, 0])
-    ys = np.ascontiguousarray(allp[:, 1])
-    params = np.empty((n_sets, 5))
-    covs = np.empty((n_sets, 5, 5))
-    status = np.empty(n_sets, dtype=np.int64)
-    n_iter = np.empty(n_sets, dtype=np.int64)
-    rms = np.empty(n_sets)
-    span = np.empty(n_sets)
-    n_in = np.empty(n_sets, dtype=np.int64)
-    rms_all = np.empty(n_sets)
-    inliers = np.ones(allp.shape[0], dtype=np.bool_)
+    o = {
+        "params": np.empty((n_sets, 5)),
+        "cov": np.empty((n_sets, 5, 5)),
+        "status": np.empty(n_sets, dtype=np.int64),
+        "n_iter": np.empty(n_sets, dtype=np.int64),
+        "rms": np.empty(n_sets),
+        "span": np.empty(n_sets),
+        "n_in": np.empty(n_sets, dtype=np.int64),
+        "rms_all": np.empty(n_sets),
+        "inliers": np.ones(allp.shape[0], dtype=np.bool_),
+        "switched": np.zeros(n_sets, dtype=np.int64),
+        "sizes": sizes,
+        "offsets": offsets,
+    }
     _k.fit_batch(
-        xs,
-        ys,
+        np.ascontiguousarray(allp[:, 0]),
+        np.ascontiguousarray(allp[:, 1]),
         offsets,
         mcode,
         lcode,
         fs,
-        bool(trim and lcode != 0),
+        bool(trim and lcode != _k.LOSS_LINEAR),
         mi,
         prior,
         bounds,
-        params,
-        covs,
-        status,
-        n_iter,
-        rms,
-        span,
-        n_in,
-        rms_all,
-        inliers,
+        float(size_bound),
+        o["params"],
+        o["cov"],
+        o["status"],
+        o["n_iter"],
+        o["rms"],
+        o["span"],
+        o["n_in"],
+        o["rms_all"],
+        o["inliers"],
+        o["switched"],
     )
+    return o
+
+
+def _copy_set(o: dict, i: int, r: dict, j: int) -> None:
+    """Set ``i`` of the outputs ``o`` from set ``j`` of the outputs ``r``."""
+    for key in ("params", "cov", "status", "n_iter", "rms", "span", "n_in", "rms_all"):
+        o[key][i] = r[key][j]
+    o["switched"][i] = r["switched"][j]
+    lo, hi = o["offsets"][i], o["offsets"][i + 1]
+    o["inliers"][lo:hi] = r["inliers"][r["offsets"][j] : r["offsets"][j + 1]]
+
+
+def _circle(points: FloatArray, o: dict, i: int) -> None:
+    """The best-fitting circle (orthogonal distances, Gauss-Newton from Kasa's fit) as
+    set ``i`` of ``o``, status CIRCLE; theta is undetermined (infinite variance)."""
+    c0 = points.mean(axis=0)
+    q = points - c0
+    sc = float(np.sqrt(np.mean(np.sum(q * q, axis=1))))
+    q = q / sc
+    a = np.c_[q, np.ones(len(q))]
+    sol = np.linalg.lstsq(a, np.sum(q * q, axis=1), rcond=None)[0]
+    cx, cy = sol[0] / 2, sol[1] / 2
+    r = float(np.sqrt(max(sol[2] + cx * cx + cy * cy, 1e-12)))
+    for _ in range(50):
+        d = q - np.array([cx, cy])
+        dist = np.hypot(d[:, 0], d[:, 1])
+        jac = np.c_[-d / dist[:, None], -np.ones(len(q))]
+        step = np.linalg.lstsq(jac, -(dist - r), rcond=None)[0]
+        cx, cy, r = cx + step[0], cy + step[1], r + step[2]
+        if np.max(np.abs(step)) < 1e-12:
+            break
+    d = q - np.array([cx, cy])
+    dist = np.hypot(d[:, 0], d[:, 1])
+    res = (dist - r) * sc
+    jac = np.c_[-d / dist[:, None], -np.ones(len(q))] * np.array([1.0, 1.0, 1.0])
+    s2 = float(res @ res) / max(len(q) - 3, 1)
+    cov3 = s2 * np.linalg.pinv(jac.T @ jac)
+    cov = np.full((5, 5), 0.0)
+    idx = [0, 1, 2]
+    for m, k in enumerate(idx):
+        for n, l in enumerate(idx):
+            cov[k, l] = cov3[m, n]
+    cov[3, :3] = cov[2, :3]  # b = a = r
+    cov[:3, 3] = cov[:3, 2]
+    cov[3, 3] = cov[2, 2]
+    cov[4, 4] = np.inf  # the orientation of a circle is undetermined
+    o["params"][i] = (c0[0] + sc * cx, c0[1] + sc * cy, sc * r, sc * r, 0.0)
+    o["cov"][i] = cov
+    o["status"][i] = _k.CIRCLE
+    o["rms"][i] = o["rms_all"][i] = float(np.sqrt(np.mean(res * res)))
+    ang = np.unwrap(np.sort(np.arctan2(d[:, 1], d[:, 0])))
+    gaps = np.diff(np.r_[ang, ang[0] + 2 * np.pi])
+    o["span"][i] = 2 * np.pi - float(gaps.max())
+    o["n_in"][i] = len(q)
+    o["n_iter"][i] = 0
+    lo, hi = o["offsets"][i], o["offsets"][i + 1]
+    o["inliers"][lo:hi] = True
+
+
+def _conic_rms(points: FloatArray) -> float:
+    """RMS Sampson distance of the points to their best general conic (algebraic fit on
+    normalised data: the smallest right singular vector)."""
+    q = points - points.mean(axis=0)
+    sc = float(np.sqrt(np.mean(np.sum(q * q, axis=1))))
+    x, y = q[:, 0] / sc, q[:, 1] / sc
+    d = np.c_[x * x, x * y, y * y, x, y, np.ones_like(x)]
+    c = np.linalg.svd(d, full_matrices=False)[2][-1]
+    f = d @ c
+    gx = 2 * c[0] * x + c[1] * y + c[3]
+    gy = c[1] * x + 2 * c[2] * y + c[4]
+    return float(np.sqrt(np.mean(f * f / np.maximum(gx * gx + gy * gy, 1e-300)))) * sc
+
+
+def _rescue(arrays, o: dict, codes, opts: _FitOptions) -> None:
+    """Geometric fits that found no ellipse: the other loss (plain least squares after
+    a robust fit, soft-L1 after a plain one) gets a chance, then, for a fit that
+    diverges (not for points on a hyperbola), the best circle is the bounded answer."""
+    mcode, lcode, fs, mi, prior, bounds = codes
+    failed = np.flatnonzero(np.isin(o["status"], (_k.NOT_ELLIPSE, _k.DIVERGED)))
+    robust_first = (lcode not in (_k.LOSS_LINEAR, _k.LOSS_AUTO)) | (o["switched"] > 0)
+    for alt in (_k.LOSS_LINEAR, _k.LOSS_SOFT_L1):
+        sel = [i for i in failed if robust_first[i] == (alt == _k.LOSS_LINEAR)]
+        if not sel:
+            continue
+        r = _run_kernel(
+            [arrays[i] for i in sel],
+            mcode,
+            alt,
+            fs,
+            True,
+            mi,
+            prior,
+            bounds,
+            opts.size_bound,
+        )
+        for j, i in enumerate(sel):
+            if r["status"][j] in (_k.OK, _k.MAX_ITER, _k.BOUNDED):
+                _copy_set(o, i, r, j)
+                o["switched"][i] = int(alt != _k.LOSS_LINEAR)
+            elif o["status"][i] == _k.DIVERGED and r["status"][j] == _k.DIVERGED:
+                _circle(arrays[i], o, i)
+    for i in np.flatnonzero(o["status"] == _k.NOT_ELLIPSE):
+        # the verdict "hyperbola" stands when the best circle (an ellipse too) fits
+        # more than twice as badly as the best conic, the kernel's own rule; otherwise
+        # (short noisy arcs, where the ellipse-only search stalled) the circle is the
+        # bounded answer
+        keep = {k: o[k][i].copy() for k in ("params", "cov", "status", "span", "rms")}
+        _circle(arrays[i], o, i)
+        if o["rms"][i] > 2.0 * _conic_rms(arrays[i]):
+            for k, v in keep.items():
+                o[k][i] = v
+
+
+def _fit_arrays(arrays: list[FloatArray], opts: _FitOptions, planes, no_plane=()):
+    codes = _options(
+        opts.method,
+        opts.loss,
+        opts.f_scale,
+        opts.max_iter,
+        opts.semi_axis_bounds,
+        opts.semi_axis_prior,
+    )
+    if not (math.isfinite(opts.short_arc_rel_se) and opts.short_arc_rel_se > 0):
+        raise ValueError(f"short_arc_rel_se must be > 0, got {opts.short_arc_rel_se}")
+    if not (math.isfinite(opts.size_bound) and opts.size_bound >= 1.0):
+        raise ValueError(f"size_bound must be a number >= 1, got {opts.size_bound}")
+    mcode, lcode, fs, mi, prior, bounds = codes
+    o = _run_kernel(
+        arrays, mcode, lcode, fs, opts.trim, mi, prior, bounds, opts.size_bound
+    )
+    user_bounded = opts.semi_axis_bounds is not None or opts.semi_axis_prior is not None
+    if mcode == _k.METHOD_GEOMETRIC and not user_bounded:
+        _rescue(arrays, o, codes, opts)
     for i in no_plane:  # 3-D sets that do not span a plane
-        status[i] = _k.COLLINEAR
-        params[i] = np.nan
+        o["status"][i] = _k.COLLINEAR
+        o["params"][i] = np.nan
     return EllipseFitBatch(
-        params=params,
-        cov=covs,
-        status=status,
-        n_iter=n_iter,
-        rms=rms,
-        rms_all=rms_all,
-        arc_span_deg=np.degrees(span),
-        n_points=sizes,
-        n_inliers=n_in,
-        inliers=inliers,
-        offsets=offsets,
-        method=method,
-        loss=loss,
-        short_arc_rel_se=short_arc_rel_se,
+        params=o["params"],
+        cov=o["cov"],
+        status=o["status"],
+        n_iter=o["n_iter"],
+        rms=o["rms"],
+        rms_all=o["rms_all"],
+        arc_span_deg=np.degrees(o["span"]),
+        n_points=o["sizes"],
+        n_inliers=o["n_in"],
+        inliers=o["inliers"],
+        offsets=o["offsets"],
+        method=opts.method,
+        loss=opts.loss,
+        short_arc_rel_se=opts.short_arc_rel_se,
         planes=planes,
+        switched=o["switched"].astype(bool),
+        strict=opts.strict,
     )
 
 

@@ -112,8 +112,12 @@ class EllipseFit:
         points), degrees.
     short_arc : bool
         True when the semi-axes are individually poorly determined: a relative standard
-        error of ``a`` or ``b`` above ``short_arc_rel_se`` (default 5%), or an arc span
-        below 45 degrees. The curve itself can still be well determined.
+        error of ``a`` or ``b`` above ``short_arc_rel_se`` (default 5%), an arc span
+        below 45 degrees, or a capped fit. The curve itself can still be well determined.
+    capped : bool
+        No finite least-squares ellipse exists (status 2: the ellipse is the best one
+        within the size bound) or no ellipse fit converged at all (status 3: the best
+        circle); truthy unless the fit was asked to be ``strict``.
     inliers : (n,) bool ndarray
         Points used in the final (trimmed) fit.
     plane : Plane or None
@@ -137,6 +141,7 @@ class EllipseFit:
     short_arc: bool
     inliers: BoolArray = field(repr=False)
     plane: Plane | None = None
+    capped: bool = False
 
     def __bool__(self) -> bool:
         return bool(self.success)
@@ -204,6 +209,7 @@ class EllipseFit:
                 "n_iter": self.n_iter,
                 "arc_span_deg": _json_float(self.arc_span_deg),
                 "short_arc": self.short_arc,
+                "capped": self.capped,
             }
         )
         if self.plane is not None:
@@ -227,7 +233,12 @@ class EllipseFit:
             f"{self.n_inliers}/{self.n_points} points used; "
             f"arc {self.arc_span_deg:.1f} deg",
         ]
-        if self.short_arc:
+        if self.capped:
+            lines.append(
+                "  note: capped - no finite least-squares ellipse; the size is set by "
+                "the bound, not by the data"
+            )
+        elif self.short_arc:
             lines.append(
                 "  note: short arc - a and b are poorly determined individually; "
                 "the fitted curve is still good"
@@ -267,6 +278,8 @@ class EllipseFitBatch(Sequence[EllipseFit]):
         loss: str,
         short_arc_rel_se: float,
         planes: list[Plane | None] | None = None,
+        switched: BoolArray | None = None,
+        strict: bool = False,
     ):
         self.params = params
         self.cov = cov
@@ -282,15 +295,29 @@ class EllipseFitBatch(Sequence[EllipseFit]):
         self.method = method
         self.loss = loss
         self.planes = planes
-        self.success = np.isin(status, list(SUCCESS_CODES))
+        self.switched = (
+            np.zeros(len(status), dtype=bool) if switched is None else switched
+        )
+        self.capped = np.isin(status, (_k.BOUNDED, _k.CIRCLE))
+        ok_codes = list(SUCCESS_CODES) + ([] if strict else [_k.BOUNDED, _k.CIRCLE])
+        self.success = np.isin(status, ok_codes)
         with np.errstate(invalid="ignore", divide="ignore"):
             rel_a = np.sqrt(cov[:, 2, 2]) / params[:, 2]
             rel_b = np.sqrt(cov[:, 3, 3]) / params[:, 3]
-        self.short_arc = self.success & (
-            (rel_a > short_arc_rel_se)
-            | (rel_b > short_arc_rel_se)
-            | (arc_span_deg < 45.0)
+        self.short_arc = self.capped | (
+            self.success
+            & (
+                (rel_a > short_arc_rel_se)
+                | (rel_b > short_arc_rel_se)
+                | (arc_span_deg < 45.0)
+            )
         )
+
+    def losses(self) -> list[str]:
+        """The loss each fit used (``"auto"`` resolves to linear or soft_l1)."""
+        if self.loss != "auto":
+            return [self.loss] * len(self)
+        return ["soft_l1" if s else "linear" for s in self.switched]
 
     def __len__(self) -> int:
         return int(self.params.shape[0])
@@ -307,7 +334,7 @@ class EllipseFitBatch(Sequence[EllipseFit]):
         st = int(self.status[i])
         ellipse = (
             Ellipse.from_params(self.params[i])
-            if ok or st in (_k.MAX_ITER, _k.BOUNDED)
+            if ok or st in (_k.MAX_ITER, _k.BOUNDED, _k.CIRCLE)
             else None
         )
         return EllipseFit(
@@ -316,7 +343,9 @@ class EllipseFitBatch(Sequence[EllipseFit]):
             status=st,
             message=STATUS_MESSAGES[st],
             method=self.method,
-            loss=self.loss,
+            loss=("soft_l1" if self.switched[i] else "linear")
+            if self.loss == "auto"
+            else self.loss,
             rms=float(self.rms[i]),
             rms_all=float(self.rms_all[i]),
             cov=_readonly(self.cov[i]),
@@ -327,6 +356,7 @@ class EllipseFitBatch(Sequence[EllipseFit]):
             short_arc=bool(self.short_arc[i]),
             inliers=_readonly(self.inliers[self.offsets[i] : self.offsets[i + 1]]),
             plane=None if self.planes is None else self.planes[i],
+            capped=bool(self.capped[i]),
         )
 
     def __iter__(self) -> Iterator[EllipseFit]:

@@ -135,7 +135,7 @@ class TestRobust:
         p, t, out = noisy_arc(
             TRUTH, span_deg=140, sigma=0.2, rng=rng, outlier_fraction=0.1, start_deg=190
         )
-        lin = fit_ellipse(p)
+        lin = fit_ellipse(p, loss="linear")
         rob = fit_ellipse(p, loss=loss)
         span = (t[0], t[-1] - t[0])
         assert profile_error(rob, TRUTH, *span) < 0.15
@@ -308,15 +308,22 @@ class TestErrors:
             (four, {-1}),
             (collinear, {-2}),
             (hyperbola, {-3}),
-            (parabola, {-3, -4, 2}),  # 2: capped, "no finite ellipse"
         ]:
             for method in ("geometric", "direct", "algebraic"):
                 fit = fit_ellipse(pts, method=method)
                 assert not fit
                 assert fit.status in codes, (method, fit.status, fit.message)
-                if fit.status < 0:
-                    assert fit.ellipse is None and math.isnan(fit.a)
+                assert fit.ellipse is None and math.isnan(fit.a)
                 assert fit.message == STATUS_MESSAGES[fit.status]
+        # a parabola has no finite least-squares ellipse: the geometric fit gives the
+        # best ellipse within the size bound, flagged; strict makes it a failure
+        fit = fit_ellipse(parabola)
+        assert fit and fit.capped and fit.short_arc and fit.status in (2, 3)
+        assert fit.message == STATUS_MESSAGES[fit.status] and "bound" in fit.message
+        strict = fit_ellipse(parabola, strict=True)
+        assert not strict and strict.capped and strict.ellipse is not None
+        for method in ("direct", "algebraic"):
+            assert not fit_ellipse(parabola, method=method)
 
     def test_noisy_hyperbola_arc_is_not_reported_as_ellipse(self):
         rng = np.random.default_rng(61)

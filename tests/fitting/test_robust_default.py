@@ -1,0 +1,120 @@
+"""The default fit: plain least squares unless the residuals show outliers, and a
+bounded, flagged answer where no finite least-squares ellipse exists."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from condyle.fitting import fit_ellipse, fit_ellipses
+from condyle.geometry import Ellipse
+from condyle.testing import noisy_arc
+
+TRUTH = Ellipse(a=26.0, b=21.0, xc=3.0, yc=-8.0, theta=0.35)
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+
+
+def _shape_error(fit, span_deg, start_deg):
+    t = np.radians(np.linspace(start_deg, start_deg + span_deg, 400))
+    return float(np.sqrt(np.mean(fit.ellipse.signed_distance(TRUTH.points(t)) ** 2)))
+
+
+def test_clean_data_get_the_plain_least_squares_fit():
+    rng = np.random.default_rng(2)
+    sets = [noisy_arc(TRUTH, span_deg=120, sigma=0.2, rng=rng)[0] for _ in range(300)]
+    auto = fit_ellipses(sets)
+    plain = fit_ellipses(sets, loss="linear")
+    switched = np.asarray(auto.switched)
+    # the false-alarm rate of the outlier test on Gaussian residuals is ~1e-3
+    assert switched.mean() < 0.02
+    keep = ~switched
+    assert np.array_equal(auto.params[keep], plain.params[keep])
+    assert {auto[i].loss for i in np.flatnonzero(keep)} == {"linear"}
+
+
+@pytest.mark.parametrize("fraction", [0.1, 0.2])
+def test_outliers_switch_to_the_robust_fit(fraction):
+    rng = np.random.default_rng(5)
+    p, _, out = noisy_arc(
+        TRUTH, span_deg=140, sigma=0.2, start_deg=190, outlier_fraction=fraction, rng=rng
+    )
+    fit = fit_ellipse(p)
+    robust = fit_ellipse(p, loss="soft_l1")
+    assert fit.loss == "soft_l1" and fit.n_inliers < fit.n_points
+    assert np.array_equal(fit.params, robust.params)
+    assert not np.any(fit.inliers[out])  # every outlier was left out
+    assert _shape_error(fit, 140, 190) < 0.1
+    plain = fit_ellipse(p, loss="linear")
+    assert _shape_error(plain, 140, 190) > 3 * _shape_error(fit, 140, 190)
+
+
+def test_batch_and_single_agree_on_the_switch():
+    rng = np.random.default_rng(9)
+    sets = [
+        noisy_arc(TRUTH, span_deg=150, sigma=0.1, outlier_fraction=f, rng=rng)[0]
+        for f in (0.0, 0.1, 0.0, 0.2)
+    ]
+    batch = fit_ellipses(sets)
+    for pts, fb in zip(sets, batch, strict=True):
+        fs = fit_ellipse(pts)
+        assert fs.loss == fb.loss and np.array_equal(fs.params, fb.params)
+    assert [f.loss for f in batch] == ["linear", "soft_l1", "linear", "soft_l1"]
+
+
+def test_short_noisy_arcs_get_a_bounded_flagged_answer():
+    rng = np.random.default_rng(11)
+    capped = 0
+    for _ in range(40):
+        p, _, _ = noisy_arc(TRUTH, span_deg=60, sigma=1.0, start_deg=200, rng=rng)
+        fit = fit_ellipse(p)
+        assert fit, fit.message  # never "no result"
+        assert _shape_error(fit, 60, 200) < 1.0 + 0.25
+        if fit.capped:
+            capped += 1
+            assert fit.short_arc and "bound" in fit.message
+            extent = 2 * np.max(np.hypot(*(p - p.mean(0)).T))
+            assert max(fit.a, fit.b) <= 10.0 * extent * (1 + 1e-9)
+            # the data do not determine the size: its standard error says so
+            assert fit.stderr[2] > 0.05 * fit.a
+            assert not fit_ellipse(p, strict=True)
+    assert capped > 0
+
+
+def test_size_bound_is_the_cap():
+    s = np.linspace(-2, 2, 60)
+    parabola = np.c_[10 * s, 10 * s**2]
+    extent = 2 * np.max(np.hypot(*(parabola - parabola.mean(0)).T))
+    for bound in (3.0, 10.0):
+        fit = fit_ellipse(parabola, size_bound=bound)
+        assert fit.capped and max(fit.a, fit.b) <= bound * extent * (1 + 1e-9)
+    with pytest.raises(ValueError, match="size_bound must be a number >= 1"):
+        fit_ellipse(parabola, size_bound=0.5)
+
+
+def test_gross_rate_zero_on_long_arcs_with_up_to_ten_percent_outliers():
+    """The benchmark's grid (benchmarks/_arcs.py), smaller: arcs of 90-360 deg, noise
+    0-1 mm, 0 and 10% outliers, uniform and uneven sampling, b/a 0.5-1."""
+    from _arcs import make_grid, shape_error
+
+    cases = [c for c in make_grid(12, 3) if c["span_deg"] >= 90 and c["outliers"] <= 0.1]
+    fits = fit_ellipses([c["points"] for c in cases])
+    err = np.array(
+        [
+            shape_error(c, fits.params[i]) if fits.success[i] else np.inf
+            for i, c in enumerate(cases)
+        ]
+    )
+    gross = [i for i, c in enumerate(cases) if err[i] > c["sigma"] + 0.25]
+    assert len(cases) == 5 * 4 * 2 * 12 and gross == []
+
+
+def test_cli_strict_refuses_a_capped_fit(tmp_path, capsys):
+    from condyle.cli import main
+
+    s = np.linspace(-2, 2, 60)
+    csv = tmp_path / "parabola.csv"
+    csv.write_text("x,y\n" + "\n".join(f"{10 * v},{10 * v * v}" for v in s))
+    assert main(["fit", str(csv)]) == 0
+    assert "capped" in capsys.readouterr().out
+    assert main(["fit", str(csv), "--strict"]) == 3
