@@ -11,13 +11,23 @@ above noise + 0.25 mm. The maximum-likelihood reference is an orthogonal-distanc
 by scipy's least_squares on the inliers only (the outliers are known to the oracle),
 started from the true ellipse.
 
-Compared, side by side: condyle's batch geometric fit (soft-L1 loss with a trimmed
-refit), condyle's direct fit, a plain per-fit scipy least_squares geometric fit (soft-L1,
+Compared, side by side: condyle's batch geometric fit with its default loss ("auto":
+plain least squares, soft-L1 with a trimmed refit when the residuals show outliers; the
+headline numbers), the same with soft-L1 always, condyle's direct fit, a plain per-fit scipy least_squares geometric fit (soft-L1,
 analytic Jacobian, started from the direct fit; residuals by a plain numpy Newton foot
 point, and again with condyle's compiled foot points) and scikit-image's EllipseModel.
 Speeds are on one core; the batch time is the best of three runs.
 
-Run:  python benchmarks/fitting.py [--sets 10000] [--subset 300]
+Then the widened grid (benchmarks/_arcs.py): arcs of 45-360 degrees, noise 0-1 mm,
+0/10/20% outliers, uniform and uneven sampling, b/a 0.5-1, fitted with the default
+(``loss="auto"``: least squares, robust when the residuals show outliers; a bounded,
+flagged ellipse where no finite least-squares one exists), with the previous default
+(plain least squares) and scikit-image's EllipseModel on the same sets, per span x noise
+cell: gross rate per outlier level, median and 95th percentile of the shape error,
+covariance coverage; and the batch speed of each on the grid, as a ratio to
+EllipseModel's in the same run.
+
+Run:  python benchmarks/fitting.py [--sets 10000] [--subset 300] [--grid-sets 40]
 Last line: ``batch_fits_per_s=<N> speedup_vs_scipy=<R> gross_rate=<G>``.
 """
 
@@ -33,6 +43,7 @@ import time
 import warnings
 
 import numpy as np
+from _arcs import NOISES_MM, SPANS_DEG, make_grid, table
 from scipy.optimize import least_squares
 
 from condyle.fitting import fit_ellipse, fit_ellipses
@@ -235,6 +246,9 @@ def main() -> None:
         help="cases for the slow per-fit baselines and the ML reference",
     )
     ap.add_argument("--seed", type=int, default=20261213)
+    ap.add_argument(
+        "--grid-sets", type=int, default=40, help="sets per grid cell and outlier level"
+    )
     args = ap.parse_args()
 
     cold, warm = startup_times()
@@ -252,12 +266,20 @@ def main() -> None:
         t_batch = np.inf
         for _ in range(3):  # best of three: the machine is shared
             t = time.perf_counter()
-            batch = fit_ellipses(sets, loss="soft_l1")
+            batch = fit_ellipses(sets)  # the default: loss="auto"
             t_batch = min(t_batch, time.perf_counter() - t)
         rate = len(sets) / t_batch
-        # a capped fit (status 2: no finite least-squares ellipse exists) still has a
-        # curve; its accuracy counts like any other
-        has_curve = batch.success | (batch.status == 2)
+        t_soft = np.inf
+        for _ in range(3):
+            t = time.perf_counter()
+            soft = fit_ellipses(sets, loss="soft_l1")
+            t_soft = min(t_soft, time.perf_counter() - t)
+        err_soft = np.array(
+            [profile_error(c, soft.params[i]) for i, c in enumerate(cases[: args.subset])]
+        )
+        # a capped fit (no finite least-squares ellipse exists) is a bounded answer: its
+        # accuracy counts like any other
+        has_curve = batch.success
         err = np.array(
             [
                 profile_error(c, batch.params[i]) if has_curve[i] else np.inf
@@ -323,10 +345,20 @@ def main() -> None:
             )
 
         line(
-            "condyle batch geometric (soft_l1+trim)",
+            "condyle batch geometric (default auto)",
             rate,
             gross[:n_sub].mean(),
             err[:n_sub],
+            n_sub,
+        )
+        gross_soft = np.array(
+            [err_soft[i] > c["sigma"] + 0.25 for i, c in enumerate(cases[:n_sub])]
+        )
+        line(
+            "condyle batch geometric (soft_l1+trim)",
+            len(sets) / t_soft,
+            gross_soft.mean(),
+            err_soft,
             n_sub,
         )
         line(
@@ -358,8 +390,9 @@ def main() -> None:
         print(
             f"all {len(cases)} sets: condyle geometric gross rate {gross.mean():.4f}, "
             f"median error {np.median(err):.4f} mm, failed fits "
-            f"{int((~has_curve).sum())}, no finite LS ellipse (capped, status 2) "
-            f"{int((batch.status == 2).sum())}, mean iterations {batch.n_iter.mean():.1f}, "
+            f"{int((~has_curve).sum())}, capped (no finite LS ellipse) "
+            f"{int(np.sum(batch.capped))}, switched to soft-L1 {int(np.sum(batch.switched))}, "
+            f"mean iterations {batch.n_iter.mean():.1f}, "
             f"short_arc flagged {batch.short_arc.mean():.3f}; direct fit gross rate "
             f"{gross_d.mean():.4f}"
         )
@@ -370,12 +403,84 @@ def main() -> None:
             "scipy": rate_scipy,
             "ratio_ml": float(np.median(err[:n_sub])) / med_ml,
         }
+    grid_benchmark(args.grid_sets, args.seed + 7)
     rate = min(summary[s]["rate"] for s in summary)
     scipy_rate = max(summary[s]["scipy"] for s in summary)
     gross = max(summary[s]["gross"] for s in summary)
     print(
         f"\nbatch_fits_per_s={rate:.0f} speedup_vs_scipy={rate / scipy_rate:.0f} "
         f"gross_rate={gross:.4f}"
+    )
+
+
+def _timed(fn, repeats=3):
+    best, out = np.inf, None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return out, best
+
+
+def grid_benchmark(per_level: int, seed: int) -> None:
+    """The widened grid: per-cell accuracy of the default fit, the plain least-squares
+    fit and scikit-image's EllipseModel, and their speeds (module docstring)."""
+    cases = make_grid(per_level, seed)
+    sets = [c["points"] for c in cases]
+    n = len(sets)
+    auto, t_auto = _timed(lambda: fit_ellipses(sets))
+    plain, t_plain = _timed(lambda: fit_ellipses(sets, loss="linear"))
+    sk, t_sk = _timed(lambda: [skimage_fit(p) for p in sets], repeats=1)
+    sk_params = np.array([p if p is not None else np.full(5, np.nan) for p in sk])
+    sk_ok = np.array([p is not None for p in sk])
+    det = np.asarray(auto.success) & ~np.asarray(auto.short_arc)
+    rows = {
+        "default (auto)": table(
+            cases, auto.params, np.asarray(auto.success), auto.cov, det
+        ),
+        "plain least squares": table(cases, plain.params, np.asarray(plain.success)),
+        "scikit-image EllipseModel": table(cases, sk_params, sk_ok),
+    }
+    print(
+        f"\n== widened grid: {len(SPANS_DEG)} spans x {len(NOISES_MM)} noise levels x "
+        f"3 outlier levels x {per_level} sets = {n} sets of 200 points =="
+    )
+    print(
+        f"speed: default {n / t_auto:,.0f} fits/s, plain least squares "
+        f"{n / t_plain:,.0f}, scikit-image {n / t_sk:,.0f}; default / scikit-image "
+        f"{t_sk / t_auto:.2f}, plain / scikit-image {t_sk / t_plain:.2f}"
+    )
+    for name, tab in rows.items():
+        print(f"\n{name}: gross rate at 0/10/20% outliers; shape error median and 95th")
+        print(
+            "percentile (mm) at 0% and 20% outliers; coverage of the 95% ellipsoid (0%)"
+        )
+        print(
+            f"{'span':>5s} {'noise':>5s} {'g0':>5s} {'g10':>5s} {'g20':>5s} "
+            f"{'med0':>7s} {'p95_0':>7s} {'med20':>7s} {'p95_20':>7s} {'cover':>6s}"
+        )
+        for r in tab:
+            cov = r.get("coverage", float("nan"))
+            cov_s = (
+                "  n/a" if not np.isfinite(cov) or r["noise_mm"] == 0 else f"{cov:5.2f}"
+            )
+            print(
+                f"{r['span_deg']:5d} {r['noise_mm']:5.1f} {r['gross_0']:5.2f} "
+                f"{r['gross_10']:5.2f} {r['gross_20']:5.2f} {r['median_0']:7.3f} "
+                f"{r['p95_0']:7.3f} {r['median_20']:7.3f} {r['p95_20']:7.3f} {cov_s}"
+            )
+    d = rows["default (auto)"]
+    long_ = [r for r in d if r["span_deg"] >= 90]
+    short = [r for r in d if r["span_deg"] < 90]
+    print(
+        "\ndefault: worst gross rate on spans >= 90 deg: "
+        f"{max(r['gross_0'] for r in long_):.3f} (0% outliers), "
+        f"{max(r['gross_10'] for r in long_):.3f} (10%), "
+        f"{max(r['gross_20'] for r in long_):.3f} (20%); "
+        "no result on spans < 90 deg: "
+        f"{max(max(r['no_result_0'], r['no_result_10'], r['no_result_20']) for r in short):.3f}"
+        f"; capped fits {int(np.sum(auto.capped))} of {n}; switched to the robust loss "
+        f"{int(np.sum(auto.switched))} of {n}"
     )
 
 

@@ -41,6 +41,7 @@ NOT_ELLIPSE = -3
 DIVERGED = -4
 NUMERICAL = -5
 CIRCLE = 3  # set by condyle.fitting.ellipse_fit: no ellipse fit converged, best circle
+_SWITCH = 9  # internal (fit_one -> fit_batch): outliers seen early, fit robustly instead
 
 LOSS_LINEAR = 0
 LOSS_SOFT_L1 = 1
@@ -1409,8 +1410,14 @@ def fit_one(
     params_out,
     cov_out,
     inlier_out,
+    auto_check=False,
 ):
     """Fit one point set. Returns (status, n_iter, rms, span, n_inliers, rms_all).
+
+    With ``auto_check`` (a plain least-squares fit for ``LOSS_AUTO``), residuals that
+    show outliers (:func:`_has_outliers`) end the fit with ``_SWITCH``: tested on the
+    Sampson stage (cheap: most contaminated sets stop there) and on the exact
+    orthogonal residuals of the finished fit, and the caller fits robustly instead.
 
     ``size_bound``: where the
     least-squares ellipse runs off to infinite size, the semi-axes are held below
@@ -1527,6 +1534,8 @@ def fit_one(
         cu, x, y, w, loss, s2, max_iter, False, res, 1e-1 if robust else 1e-4, False, jtj6
     )
     n_iter += it1
+    if auto_check and _has_outliers(res, allmask):
+        return _SWITCH, n_iter, np.nan, np.nan, 0, np.nan
     if not _is_ellipse(cu):
         # the best conic is a hyperbola or parabola: is the best ellipse much worse?
         typ_u = _median_abs(res, allmask)
@@ -1697,6 +1706,9 @@ def fit_one(
         for k in range(5):
             for l in range(k):
                 jtj[k, l] = jtj[l, k]
+    if auto_check and _has_outliers(res, allmask):
+        # the exact residuals of the finished plain fit show outliers
+        return _SWITCH, n_iter, np.nan, np.nan, 0, np.nan
     ss = 0.0
     ss_all = 0.0
     for i in range(n):
@@ -1764,14 +1776,10 @@ def fit_batch(
 ):
     """Fit every set ``xs[offsets[k]:offsets[k+1]]`` (one core, sequential).
 
-    ``LOSS_AUTO``: a plain least-squares fit, then, if the exact orthogonal residuals
-    at that ellipse show outliers (:func:`_has_outliers`), the soft-L1 fit with the
-    trimmed refit (``switched[k] = 1``).
+    ``LOSS_AUTO``: a plain least-squares fit, then, if its residuals show outliers
+    (:func:`fit_one`'s ``auto_check``), the soft-L1 fit with the trimmed refit
+    (``switched[k] = 1``).
     """
-    nopr = np.zeros(5)
-    jtj = np.zeros((5, 5))
-    g = np.zeros(5)
-    p = np.empty(5)
     for k in range(offsets.shape[0] - 1):
         lo = offsets[k]
         hi = offsets[k + 1]
@@ -1792,33 +1800,27 @@ def fit_batch(
             params[k],
             covs[k],
             inliers[lo:hi],
+            loss == LOSS_AUTO,
         )
         switched[k] = 0
-        if loss == LOSS_AUTO and (st == OK or st == MAX_ITER or st == BOUNDED):
-            n = hi - lo
-            res = np.empty(n)
-            w = np.ones(n)
-            for j in range(5):
-                p[j] = params[k, j]
-            _param_pass(p, x, y, w, LOSS_LINEAR, 1.0, RES_ORTHOGONAL, nopr, res, jtj, g)
-            if _has_outliers(res, inliers[lo:hi]):
-                st, it2, r, sp, m, ra = fit_one(
-                    x,
-                    y,
-                    method,
-                    LOSS_SOFT_L1,
-                    f_scale,
-                    trim,
-                    max_iter,
-                    prior,
-                    bounds,
-                    size_bound,
-                    params[k],
-                    covs[k],
-                    inliers[lo:hi],
-                )
-                it += it2
-                switched[k] = 1
+        if st == _SWITCH:
+            st, it2, r, sp, m, ra = fit_one(
+                x,
+                y,
+                method,
+                LOSS_SOFT_L1,
+                f_scale,
+                trim,
+                max_iter,
+                prior,
+                bounds,
+                size_bound,
+                params[k],
+                covs[k],
+                inliers[lo:hi],
+            )
+            it += it2
+            switched[k] = 1
         status[k] = st
         n_iter[k] = it
         rms[k] = r

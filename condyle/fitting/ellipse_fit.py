@@ -16,9 +16,13 @@ Three methods:
     ellipse, but still algebraic: biased on short noisy arcs and not robust to outliers.
 ``"geometric"`` (default)
     Orthogonal-distance (maximum-likelihood for isotropic Gaussian noise) fit, started
-    from the better of the direct fit and a circle fit, with an optional robust loss and
-    optional bounds or a Gaussian prior on the semi-axes. See
-    :mod:`condyle.fitting._kernels` for the stages.
+    from the better of the direct fit and a circle fit, with optional bounds or a
+    Gaussian prior on the semi-axes. See :mod:`condyle.fitting._kernels` for the stages.
+    Its default loss, ``"auto"``, keeps the plain least-squares fit unless the exact
+    residuals of that fit show outliers, and then fits with the soft-L1 loss and a
+    trimmed refit. Where no finite least-squares ellipse exists (short noisy arcs), the
+    result is the best ellipse within a size bound, flagged ``capped``; where no
+    ellipse fit converges at all, the best circle, flagged the same way.
 
 References
 ----------
