@@ -1351,9 +1351,11 @@ def arc_span(p, x, y, w):
 @jit
 def _has_outliers(res, mask):
     """Outliers in the residuals of a plain least-squares fit: one beyond OUTLIER_Z
-    robust SDs (1.4826 x the median absolute residual), more than 2% (and at least 4)
-    beyond 3 robust SDs (a Gaussian sample of 200 has 0.5 such points on average:
-    P(>= 4) = 0.2%), or an RMS residual above 1.5 robust SDs (1.0 for Gaussian
+    robust SDs (1.4826 x the median absolute residual), 3% (and at least 6) beyond 3
+    robust SDs (a Gaussian sample of 200 has 0.5 such points on average: P(>= 6) is
+    about 1e-4; a real condyle profile, which is not exactly an ellipse, has a few
+    points just beyond: knee A's medial profile has 4 of 140), or an RMS residual
+    above 1.5 robust SDs (1.0 for Gaussian
     residuals, with a sampling SD of about 0.05 at 200 points): outliers that pull the
     fit far enough to hide among the residuals still inflate their RMS. Residuals below
     the exact-data floor never count."""
@@ -1372,7 +1374,7 @@ def _has_outliers(res, mask):
                 return True
             if r > thr:
                 beyond += 1
-    if beyond >= max(4, 0.02 * m):
+    if beyond >= max(6, 0.03 * m):
         return True
     return math.sqrt(ss / max(m, 1)) > max(1.5 * sd, _EXACT)
 

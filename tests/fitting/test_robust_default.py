@@ -118,3 +118,23 @@ def test_cli_strict_refuses_a_capped_fit(tmp_path, capsys):
     assert main(["fit", str(csv)]) == 0
     assert "capped" in capsys.readouterr().out
     assert main(["fit", str(csv), "--strict"]) == 3
+
+
+@pytest.mark.parametrize(
+    "femur", ["mskt_kneeA_R_femur_bone.ply", "gias_LLP26mean_L_distal_femur.ply"]
+)
+def test_shipped_condyle_profiles_keep_the_plain_fit(femur):
+    """Real profiles are not exact ellipses (knee A's medial profile has 4 of 140 points
+    just beyond 3 robust SDs at its anterior end): that is no outlier, and the shipped
+    knees' fits stay the plain least-squares fits."""
+    from condyle._paths import repo_root
+    from condyle.anatomy import femur_frame, load_mesh, sagittal_profile
+
+    mesh = load_mesh(repo_root() / "meshes" / femur)
+    frame = femur_frame(mesh)
+    local = frame.transform.apply(mesh.vertices_mm)
+    for side in ("medial", "lateral"):
+        pts = sagittal_profile(local, mesh.faces, frame.plane_z_mm[side]).points_mm
+        auto, plain = fit_ellipse(pts), fit_ellipse(pts, loss="linear")
+        assert auto.loss == "linear" and not auto.capped
+        assert np.array_equal(auto.params, plain.params)
