@@ -1,5 +1,6 @@
 """Model dataclasses: validation, flat names, TOML/JSON round trips, from geometry."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -146,3 +147,119 @@ def test_parameter_names_are_the_flat_numeric_names():
     flat = symmetric_model().to_flat_dict()
     numeric = {k for k, v in flat.items() if isinstance(v, float) and "." in k}
     assert set(parameter_names()) == numeric
+
+
+def test_with_params_on_every_part():
+    lig = Ligament(name="ACL", femur_mm=(0.0, 5.0, 0.0), tibia_mm=(5.0, -20.0, 0.0))
+    m = symmetric_model().replace(ligaments=(lig,))
+    m2 = m.with_params(
+        **{
+            "ligaments.ACL.stiffness_n": 1234.0,
+            "horns.lateral_posterior.stiffness_z_n_per_mm": 77.0,
+            "ml_restraint.neutral_mm": 0.5,
+            "load.adduction_moment_nmm": 10.0,
+            "medial.theta_deg": 7.0,
+            "name": "renamed",
+            "reference_translation_mm": [1.0, -30.0, 0.0],
+        }
+    )
+    assert (
+        m2.ligaments[0].stiffness_n == 1234.0 and m2.ligaments[0].femur_mm == lig.femur_mm
+    )
+    assert m2.horns["lateral_posterior"].stiffness_z_n_per_mm == 77.0
+    assert m2.horns["lateral_posterior"].stiffness_x_n_per_mm == 1000.0
+    assert (
+        m2.ml_restraint.neutral_mm == 0.5 and m2.ml_restraint.stiffness_n_per_mm == 50.0
+    )
+    assert m2.load.adduction_moment_nmm == 10.0 and m2.load.force_n == m.load.force_n
+    assert m2.medial.theta_deg == 7.0 and m2.lateral == m.lateral
+    assert m2.name == "renamed" and m2.reference_translation_mm == (1.0, -30.0, 0.0)
+    # the same as going through the flat dictionary
+    flat = m.to_flat_dict()
+    flat["ligaments.ACL.stiffness_n"] = 1234.0
+    assert m.with_params(
+        **{"ligaments.ACL.stiffness_n": 1234.0}
+    ) == KneeModel.from_flat_dict(flat)
+    for bad in (
+        "horns.medial_anterior.bogus",
+        "horns.nohorn.x_mm",
+        "ligaments.ACL.name",
+        "ligaments.PCL.stiffness_n",
+        "load.nothing",
+        "bogus",
+        "a.b.c.d",
+    ):
+        with pytest.raises(ValueError, match=f"unknown model parameter '{bad}'"):
+            m.with_params(**{bad: 1.0})
+    assert m.with_params() == m
+
+
+def test_from_flat_dict_errors_and_defaults():
+    m = symmetric_model()
+    flat = m.to_flat_dict()
+    assert KneeModel.from_flat_dict(flat) == m
+    no_side = dict(flat)
+    no_side.pop("side")
+    with pytest.raises(ValueError, match="flat model parameters need 'side'"):
+        KneeModel.from_flat_dict(no_side)
+    no_name = dict(flat)
+    no_name.pop("name")
+    assert KneeModel.from_flat_dict(no_name).name == "knee"
+    for key in ("medial.a_mm.x", "horns.medial_anterior", "ligaments.X", "nothing"):
+        with pytest.raises(ValueError, match=f"unknown model parameter '{key}'"):
+            KneeModel.from_flat_dict({**flat, key: 1.0})
+    with pytest.raises(ValueError, match="bad model parameter"):
+        KneeModel.from_flat_dict({**flat, "medial.bogus": 1.0})
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"medial": "x"}, r"KneeModel.medial must be a Condyle"),
+        ({"lateral": 3}, r"KneeModel.lateral must be a Condyle"),
+        ({"ligaments": ("x",)}, "must hold Ligament objects"),
+        ({"reference_translation_mm": (1.0, 2.0)}, "reference_translation_mm must be 3"),
+        ({"reference_translation_mm": (1.0, 2.0, math.nan)}, "3 finite numbers"),
+    ],
+)
+def test_knee_model_validation(kw, match):
+    m = symmetric_model()
+    with pytest.raises(ValueError, match=match):
+        dataclasses.replace(m, **kw)
+
+
+def test_knee_model_side_and_ligament_checks():
+    m = symmetric_model()
+    horns = dict(m.horns)
+    horns["bogus"] = horns["medial_anterior"]
+    with pytest.raises(ValueError, match=r"unknown \['bogus'\]"):
+        dataclasses.replace(m, horns=horns)
+    horns = dict(m.horns)
+    horns["medial_anterior"] = "x"
+    with pytest.raises(
+        ValueError, match=r"horns\['medial_anterior'\] must be a ContactPoint"
+    ):
+        dataclasses.replace(m, horns=horns)
+    lig = Ligament(name="A", femur_mm=(0, 0, 0), tibia_mm=(0, -1, 0))
+    with pytest.raises(ValueError, match="duplicate names"):
+        m.replace(ligaments=(lig, lig))
+    horns = dict(m.horns)
+    p = horns["lateral_anterior"]
+    horns["lateral_anterior"] = dataclasses.replace(p, z_mm=-abs(p.z_mm))
+    with pytest.raises(
+        ValueError, match=r"horns\['lateral_anterior'\].z_mm = .* wrong side"
+    ):
+        dataclasses.replace(m, horns=horns)
+    left = symmetric_model(side="left")
+    assert left.medial.z_mm > 0 > left.lateral.z_mm
+    for kw, match in (
+        ({"name": ""}, "Ligament.name must be a non-empty string"),
+        ({"reference_strain": -1.0}, "reference_strain must be > -1"),
+        ({"linear_strain": 0.0}, "linear_strain must be > 0"),
+        ({"stiffness_n": -5.0}, "stiffness_n must be > 0"),
+        ({"femur_mm": (0.0, 1.0)}, "femur_mm must be 3"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            dataclasses.replace(lig, **kw)
+    assert dataclasses.replace(lig, reference_strain=-0.5).reference_strain == -0.5
+    assert dataclasses.replace(lig, isometric=1).isometric is True
