@@ -9,7 +9,6 @@ import pytest
 from condyle.model import (
     HORN_NAMES,
     JointLoad,
-    KneeModel,
     Ligament,
     MLRestraint,
     load_model,
