@@ -104,7 +104,7 @@ def test_load_model_formats(tmp_path, knee_a_geometry):
     (tmp_path / "m.yaml").write_text("side: right\n")
     with pytest.raises(ValueError, match=r"m\.yaml: model files are \.toml or \.json"):
         load_model(tmp_path / "m.yaml")
-    with pytest.raises(ValueError, match="model files are .toml or .json"):
+    with pytest.raises(ValueError, match=r"model files are \.toml or \.json"):
         save_model(m, tmp_path / "m.yaml")
 
 
