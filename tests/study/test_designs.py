@@ -103,3 +103,71 @@ def test_sobol_indices_design_is_saltelli_sampling(tmp_path):
         assert ab[:, i] == pytest.approx(b_blk[:, i])
         others = [j for j in range(k) if j != i]
         assert ab[:, others] == pytest.approx(a_blk[:, others])
+
+
+@pytest.mark.parametrize("kind", ["lhs", "sobol"])
+def test_sampling_designs_are_seeded_stratified_and_labelled(tmp_path, kind):
+    body = OAT.replace('kind = "oat"', f'kind = "{kind}"\nn = 16').replace(
+        '"lateral.a_mm" = { levels = [25.0, 26.0] }',
+        '"lateral.a_mm" = { range = [25.0, 27.0] }',
+    )
+    spec = load_study(write_study(tmp_path, body))
+    d = make_design(spec)
+    again = make_design(spec)
+    assert np.array_equal(d.values, again.values)  # deterministic given the seed
+    other = make_design(
+        load_study(write_study(tmp_path, body.replace("seed = 3", "seed = 4"), "o"))
+    )
+    assert not np.array_equal(d.values, other.values)
+    lo = np.array([p.low for p in spec.parameters])
+    hi = np.array([p.high for p in spec.parameters])
+    u = (d.values - lo) / (hi - lo)
+    assert d.values.shape == (16, 2) and np.all((u >= 0) & (u <= 1))
+    if kind == "lhs":  # a Latin hypercube: one point in each of the 16 strata per axis
+        for j in range(2):
+            assert sorted(np.floor(u[:, j] * 16).astype(int)) == list(range(16))
+    else:  # a scrambled Sobol' net is balanced in every dyadic interval of 1/16 too,
+        # and scrambling moves it off the unscrambled points
+        for j in range(2):
+            assert sorted(np.floor(u[:, j] * 16).astype(int)) == list(range(16))
+        from scipy.stats import qmc
+
+        plain = qmc.Sobol(d=2, scramble=False).random(16)
+        assert not np.allclose(u, plain)
+    assert d.varied == ("",) * 16 and list(d.level) == [-1] * 16
+    ref = [s.generate_state(1)[0] for s in np.random.SeedSequence(3).spawn(16)]
+    assert d.seeds.dtype == np.uint32 and list(d.seeds) == ref
+    assert d.values.dtype == np.float64 and d.names == (
+        "lateral.a_mm",
+        "medial.theta_deg",
+    )
+
+
+def test_grid_design_is_the_product_of_levels(tmp_path):
+    body = OAT.replace('kind = "oat"', 'kind = "grid"')
+    spec = load_study(write_study(tmp_path, body))
+    d = make_design(spec)
+    a_levels = [25.0, 26.0]
+    t_levels = list(spec.parameters[1].levels)
+    expected = [[a, t] for a in a_levels for t in t_levels]
+    assert d.values.tolist() == expected
+    assert d.varied == ("",) * 6 and list(d.level) == [-1] * 6
+
+
+def test_salib_designs_say_what_to_install(tmp_path, monkeypatch):
+    import builtins
+
+    from condyle.study import designs
+
+    real_import = builtins.__import__
+
+    def no_salib(name, *a, **k):
+        if name.startswith("SALib"):
+            raise ImportError("no SALib")
+        return real_import(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_salib)
+    with pytest.raises(
+        ImportError, match=r"designs need SALib: pip install 'condyle\[sa\]'"
+    ):
+        designs._need_salib()
