@@ -148,3 +148,34 @@ def test_model_from_dict_errors_name_the_key(edit, match):
         model_from_dict(d, source="src")
     with pytest.raises(ValueError, match="a model must be a table"):
         model_from_dict([1], source="src")
+
+
+def test_model_from_dict_defaults():
+    full = model_to_dict(symmetric_model())
+    minimal = {k: full[k] for k in ("side", "medial", "lateral", "horns")}
+    m = model_from_dict(minimal, source="src")
+    assert m.name == "knee"
+    assert m.ml_restraint == MLRestraint() and m.load == JointLoad()
+    assert m.ligaments == () and m.reference_translation_mm == (0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("table", "where"),
+    [
+        (
+            ("horns", "medial_anterior"),
+            r"\[horns\.medial_anterior\]: unknown key 'bogus'",
+        ),
+        (("ml_restraint",), r"\[ml_restraint\]: unknown key 'bogus'"),
+        (("load",), r"\[load\]: unknown key 'bogus'"),
+        (("medial",), r"\[medial\]: unknown key 'bogus'"),
+    ],
+)
+def test_model_from_dict_names_the_table(table, where):
+    d = model_to_dict(symmetric_model())
+    t = d
+    for k in table:
+        t = t.setdefault(k, {})
+    t["bogus"] = 1.0
+    with pytest.raises(ValueError, match=f"src: {where}"):
+        model_from_dict(d, source="src")
