@@ -72,3 +72,62 @@ def test_rigid_transform():
         RigidTransform(np.diag([1.0, 1.0, -1.0]), np.zeros(3))
     with pytest.raises(ValueError, match="side"):
         jcs_rotation(0, 0, 0, "up")
+
+
+def test_rigid_transform_known_answers():
+    from condyle.geometry.frames import RigidTransform, rot_z
+
+    r = rot_z(math.pi / 2)  # x -> y, y -> -x
+    t = np.array([10.0, -5.0, 2.0])
+    tf = RigidTransform(r, t)
+    assert tf.apply([1.0, 0.0, 0.0]) == pytest.approx([10.0, -4.0, 2.0])
+    assert tf.apply([[0.0, 1.0, 0.0]]) == pytest.approx(np.array([[9.0, -5.0, 2.0]]))
+    assert tf.apply_vector([1.0, 0.0, 0.0]) == pytest.approx([0.0, 1.0, 0.0])
+    assert tf.inverse().apply(tf.apply([3.0, 4.0, 5.0])) == pytest.approx([3.0, 4.0, 5.0])
+    assert (tf @ tf.inverse()).matrix == pytest.approx(np.eye(4))
+    back = RigidTransform.from_matrix(tf.matrix)
+    assert back.rotation == pytest.approx(r) and back.translation == pytest.approx(t)
+    assert np.asarray(tf.to_list()) == pytest.approx(tf.matrix)
+    # from a frame: its origin goes to 0, its axes to the unit vectors
+    origin = np.array([1.0, 2.0, 3.0])
+    x, y, z = r.T  # the frame's axes in mesh coordinates
+    fr = RigidTransform.from_frame(origin, x, y, z)
+    assert fr.apply(origin) == pytest.approx([0.0, 0.0, 0.0])
+    assert fr.apply(origin + 2 * x) == pytest.approx([2.0, 0.0, 0.0])
+    assert fr.apply(origin + 3 * z) == pytest.approx([0.0, 0.0, 3.0])
+    # integer input works and the stored arrays are read-only floats
+    ti = RigidTransform(np.eye(3, dtype=int), [1, 2, 3])
+    assert ti.rotation.dtype == float and ti.translation.dtype == float
+    assert not ti.rotation.flags.writeable and not ti.translation.flags.writeable
+    with pytest.raises(ValueError):
+        ti.translation[0] = 5.0
+
+
+@pytest.mark.parametrize(
+    ("rot", "trans", "match"),
+    [
+        (np.eye(3), [0.0, np.nan, 0.0], "RigidTransform: non-finite entries"),
+        (np.full((3, 3), np.inf), [0.0, 0.0, 0.0], "RigidTransform: non-finite entries"),
+        (np.diag([1.0, 1.0, -1.0]), [0.0, 0.0, 0.0], "not a proper rotation matrix"),
+        (np.eye(3) * (1 + 1e-4), [0.0, 0.0, 0.0], "not a proper rotation matrix"),
+    ],
+)
+def test_rigid_transform_refuses(rot, trans, match):
+    from condyle.geometry.frames import RigidTransform
+
+    with pytest.raises(ValueError, match=match):
+        RigidTransform(rot, trans)
+
+
+def test_frame_function_errors_and_defaults():
+    from condyle.geometry.frames import RigidTransform
+
+    with pytest.raises(ValueError, match=r"expected a 4x4 matrix, got \(3, 3\)"):
+        RigidTransform.from_matrix(np.eye(3))
+    with pytest.raises(ValueError, match=r"rotation must be 3x3, got \(2, 2\)"):
+        jcs_from_rotation(np.eye(2))
+    # right is the default side
+    r = jcs_rotation(0.3, 0.1, -0.2)
+    assert r == pytest.approx(jcs_rotation(0.3, 0.1, -0.2, "right"))
+    assert jcs_from_rotation(r) == pytest.approx((0.3, 0.1, -0.2))
+    assert jcs_from_rotation(np.eye(3, dtype=int)) == pytest.approx((0.0, 0.0, 0.0))
