@@ -198,3 +198,77 @@ class TestPointsAndDistances:
             e.distance(np.zeros((3, 3)))
         with pytest.raises(ValueError, match="scale"):
             e.transformed(scale=0.0)
+
+
+class TestCanonicalAndConicKnownAnswers:
+    def test_canonical_form(self):
+        from condyle.geometry.ellipse import canonical_ellipse_params
+
+        pi = math.pi
+        assert canonical_ellipse_params(1, 2, 5, 3, 0.25) == (
+            1.0,
+            2.0,
+            5.0,
+            3.0,
+            0.25,
+            False,
+        )
+        # b > a: the axes are exchanged and theta turns by +pi/2
+        assert canonical_ellipse_params(0, 0, 3, 5, 0.25) == pytest.approx(
+            (0.0, 0.0, 5.0, 3.0, 0.25 + pi / 2, True)
+        )
+        assert canonical_ellipse_params(0, 0, 3, 5, 2.0)[4] == pytest.approx(
+            2.0 + pi / 2 - pi
+        )
+        # a circle is not swapped
+        assert canonical_ellipse_params(0, 0, 4, 4, 0.1)[5] is False
+        # theta is wrapped into [0, pi): negative angles, pi itself, several turns
+        assert canonical_ellipse_params(0, 0, 5, 3, -0.25)[4] == pytest.approx(pi - 0.25)
+        assert canonical_ellipse_params(0, 0, 5, 3, pi)[4] == 0.0
+        assert canonical_ellipse_params(0, 0, 5, 3, 3 * pi + 0.5)[4] == pytest.approx(0.5)
+        assert canonical_ellipse_params(0, 0, 5, 3, 0.5)[4] == 0.5
+        assert canonical_ellipse_params(0, 0, 5, 3, 0.0)[4] == 0.0
+        # -1e-18 wraps to pi - 1e-18, which rounds to pi: the rounding branch gives 0
+        assert canonical_ellipse_params(0, 0, 5, 3, -1e-18)[4] == 0.0
+
+    def test_conic_known_answers_and_refusals(self):
+        from condyle.geometry.ellipse import conic_to_ellipse_params
+
+        # x^2/25 + y^2/9 - 1 = 0, scaled: a circle-free known answer
+        assert conic_to_ellipse_params([9, 0, 25, 0, 0, -225]) == pytest.approx(
+            (0.0, 0.0, 5.0, 3.0, 0.0)
+        )
+        # the same with the sign flipped (negative outside) and as a column
+        assert conic_to_ellipse_params(np.array([[-9], [0], [-25], [0], [0], [225]])) == (
+            pytest.approx((0.0, 0.0, 5.0, 3.0, 0.0))
+        )
+        # x^2 - 4 xy ... : B^2 - 4AC = 16 - 4 = 12 > 0
+        with pytest.raises(
+            ValueError, match=r"conic is a hyperbola \(B\^2 - 4AC = 12 >= 0\)"
+        ):
+            conic_to_ellipse_params([1, 4, 1, 0, 0, -1])
+        # B^2 = 4AC exactly: a parabola
+        with pytest.raises(
+            ValueError, match=r"conic is a parabola \(B\^2 - 4AC = 0 >= 0\)"
+        ):
+            conic_to_ellipse_params([1, 2, 1, 0, 1, 0])
+        # just inside the ellipses (B^2 - 4AC = -0.04): an ellipse, not a hyperbola
+        assert conic_to_ellipse_params([1, 1.98, 1, 0, 0, -1])[2] > 0
+        with pytest.raises(ValueError, match="an imaginary or point ellipse"):
+            conic_to_ellipse_params([1, 0, 1, 0, 0, 1])
+        with pytest.raises(ValueError, match="an imaginary or point ellipse"):
+            conic_to_ellipse_params([1, 0, 1, 0, 0, 0])
+        with pytest.raises(ValueError, match="conic coefficients contain NaN or inf"):
+            conic_to_ellipse_params([1, 0, np.nan, 0, 0, -1])
+        with pytest.raises(ValueError, match=r"must have 6 entries, got shape \(5,\)"):
+            conic_to_ellipse_params([1, 0, 1, 0, 0])
+
+    def test_one_point_and_integer_points(self):
+        e = Ellipse(xc=0.0, yc=0.0, a=5.0, b=3.0, theta=0.0)
+        assert e.signed_distance([5, 0]) == pytest.approx([0.0])
+        assert e.signed_distance(np.array([[6, 0], [0, 2]])) == pytest.approx([1.0, -1.0])
+        assert e.conic_value([0, 0]) < 0 < e.conic_value([10, 0])
+        with pytest.raises(ValueError, match=r"must have shape \(n, 2\), got \(3,\)"):
+            e.signed_distance([1.0, 2.0, 3.0])
+        with pytest.raises(ValueError, match=r"got \(2, 3\)"):
+            e.signed_distance(np.zeros((2, 3)))
