@@ -55,3 +55,17 @@ def test_position_of_origin_and_quarter_turn():
 @pytest.mark.parametrize("phi", [0.0, 1.0])
 def test_broadcasting_shapes(phi):
     assert rotation_matrix(np.full((3, 5), phi)).shape == (3, 5, 2, 2)
+
+
+def test_scalar_and_array_angles_give_the_same_matrices():
+    from condyle.geometry.planar import rotation_matrix, rotation_matrix_derivative
+
+    for phi in (0.3, np.float64(0.3)):
+        r = rotation_matrix(phi)
+        dr = rotation_matrix_derivative(phi)
+        assert r.shape == dr.shape == (2, 2)
+        assert dr == pytest.approx(
+            np.array([[-np.sin(0.3), -np.cos(0.3)], [np.cos(0.3), -np.sin(0.3)]])
+        )
+    many = rotation_matrix_derivative(np.array([0.3, 1.1]))
+    assert many.shape == (2, 2, 2) and many[0] == pytest.approx(dr)

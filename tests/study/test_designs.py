@@ -171,3 +171,36 @@ def test_salib_designs_say_what_to_install(tmp_path, monkeypatch):
         ImportError, match=r"designs need SALib: pip install 'condyle\[sa\]'"
     ):
         designs._need_salib()
+
+
+def test_sampling_designs_are_the_seeded_samplers_themselves(tmp_path):
+    from scipy.stats import qmc
+
+    for kind, make in (
+        ("lhs", lambda rng: qmc.LatinHypercube(d=2, seed=rng)),
+        ("sobol", lambda rng: qmc.Sobol(d=2, scramble=True, seed=rng)),
+    ):
+        body = OAT.replace('kind = "oat"', f'kind = "{kind}"\nn = 8').replace(
+            '"lateral.a_mm" = { levels = [25.0, 26.0] }',
+            '"lateral.a_mm" = { range = [25.0, 27.0] }',
+        )
+        spec = load_study(write_study(tmp_path, body, kind))
+        lo = np.array([p.low for p in spec.parameters])
+        hi = np.array([p.high for p in spec.parameters])
+        ref = qmc.scale(make(np.random.default_rng(spec.seed)).random(8), lo, hi)
+        assert make_design(spec).values == pytest.approx(ref, abs=0, rel=1e-15)
+
+
+def test_morris_design_is_salibs_seeded_sample(tmp_path):
+    pytest.importorskip("SALib")
+    from SALib.sample import morris
+
+    from condyle.study.designs import salib_problem
+
+    body = OAT.replace('kind = "oat"', 'kind = "morris"\nn = 3\nlevels = 6').replace(
+        '"lateral.a_mm" = { levels = [25.0, 26.0] }',
+        '"lateral.a_mm" = { range = [25.0, 27.0] }',
+    )
+    spec = load_study(write_study(tmp_path, body))
+    ref = morris.sample(salib_problem(spec), 3, num_levels=6, seed=3)
+    assert make_design(spec).values == pytest.approx(ref, abs=0, rel=1e-15)
