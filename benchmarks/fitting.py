@@ -44,6 +44,7 @@ import warnings
 
 import numpy as np
 from _arcs import NOISES_MM, SPANS_DEG, make_grid, table
+from _arcs import shape_error as profile_error
 from scipy.optimize import least_squares
 
 from condyle.fitting import fit_ellipse, fit_ellipses
@@ -84,15 +85,6 @@ def make_cases(n_sets: int, outliers: bool, seed: int):
             }
         )
     return cases
-
-
-def profile_error(case, params) -> float:
-    if params is None or not np.all(np.isfinite(params)) or min(params[2:4]) <= 0:
-        return np.inf
-    e = case["truth"]
-    ref = e.points(np.linspace(case["t0"], case["t0"] + case["span"], 400))
-    fit = Ellipse.from_params(params)
-    return float(np.sqrt(np.mean(fit.signed_distance(ref) ** 2)))
 
 
 def _np_foot(a, b, u, v, n_iter=30):

@@ -396,18 +396,12 @@ def _circle(points: FloatArray, o: dict, i: int) -> None:
     d = q - np.array([cx, cy])
     dist = np.hypot(d[:, 0], d[:, 1])
     res = (dist - r) * sc
-    jac = np.c_[-d / dist[:, None], -np.ones(len(q))] * np.array([1.0, 1.0, 1.0])
+    jac = np.c_[-d / dist[:, None], -np.ones(len(q))]
     s2 = float(res @ res) / max(len(q) - 3, 1)
-    cov3 = s2 * np.linalg.pinv(jac.T @ jac)
-    cov = np.full((5, 5), 0.0)
-    idx = [0, 1, 2]
-    for m, k in enumerate(idx):
-        for n, l in enumerate(idx):
-            cov[k, l] = cov3[m, n]
-    cov[3, :3] = cov[2, :3]  # b = a = r
-    cov[:3, 3] = cov[:3, 2]
-    cov[3, 3] = cov[2, 2]
-    cov[4, 4] = np.inf  # the orientation of a circle is undetermined
+    # (xc, yc, a, b) = M (cx, cy, r): a = b = r; the orientation of a circle is free
+    m = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0, 0, 1.0], [0, 0, 0]])
+    cov = m @ (s2 * np.linalg.pinv(jac.T @ jac)) @ m.T
+    cov[4, 4] = np.inf
     o["params"][i] = (c0[0] + sc * cx, c0[1] + sc * cy, sc * r, sc * r, 0.0)
     o["cov"][i] = cov
     o["status"][i] = _k.CIRCLE
