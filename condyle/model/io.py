@@ -12,12 +12,16 @@ import numpy as np
 from condyle.config import ConfigError, check_keys
 from condyle.model.model import (
     HORN_NAMES,
+    Cartilage,
     Condyle,
     ContactPoint,
     JointLoad,
     KneeModel,
     Ligament,
+    LigamentGroup,
+    Meniscus,
     MLRestraint,
+    Plateau,
 )
 
 __all__ = [
@@ -59,10 +63,23 @@ def model_to_dict(m: KneeModel) -> dict:
                 else getattr(lg, f.name)
             )
             for f in fields(Ligament)
+            if getattr(lg, f.name) is not None
         }
         for lg in m.ligaments
     ]
+    if m.contact != "paper":
+        d["contact"] = m.contact
+        d["plateaus"] = {k: _plain(v) for k, v in m.plateaus.items()}
+        d["cartilage"] = _plain(m.cartilage)
+        if m.menisci:
+            d["menisci"] = {k: _plain(v) for k, v in m.menisci.items()}
+        if m.ligament_groups:
+            d["ligament_groups"] = {k: _plain(v) for k, v in m.ligament_groups.items()}
     return d
+
+
+def _plain(obj) -> dict:
+    return {f.name: getattr(obj, f.name) for f in fields(obj)}
 
 
 def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
@@ -79,8 +96,17 @@ def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
         "ml_restraint",
         "load",
         "ligaments",
+        "contact",
+        "plateaus",
+        "cartilage",
+        "menisci",
+        "ligament_groups",
     }
-    check_keys(d, known, source, required=("side", "medial", "lateral", "horns"))
+    contact = d.get("contact", "paper")
+    required = ("side", "medial", "lateral")
+    if contact != "ligament":
+        required += ("horns",)
+    check_keys(d, known, source, required=required)
 
     def build(cls, key, val):
         if not isinstance(val, dict):
@@ -91,9 +117,15 @@ def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"{source}: [{key}]: {exc}") from None
 
-    horns_in = d["horns"]
+    horns_in = d.get("horns", {})
     if not isinstance(horns_in, dict):
         raise ConfigError(f"{source}: [horns] must be a table of the four horns")
+
+    def tables(key, cls):
+        val = d.get(key, {})
+        if not isinstance(val, dict):
+            raise ConfigError(f"{source}: [{key}] must be a table of tables")
+        return {k: build(cls, f"{key}.{k}", v) for k, v in val.items()}
     try:
         return KneeModel(
             name=str(d.get("name", "knee")),
@@ -108,6 +140,11 @@ def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
                 for i, v in enumerate(d.get("ligaments", []))
             ),
             reference_translation_mm=tuple(d.get("reference_translation_mm", (0, 0, 0))),
+            contact=contact,
+            plateaus=tables("plateaus", Plateau),
+            cartilage=build(Cartilage, "cartilage", d.get("cartilage", {})),
+            menisci=tables("menisci", Meniscus),
+            ligament_groups=tables("ligament_groups", LigamentGroup),
         )
     except ValueError as exc:
         msg = str(exc)

@@ -58,7 +58,13 @@ import numpy as np
 from condyle._typing import FloatArray
 
 __all__ = [
+    "COMPARTMENTS",
+    "CONTACT_MODES",
     "HORN_NAMES",
+    "Cartilage",
+    "LigamentGroup",
+    "Meniscus",
+    "Plateau",
     "Condyle",
     "ContactPoint",
     "JointLoad",
@@ -68,6 +74,8 @@ __all__ = [
     "parameter_names",
 ]
 
+CONTACT_MODES = ("paper", "ligament")
+COMPARTMENTS = ("medial", "lateral")
 HORN_NAMES = (
     "medial_anterior",
     "medial_posterior",
@@ -190,6 +198,9 @@ class Ligament:
     reference_strain: float = 0.03
     linear_strain: float = 0.03
     isometric: bool = False
+    slack_length_mm: float | None = None
+    via_mm: tuple[float, float, float] | None = None
+    via_body: str = "tibia"
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -206,6 +217,130 @@ class Ligament:
             )
         _finite(self, "linear_strain", positive=True)
         object.__setattr__(self, "isometric", bool(self.isometric))
+        if self.slack_length_mm is not None:
+            try:
+                _finite(self, "slack_length_mm", positive=True)
+            except ValueError as exc:
+                raise ValueError(f"ligament {self.name}: {exc}") from None
+        if self.via_mm is not None:
+            _vec3(self, "via_mm")
+        if self.via_body not in ("tibia", "femur"):
+            raise ValueError(
+                f"ligament {self.name}: via_body must be 'tibia' or 'femur', got "
+                f"{self.via_body!r}"
+            )
+
+    @property
+    def group(self) -> str:
+        """The bundle's group: its name without trailing digits (``ACLam3`` -> ``ACLam``)."""
+        return self.name.rstrip("0123456789") or self.name
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Plateau:
+    """A tibial plateau (one compartment's articular surface) as a quadratic height field
+    in the tibial frame, about the centre ``(x0_mm, z0_mm)`` of the region it was fitted
+    on: ``y = y0 + sx dx + sz dz + (kxx dx^2 + 2 kxz dx dz + kzz dz^2) / 2`` with
+    ``dx = x - x0``, ``dz = z - z0``. The curvatures are second derivatives (1/mm):
+    positive is concave (a cup), negative convex; ``1 / |curvature|`` is the radius of the
+    section at zero slope. ``half_length_mm`` / ``half_width_mm``: the fitted region's
+    half extents (AP, ML); ``rms_mm`` the fit residual (information only).
+    """
+
+    x0_mm: float
+    z0_mm: float
+    y0_mm: float
+    slope_sagittal: float = 0.0
+    slope_frontal: float = 0.0
+    curvature_sagittal_per_mm: float = 0.0
+    curvature_frontal_per_mm: float = 0.0
+    curvature_twist_per_mm: float = 0.0
+    half_length_mm: float = 20.0
+    half_width_mm: float = 15.0
+    rms_mm: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _finite(self, f.name)
+        for n in ("half_length_mm", "half_width_mm"):
+            _finite(self, n, positive=True)
+        _finite(self, "rms_mm", nonneg=True)
+
+    def height(self, x_mm, z_mm):
+        """Surface height ``y`` (mm) at tibial ``(x, z)``."""
+        dx = np.asarray(x_mm, float) - self.x0_mm
+        dz = np.asarray(z_mm, float) - self.z0_mm
+        return (
+            self.y0_mm
+            + self.slope_sagittal * dx
+            + self.slope_frontal * dz
+            + 0.5 * self.curvature_sagittal_per_mm * dx * dx
+            + self.curvature_twist_per_mm * dx * dz
+            + 0.5 * self.curvature_frontal_per_mm * dz * dz
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Cartilage:
+    """Elastic-foundation contact law of the ligament knee (both cartilage layers).
+
+    Foundation modulus ``K = (1 - nu) E / ((1 + nu)(1 - 2 nu) h)`` (N/mm^3) with ``h``
+    the combined thickness of the two layers (same modulus, in series); for two bodies
+    of relative principal radii ``R1, R2`` pressed by a depth ``d`` the foundation gives
+    ``F = pi K sqrt(R1 R2) d^2`` (integrating ``K (d - r^2 / 2R)`` over the overlap).
+    Defaults: the Lenhart 2015 model's E = 5 MPa, nu = 0.45, and 3 mm tibial + 2 mm
+    femoral cartilage (``shared/reference/lenhart2015_ligaments.csv`` header).
+    """
+
+    modulus_mpa: float = 5.0
+    poisson: float = 0.45
+    thickness_mm: float = 5.0
+
+    def __post_init__(self) -> None:
+        _finite(self, "modulus_mpa", positive=True)
+        _finite(self, "thickness_mm", positive=True)
+        _finite(self, "poisson", nonneg=True)
+        if not self.poisson < 0.5:
+            raise ValueError(f"Cartilage.poisson must be < 0.5, got {self.poisson}")
+
+    @property
+    def foundation_modulus_n_per_mm3(self) -> float:
+        """``K`` of the elastic foundation, N/mm^3."""
+        nu, e = self.poisson, self.modulus_mpa
+        return (1 - nu) * e / ((1 + nu) * (1 - 2 * nu) * self.thickness_mm)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Meniscus:
+    """The meniscus of one compartment in the ligament knee: a linear spring in the
+    tibial transverse plane between the condyle's centre (femoral, ``(xc, yc, z)``) and
+    the meniscus centre ``(x_mm, z_mm)`` (tibial frame; by default the middle of the
+    compartment's two horns). It resists femoral translation over the plateau; it
+    carries no compressive load (the articular contact does). ``stiffness_n_per_mm = 0``
+    is no meniscus."""
+
+    x_mm: float
+    z_mm: float
+    stiffness_n_per_mm: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite(self, "x_mm")
+        _finite(self, "z_mm")
+        _finite(self, "stiffness_n_per_mm", nonneg=True)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LigamentGroup:
+    """Scale factors applied to every bundle of a ligament group (``ACLam``, ``MCLs``...):
+    its slack lengths and its stiffnesses. The names studies vary at group level:
+    ``ligament_groups.ACLam.slack_scale``."""
+
+    slack_scale: float = 1.0
+    stiffness_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        _finite(self, "slack_scale", positive=True)
+        _finite(self, "stiffness_scale", positive=True)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -258,19 +393,30 @@ class KneeModel:
     load: JointLoad = field(default_factory=JointLoad)
     reference_translation_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
     name: str = "knee"
+    contact: str = "paper"
+    plateaus: dict[str, Plateau] = field(default_factory=dict)
+    cartilage: Cartilage = field(default_factory=Cartilage)
+    menisci: dict[str, Meniscus] = field(default_factory=dict)
+    ligament_groups: dict[str, LigamentGroup] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.side not in ("right", "left"):
             raise ValueError(
                 f"KneeModel.side must be 'right' or 'left', got {self.side!r}"
             )
+        if self.contact not in CONTACT_MODES:
+            raise ValueError(
+                f"KneeModel.contact must be one of {list(CONTACT_MODES)}, got "
+                f"{self.contact!r}"
+            )
+        self._check_mode()
         for n in ("medial", "lateral"):
             if not isinstance(getattr(self, n), Condyle):
                 raise ValueError(f"KneeModel.{n} must be a Condyle")
         horns = dict(self.horns)
         missing = [h for h in HORN_NAMES if h not in horns]
         extra = [h for h in horns if h not in HORN_NAMES]
-        if missing or extra:
+        if (missing or extra) and not (self.contact == "ligament" and not horns):
             raise ValueError(
                 f"KneeModel.horns needs exactly {list(HORN_NAMES)}; "
                 f"missing {missing}, unknown {extra}"
@@ -278,7 +424,9 @@ class KneeModel:
         for h, p in horns.items():
             if not isinstance(p, ContactPoint):
                 raise ValueError(f"KneeModel.horns[{h!r}] must be a ContactPoint")
-        object.__setattr__(self, "horns", {h: horns[h] for h in HORN_NAMES})
+        object.__setattr__(
+            self, "horns", {h: horns[h] for h in HORN_NAMES if h in horns}
+        )
         ligs = tuple(self.ligaments)
         for lg in ligs:
             if not isinstance(lg, Ligament):
@@ -288,6 +436,25 @@ class KneeModel:
             raise ValueError(f"KneeModel.ligaments: duplicate names {names}")
         object.__setattr__(self, "ligaments", ligs)
         _vec3(self, "reference_translation_mm")
+        t0 = np.asarray(self.reference_translation_mm)
+        for lg in ligs:
+            if np.linalg.norm(np.asarray(lg.femur_mm) - np.asarray(lg.tibia_mm) - t0) < 1e-6:
+                raise ValueError(
+                    f"ligament {lg.name}: the femoral and tibial insertions coincide in "
+                    f"the reference pose ({list(lg.femur_mm)}); a bundle needs two "
+                    "distinct ends"
+                )
+        groups = {lg.group for lg in ligs}
+        for g, v in self.ligament_groups.items():
+            if g not in groups:
+                from condyle.config import suggest
+
+                raise ValueError(
+                    f"ligament_groups.{g}: no ligament of that group"
+                    f"{suggest(g, sorted(groups))}"
+                )
+            if not isinstance(v, LigamentGroup):
+                raise ValueError(f"ligament_groups.{g} must be a LigamentGroup")
         # a condyle must sit on its own side: medial at -z for a right knee
         sm = -1.0 if self.side == "right" else 1.0
         if not (sm * self.medial.z_mm > 0 and -sm * self.lateral.z_mm > 0):
@@ -303,6 +470,45 @@ class KneeModel:
                     f"KneeModel.horns[{h!r}].z_mm = {p.z_mm} is on the wrong "
                     f"side for a {self.side} knee"
                 )
+
+    def _check_mode(self) -> None:
+        """The tables each contact mode needs, and none of the other mode's."""
+        if self.contact == "paper":
+            for n in ("plateaus", "menisci"):
+                if getattr(self, n):
+                    raise ValueError(
+                        f"KneeModel: [{n}] belongs to contact = 'ligament' but this "
+                        "model has contact = 'paper' (the four horn points are its "
+                        f"contacts); remove [{n}] or set contact = 'ligament'"
+                    )
+            return
+        plats = dict(self.plateaus)
+        miss = [k for k in COMPARTMENTS if k not in plats]
+        extra = [k for k in plats if k not in COMPARTMENTS]
+        if miss or extra:
+            raise ValueError(
+                "KneeModel: contact = 'ligament' needs [plateaus.medial] and "
+                f"[plateaus.lateral]; missing {miss}, unknown {extra}"
+            )
+        for k, v in plats.items():
+            if not isinstance(v, Plateau):
+                raise ValueError(f"KneeModel.plateaus[{k!r}] must be a Plateau")
+        object.__setattr__(self, "plateaus", {k: plats[k] for k in COMPARTMENTS})
+        men = dict(self.menisci)
+        extra = [k for k in men if k not in COMPARTMENTS]
+        if extra:
+            raise ValueError(f"KneeModel.menisci: unknown compartments {extra}")
+        for k, v in men.items():
+            if not isinstance(v, Meniscus):
+                raise ValueError(f"KneeModel.menisci[{k!r}] must be a Meniscus")
+        if not isinstance(self.cartilage, Cartilage):
+            raise ValueError("KneeModel.cartilage must be a Cartilage")
+        iso = [lg.name for lg in self.ligaments if lg.isometric]
+        if iso:
+            raise ValueError(
+                f"KneeModel: isometric fibres {iso} are a paper-mode constraint; the "
+                "ligament knee takes elastic bundles only"
+            )
 
     # ---- flat dotted parameters ------------------------------------------------
     def to_flat_dict(self) -> dict[str, object]:
@@ -327,9 +533,24 @@ class KneeModel:
                 if f.name == "name":
                     continue
                 v = getattr(lg, f.name)
+                if v is None:
+                    continue
                 d[f"ligaments.{lg.name}.{f.name}"] = (
                     list(v) if isinstance(v, tuple) else v
                 )
+        if self.contact != "paper":
+            d["contact"] = self.contact
+            for k, pl in self.plateaus.items():
+                for f in fields(Plateau):
+                    d[f"plateaus.{k}.{f.name}"] = getattr(pl, f.name)
+            for f in fields(Cartilage):
+                d[f"cartilage.{f.name}"] = getattr(self.cartilage, f.name)
+            for k, mn in self.menisci.items():
+                for f in fields(Meniscus):
+                    d[f"menisci.{k}.{f.name}"] = getattr(mn, f.name)
+            for g, lgp in self.ligament_groups.items():
+                for f in fields(LigamentGroup):
+                    d[f"ligament_groups.{g}.{f.name}"] = getattr(lgp, f.name)
         return d
 
     @classmethod
@@ -341,14 +562,22 @@ class KneeModel:
         except KeyError:
             raise ValueError("flat model parameters need 'side'") from None
         name = d.pop("name", "knee")
+        contact = d.pop("contact", "paper")
+        nested: dict[str, dict[str, dict[str, object]]] = {
+            "plateaus": {},
+            "menisci": {},
+            "ligament_groups": {},
+        }
         groups: dict[str, dict[str, object]] = {}
         ligs: dict[str, dict[str, object]] = {}
         horns: dict[str, dict[str, object]] = {}
         top: dict[str, object] = {}
         for key, val in d.items():
             parts = key.split(".")
-            if (
-                parts[0] in ("medial", "lateral", "ml_restraint", "load")
+            if parts[0] in nested and len(parts) == 3:
+                nested[parts[0]].setdefault(parts[1], {})[parts[2]] = val
+            elif (
+                parts[0] in ("medial", "lateral", "ml_restraint", "load", "cartilage")
                 and len(parts) == 2
             ):
                 groups.setdefault(parts[0], {})[parts[1]] = val
@@ -370,6 +599,13 @@ class KneeModel:
                 "ml_restraint": MLRestraint(**groups.get("ml_restraint", {})),
                 "load": JointLoad(**groups.get("load", {})),
                 "ligaments": tuple(Ligament(name=n, **v) for n, v in ligs.items()),
+                "contact": contact,
+                "cartilage": Cartilage(**groups.get("cartilage", {})),
+                "plateaus": {k: Plateau(**v) for k, v in nested["plateaus"].items()},
+                "menisci": {k: Meniscus(**v) for k, v in nested["menisci"].items()},
+                "ligament_groups": {
+                    k: LigamentGroup(**v) for k, v in nested["ligament_groups"].items()
+                },
             }
         except TypeError as exc:
             raise ValueError(f"bad model parameter: {exc}") from None
@@ -382,6 +618,7 @@ class KneeModel:
         groups: dict[str, dict[str, object]] = {}
         horns: dict[str, dict[str, object]] = {}
         ligs: dict[str, dict[str, object]] = {}
+        nested: dict[str, dict[str, dict[str, object]]] = {}
         top: dict[str, object] = {}
         lig_names = {lg.name for lg in self.ligaments}
         for key, val in dotted.items():
@@ -395,6 +632,15 @@ class KneeModel:
             elif len(parts) == 3 and parts[0] == "ligaments":
                 ok = parts[1] in lig_names and parts[2] in _LIG_FIELDS
                 ligs.setdefault(parts[1], {})[parts[2]] = val
+            elif len(parts) == 3 and parts[0] in _NESTED:
+                cls, attr = _NESTED[parts[0]]
+                known = (
+                    {lg.group for lg in self.ligaments}
+                    if parts[0] == "ligament_groups"
+                    else getattr(self, attr)
+                )
+                ok = parts[1] in known and parts[2] in _FIELDS[cls]
+                nested.setdefault(parts[0], {}).setdefault(parts[1], {})[parts[2]] = val
             else:
                 ok = key in ("reference_translation_mm", "name", "side")
                 top[key] = val
@@ -411,6 +657,12 @@ class KneeModel:
                 h: replace(p, **horns[h]) if h in horns else p
                 for h, p in self.horns.items()
             }
+        for g, ch in nested.items():
+            cls, attr = _NESTED[g]
+            cur = dict(getattr(self, attr))
+            for k, v in ch.items():
+                cur[k] = replace(cur[k], **v) if k in cur else cls(**v)
+            kw[attr] = cur
         if ligs:
             kw["ligaments"] = tuple(
                 replace(lg, **ligs[lg.name]) if lg.name in ligs else lg
@@ -430,13 +682,25 @@ _GROUP_FIELDS = {
         ("lateral", Condyle),
         ("ml_restraint", MLRestraint),
         ("load", JointLoad),
+        ("cartilage", Cartilage),
     )
+}
+_NESTED = {
+    "plateaus": (Plateau, "plateaus"),
+    "menisci": (Meniscus, "menisci"),
+    "ligament_groups": (LigamentGroup, "ligament_groups"),
+}
+_FIELDS = {
+    cls: frozenset(f.name for f in fields(cls))
+    for cls in (Plateau, Meniscus, LigamentGroup)
 }
 _HORN_FIELDS = frozenset(f.name for f in fields(ContactPoint))
 _LIG_FIELDS = frozenset(f.name for f in fields(Ligament)) - {"name"}
 
 
-def parameter_names(horns=HORN_NAMES, ligaments: tuple[str, ...] = ()) -> tuple[str, ...]:
+def parameter_names(
+    horns=HORN_NAMES, ligaments: tuple[str, ...] = (), contact: str = "paper"
+) -> tuple[str, ...]:
     """The dotted names of the numeric (scalar) parameters of a model with these horns
     and ligaments: ``lateral.a_mm``, ``horns.medial_anterior.stiffness_x_n_per_mm``,
     ``ml_restraint.stiffness_n_per_mm``, ``ligaments.<name>.stiffness_n`` ...
@@ -452,4 +716,13 @@ def parameter_names(horns=HORN_NAMES, ligaments: tuple[str, ...] = ()) -> tuple[
     out += [f"ml_restraint.{n}" for n in scalars(MLRestraint)]
     out += [f"load.{n}" for n in scalars(JointLoad)]
     out += [f"ligaments.{lg}.{n}" for lg in ligaments for n in scalars(Ligament)]
+    out += [f"ligaments.{lg}.slack_length_mm" for lg in ligaments]
+    if contact == "ligament":
+        out += [f"plateaus.{k}.{n}" for k in COMPARTMENTS for n in scalars(Plateau)]
+        out += [f"cartilage.{n}" for n in scalars(Cartilage)]
+        out += [f"menisci.{k}.{n}" for k in COMPARTMENTS for n in scalars(Meniscus)]
+        groups = sorted({lg.rstrip("0123456789") or lg for lg in ligaments})
+        out += [
+            f"ligament_groups.{g}.{n}" for g in groups for n in scalars(LigamentGroup)
+        ]
     return tuple(out)

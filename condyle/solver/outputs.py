@@ -33,6 +33,7 @@ from condyle.model.model import HORN_NAMES
 __all__ = [
     "CONVERGED_CODES",
     "FLOAT_COLUMNS",
+    "SLIDING_FLOAT_COLUMNS",
     "STATUS",
     "ST_ACTIVE_SET",
     "ST_AFTER_FOLD",
@@ -45,6 +46,8 @@ __all__ = [
     "frame_columns",
     "gs_translations",
     "is_converged",
+    "ligament_group_names",
+    "sliding_columns",
     "status_names",
 ]
 
@@ -218,6 +221,108 @@ def frame_columns(
         act = np.asarray(active, bool).reshape(-1, 4) & conv[:, None]
         for k, h in enumerate(HORN_NAMES):
             cols[f"active_{h}"] = act[:, k]
+    km = np.array(kmin, float).reshape(-1)
+    km[~conv] = np.nan
+    cols["converged"] = conv
+    cols["stable"] = np.asarray(stable, bool).reshape(-1) & conv
+    cols["stiffness_min_n_per_mm"] = km
+    cols["status"] = status_names(status)
+    cols["n_iter"] = np.asarray(n_iter).reshape(-1).astype(np.int64)
+    cols["residual_norm"] = np.asarray(residual, float).reshape(-1)
+    return cols
+
+
+# The float output columns of the ligament knee (contact = "ligament"), before the
+# per-group ligament forces (``ligament_<group>_n``), which depend on the model.
+SLIDING_FLOAT_COLUMNS: tuple[str, ...] = (
+    "adduction_deg",
+    "internal_rotation_deg",
+    "tx_mm",
+    "ty_mm",
+    "tz_mm",
+    "lateral_shift_mm",
+    "anterior_drawer_mm",
+    "compression_mm",
+    *(f"contact_{c}_{ax}_mm" for c in ("medial", "lateral") for ax in "xyz"),
+    *(f"force_{c}_n" for c in ("medial", "lateral")),
+    *(f"depth_{c}_mm" for c in ("medial", "lateral")),
+    *(f"meniscus_force_{c}_n" for c in ("medial", "lateral")),
+    "stiffness_min_n_per_mm",
+    "residual_norm",
+)
+
+
+def ligament_group_names(names) -> tuple[str, ...]:
+    """The bundle groups in order of first appearance (``ACLam3`` -> ``ACLam``)."""
+    out: list[str] = []
+    for n in names:
+        g = n.rstrip("0123456789") or n
+        if g not in out:
+            out.append(g)
+    return tuple(out)
+
+
+def sliding_columns(
+    *,
+    flexion_deg: FloatArray,
+    q: FloatArray,
+    side_sign: FloatArray,
+    status: np.ndarray,
+    stable: np.ndarray,
+    contact_points_mm: FloatArray,
+    forces_n: FloatArray,
+    depth_mm: FloatArray,
+    meniscus_n: FloatArray,
+    ligament_n: FloatArray,
+    ligament_names,
+    kmin: FloatArray,
+    n_iter: np.ndarray,
+    residual: FloatArray,
+) -> dict[str, np.ndarray]:
+    """The output columns of ``n`` frames of the ligament knee (compiled solver's raw
+    arrays, right-knee convention; see :func:`frame_columns`). Ligament forces are
+    summed per group (``ligament_ACLam_n``)."""
+    status = np.asarray(status).reshape(-1)
+    conv = is_converged(status)
+    q = np.array(q, float).reshape(-1, 5)
+    q[~conv] = np.nan
+    zs = np.asarray(side_sign, float).reshape(-1)
+    flex = np.asarray(flexion_deg, float).reshape(-1)
+    t = q[:, 2:5]
+    shift, drawer, comp = gs_translations(t, np.radians(flex), q[:, 0])
+    cols: dict[str, np.ndarray] = {
+        "adduction_deg": np.degrees(q[:, 0]),
+        "internal_rotation_deg": np.degrees(q[:, 1]),
+        "tx_mm": t[:, 0],
+        "ty_mm": t[:, 1],
+        "tz_mm": t[:, 2] * zs,
+        "lateral_shift_mm": shift,
+        "anterior_drawer_mm": drawer,
+        "compression_mm": comp,
+    }
+    x = np.array(contact_points_mm, float).reshape(-1, 2, 3)
+    x[~conv] = np.nan
+    x[:, :, 2] *= zs[:, None]
+    comps = ("medial", "lateral")
+    for k, c in enumerate(comps):
+        for i, ax in enumerate("xyz"):
+            cols[f"contact_{c}_{ax}_mm"] = x[:, k, i]
+    for name, arr in (("force", forces_n), ("depth", depth_mm)):
+        a = np.array(arr, float).reshape(-1, 2)
+        a[~conv] = np.nan
+        unit = "n" if name == "force" else "mm"
+        for k, c in enumerate(comps):
+            cols[f"{name}_{c}_{unit}"] = a[:, k]
+    mn = np.array(meniscus_n, float).reshape(-1, 2)
+    mn[~conv] = np.nan
+    for k, c in enumerate(comps):
+        cols[f"meniscus_force_{c}_n"] = mn[:, k]
+    lig = np.array(ligament_n, float).reshape(len(status), -1)
+    lig[~conv] = np.nan
+    names = list(ligament_names)
+    for grp in ligament_group_names(names):
+        idx = [i for i, n in enumerate(names) if (n.rstrip("0123456789") or n) == grp]
+        cols[f"ligament_{grp}_n"] = lig[:, idx].sum(axis=1)
     km = np.array(kmin, float).reshape(-1)
     km[~conv] = np.nan
     cols["converged"] = conv

@@ -21,7 +21,13 @@ from condyle._typing import ArrayLike, FloatArray
 from condyle.geometry.frames import jcs_from_rotation, jcs_rotation
 from condyle.model.model import HORN_NAMES, KneeModel
 from condyle.solver import _kernels as K
-from condyle.solver.outputs import STATUS, frame_columns, gs_translations, is_converged
+from condyle.solver.outputs import (
+    STATUS,
+    frame_columns,
+    gs_translations,
+    is_converged,
+    sliding_columns,
+)
 
 __all__ = [
     "STATUS",
@@ -189,6 +195,11 @@ class Kinematics:
     n_iter: np.ndarray
     residual_norm: FloatArray
     _raw: dict = field(repr=False)
+    contact: str = "paper"
+    ligament_names: tuple[str, ...] = ()
+    ligament_forces_n: FloatArray | None = None
+    contact_depth_mm: FloatArray | None = None
+    meniscus_forces_n: FloatArray | None = None
 
     @property
     def messages(self) -> list[str]:
@@ -200,6 +211,26 @@ class Kinematics:
         import pandas as pd
 
         r = self._raw
+        if self.contact == "ligament":
+            cols = sliding_columns(
+                flexion_deg=self.flexion_deg,
+                q=r["q"],
+                side_sign=np.full(
+                    len(self.flexion_deg), -1.0 if self.side == "left" else 1.0
+                ),
+                status=self.status,
+                stable=r["stable"],
+                contact_points_mm=r["x"],
+                forces_n=r["lam"],
+                depth_mm=r["depth"],
+                meniscus_n=r["meniscus"],
+                ligament_n=r["ligament"],
+                ligament_names=self.ligament_names,
+                kmin=r["kmin"],
+                n_iter=self.n_iter,
+                residual=self.residual_norm,
+            )
+            return pd.DataFrame({"flexion_deg": self.flexion_deg, **cols})
         cols = frame_columns(
             flexion_deg=self.flexion_deg,
             q=r["q"],
@@ -217,6 +248,56 @@ class Kinematics:
             active=r["active"],
         )
         return pd.DataFrame({"flexion_deg": self.flexion_deg, **cols})
+
+
+def _sliding_kinematics(model, flexion_deg: FloatArray, o: dict, m: int) -> Kinematics:
+    left = model.side == "left"
+    mz = np.array([1.0, 1.0, -1.0]) if left else np.ones(3)
+    q = o["q"][m]
+    status = o["status"][m]
+    conv = is_converged(status)
+    bad = ~conv
+    shift, drawer, comp = gs_translations(q[:, 2:5], np.radians(flexion_deg), q[:, 0])
+    n_lig = len(model.ligaments)
+
+    def mask(a):
+        a = np.array(a, float)
+        a[bad] = np.nan
+        return a
+
+    return Kinematics(
+        side=model.side,
+        flexion_deg=flexion_deg,
+        adduction_deg=mask(np.degrees(q[:, 0])),
+        internal_rotation_deg=mask(np.degrees(q[:, 1])),
+        translation_mm=mask(q[:, 2:5] * mz),
+        lateral_shift_mm=mask(shift),
+        anterior_drawer_mm=mask(drawer),
+        compression_mm=mask(comp),
+        contact_points_mm=mask(o["x"][m] * mz),
+        contact_forces_n=mask(o["lam"][m]),
+        meniscus_displacement_mm=np.full((len(flexion_deg), 0, 3), np.nan),
+        gaps_mm=mask(-o["depth"][m]),
+        active=(o["lam"][m] > 0) & conv[:, None],
+        isometric_tension_n=np.zeros((len(flexion_deg), 0)),
+        status=status.copy(),
+        converged=conv,
+        stable=o["stable"][m] & conv,
+        stiffness_min_n_per_mm=mask(o["kmin"][m]),
+        n_iter=o["iter"][m].copy(),
+        residual_norm=o["res"][m].copy(),
+        _raw={
+            k: o[k][m]
+            for k in (
+                "q", "lam", "x", "stable", "kmin", "depth", "meniscus", "ligament"
+            )
+        },
+        contact="ligament",
+        ligament_names=tuple(lg.name for lg in model.ligaments),
+        ligament_forces_n=mask(o["ligament"][m][:, :n_lig]),
+        contact_depth_mm=mask(o["depth"][m]),
+        meniscus_forces_n=mask(o["meniscus"][m]),
+    )
 
 
 def _kinematics(
@@ -309,6 +390,7 @@ class KinematicsBatch(Sequence[Kinematics]):
     :class:`Kinematics` by indexing."""
 
     def __init__(self, models, flexion_deg, raw, n_iso):
+        self.contact = raw.get("contact", "paper")
         self.models = list(models)
         self.flexion_deg = flexion_deg
         self.raw = raw
@@ -323,6 +405,8 @@ class KinematicsBatch(Sequence[Kinematics]):
         i = int(i)
         if i < 0:
             i += len(self)
+        if self.contact == "ligament":
+            return _sliding_kinematics(self.models[i], self.flexion_deg, self.raw, i)
         return _kinematics(
             self.models[i].side, self.flexion_deg, self.raw, i, self.n_iso[i]
         )
@@ -351,6 +435,25 @@ def solve_batch(
     alphas = _flexion_rad(flexion_deg)
     if not (0 < min_step_deg <= max_step_deg):
         raise ValueError("need 0 < min_step_deg <= max_step_deg")
+    modes = {m.contact for m in models}
+    if len(modes) > 1:
+        raise ValueError(
+            "solve_batch: the models mix contact modes "
+            f"{sorted(modes)}; solve each mode in its own batch"
+        )
+    opts = _Options(max_step_deg, min_step_deg)
+    flex_deg = np.atleast_1d(np.asarray(flexion_deg, dtype=float)).copy()
+    if modes == {"ligament"}:
+        from condyle.solver.sliding import pack_sliding, run_sliding
+
+        packed = [pack_sliding(m) for m in models]
+        width = max(len(p) for p in packed)
+        params = np.zeros((len(models), width))
+        for i, p in enumerate(packed):
+            params[i, : len(p)] = p
+        n_lig = max(len(m.ligaments) for m in models)
+        raw = run_sliding(params, alphas, n_lig, opts)
+        return KinematicsBatch(models, flex_deg, raw, [0] * len(models))
     packed = [pack_model(m) for m in models]
     width = max(len(p) for p in packed)
     params = np.zeros((len(models), width))

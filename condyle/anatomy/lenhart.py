@@ -1,0 +1,217 @@
+"""The ligament knee built on the OpenSim JAM Lenhart 2015 right knee.
+
+Inputs (``meshes/``, Apache-2.0, see ``meshes/PROVENANCE.md``): the femoral subchondral
+surface, the tibial cartilage, and the 76 ligament bundles of
+``studies/data/lenhart2015_ligaments.csv`` (copied value for value from the model, with
+its provenance header). The femur and tibia body frames of that model coincide at zero
+knee angles and are already ISB-like (x anterior, y proximal, z right), so they are
+used as condyle's femoral and tibial frames as given: no frame is detected.
+
+Interpretations (each one a modelling choice, written down here):
+
+* **Condyles.** The full femur is not available, so each condyle's mid-sagittal ellipse
+  is fitted to the profile of the femoral *subchondral* surface in the sagittal plane
+  through that condyle's distal-most region (the mean z of the vertices within 3 mm of
+  its lowest point), with the mediolateral semi-axis from the frontal curvature
+  (:mod:`condyle.anatomy.extract`). The articular surface is the bone plus the femoral
+  cartilage: the semi-axes grow by ``femoral_cartilage_mm`` (2 mm; the model places the
+  tibial cartilage 1.7-1.9 mm below the femoral subchondral bone at zero pose). An offset
+  ellipse is not exactly an ellipse; at radii of 20-40 mm the difference is below 0.1 mm.
+* **Plateaus.** Quadratic height fields to the tibial cartilage
+  (:mod:`condyle.anatomy.plateau`).
+* **Ligaments.** The 55 tibiofemoral bundles (MCLd, MCLs, MCLp, ACLam, ACLpl, PCLal,
+  PCLpm, LCL, PFL, pCAP). The patellar tendon and the patellofemoral ligaments act on the
+  patella, which is not modelled; the ITB spans the hip. Slack lengths and stiffnesses
+  as given; transition strain 0.06 (the class default). Straight lines, except that a
+  bundle with a wrap object (MCLd and MCLs: the tibial ellipsoid ``Med_Lig_r``; MCLp:
+  ``Med_LigP_r``; pCAP: the femoral cylinder ``Capsule_r``) whose straight line passes
+  through that object at zero pose gets a via point on the object's surface, fixed in
+  the object's body: the point of the line deepest inside the object, pushed out to the
+  surface along the object's radial direction. A path through a via point is no longer
+  than the wrapped path (the wrap's arc is replaced by two chords), so it lengthens the
+  path by most of what the wrap adds; ``benchmarks/ligament_knee.py`` prints the
+  zero-pose strains with and without it and the change in the kinematics.
+* **Menisci.** None: the Lenhart model has none.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from condyle._paths import repo_root
+from condyle.model.model import (
+    Cartilage,
+    Condyle,
+    JointLoad,
+    KneeModel,
+    Ligament,
+    MLRestraint,
+)
+
+__all__ = [
+    "LIGAMENT_CSV",
+    "PASSIVE_LOAD_N",
+    "TIBIOFEMORAL_GROUPS",
+    "WRAPS",
+    "build_lenhart_model",
+    "read_lenhart_ligaments",
+]
+
+LIGAMENT_CSV = "studies/data/lenhart2015_ligaments.csv"
+TIBIOFEMORAL_GROUPS = (
+    "MCLd", "MCLs", "MCLp", "ACLam", "ACLpl", "PCLal", "PCLpm", "LCL", "PFL", "pCAP",
+)
+PASSIVE_LOAD_N = 20.0
+
+# wrap objects (lenhart2015_ligaments.csv header): body, translation mm, xyz body
+# rotation rad, kind, sizes mm
+WRAPS = {
+    "Med_Lig_r": (
+        "tibia", (1.0, -34.6, -18.7), (-0.104907, -0.0349066, 0.181613),
+        "ellipsoid", (30.0, 18.0, 12.0),
+    ),
+    "Med_LigP_r": (
+        "tibia", (-10.4, -31.4, -22.7), (-0.139813, 0.349066, 0.181613),
+        "ellipsoid", (25.0, 5.4, 5.3),
+    ),
+    "Capsule_r": (
+        "femur", (-4.0, -3.0, 0.0), (-0.0299066, 0.02, 0.331613),
+        "cylinder", (18.0,),
+    ),
+}
+
+
+def _rot_xyz(r) -> np.ndarray:
+    """OpenSim's body-fixed X-Y-Z rotation (``xyz_body_rotation``)."""
+    cx, sx = math.cos(r[0]), math.sin(r[0])
+    cy, sy = math.cos(r[1]), math.sin(r[1])
+    cz, sz = math.cos(r[2]), math.sin(r[2])
+    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return rx @ ry @ rz
+
+
+def wrap_via_point(p1, p2, wrap: str) -> np.ndarray | None:
+    """The via point standing in for ``wrap`` on the straight path ``p1 -> p2`` (zero
+    pose, mm), or ``None`` when the straight path clears the object."""
+    _, t, rot, kind, size = WRAPS[wrap]
+    r = _rot_xyz(rot)
+    s = np.linspace(0.0, 1.0, 401)[:, None]
+    pts = (np.asarray(p1) + s * (np.asarray(p2) - np.asarray(p1)) - t) @ r  # local
+    if kind == "ellipsoid":
+        rho = np.sqrt(((pts / np.asarray(size)) ** 2).sum(axis=1))
+        i = int(np.argmin(rho))
+        if rho[i] >= 1.0:
+            return None
+        local = pts[i] / rho[i]
+    else:
+        rad = np.hypot(pts[:, 0], pts[:, 1])
+        i = int(np.argmin(rad))
+        if rad[i] >= size[0]:
+            return None
+        local = pts[i].copy()
+        local[:2] *= size[0] / max(rad[i], 1e-9)
+    return r @ local + t
+
+
+def read_lenhart_ligaments(
+    path: str | Path | None = None, *, wrap: bool = True
+) -> list[Ligament]:
+    """The tibiofemoral bundles of the Lenhart 2015 CSV as :class:`Ligament` objects
+    (femoral frame = femur_distal_r, tibial frame = tibia_proximal_r, mm)."""
+    p = Path(path) if path is not None else repo_root() / LIGAMENT_CSV
+    if not p.is_file():
+        raise FileNotFoundError(f"ligament table not found: {p}")
+    with p.open() as fh:
+        rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
+    out = []
+    for row in rows:
+        if row["ligament"] not in TIBIOFEMORAL_GROUPS:
+            continue
+        if row["p1_frame"] != "femur_distal_r" or row["p2_frame"] != "tibia_proximal_r":
+            raise ValueError(f"{p}: bundle {row['name']} is not femur -> tibia")
+        f = tuple(float(row[f"p1_{a}_mm"]) for a in "xyz")
+        t = tuple(float(row[f"p2_{a}_mm"]) for a in "xyz")
+        via, body = None, "tibia"
+        if wrap and row["wrap_objects"]:
+            v = wrap_via_point(f, t, row["wrap_objects"])
+            if v is not None:
+                via, body = tuple(float(x) for x in v), WRAPS[row["wrap_objects"]][0]
+        out.append(
+            Ligament(
+                name=row["name"],
+                femur_mm=f,
+                tibia_mm=t,
+                stiffness_n=float(row["linear_stiffness_N"]),
+                linear_strain=0.5 * float(row["transition_strain"]),
+                slack_length_mm=float(row["slack_length_mm"]),
+                via_mm=via,
+                via_body=body,
+            )
+        )
+    return out
+
+
+def _profile_plane(local: np.ndarray, medial_negative: bool) -> dict[str, float]:
+    out = {}
+    for name, sel in (("neg", local[:, 2] < 0), ("pos", local[:, 2] >= 0)):
+        v = local[sel]
+        low = v[v[:, 1] < v[:, 1].min() + 3.0]
+        out[name] = float(low[:, 2].mean())
+    m, l_ = ("neg", "pos") if medial_negative else ("pos", "neg")
+    return {"medial": out[m], "lateral": out[l_]}
+
+
+def build_lenhart_model(
+    meshes: str | Path | None = None,
+    ligaments_csv: str | Path | None = None,
+    *,
+    femoral_cartilage_mm: float = 2.0,
+    wrap: bool = True,
+    load: JointLoad | None = None,
+) -> KneeModel:
+    """The ligament knee of the Lenhart 2015 model (module docstring: every choice)."""
+    from condyle.anatomy.extract import _condyle
+    from condyle.anatomy.mesh import load_mesh
+    from condyle.anatomy.plateau import plateaus_from_mesh
+    from condyle.anatomy.profiles import sagittal_profile
+
+    d = Path(meshes) if meshes is not None else repo_root() / "meshes"
+    fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply", units="mm")
+    tc = load_mesh(d / "jam_lenhart2015_R_tibia_cartilage.ply", units="mm")
+    local = fm.vertices_mm
+    planes = _profile_plane(local, medial_negative=True)
+    conds = {}
+    for k, z in planes.items():
+        prof = sagittal_profile(local, fm.faces, z)
+        half = local[(local[:, 2] < 0) == (k == "medial")][:, 2]
+        cg = _condyle(local, fm.faces, prof, (float(half.min()), float(half.max())))
+        t = femoral_cartilage_mm
+        conds[k] = Condyle(
+            a_mm=cg.a_mm + t,
+            b_mm=cg.b_mm + t,
+            xc_mm=cg.xc_mm,
+            yc_mm=cg.yc_mm,
+            theta_deg=cg.theta_deg,
+            z_mm=cg.plane_z_mm,
+            c_mm=(cg.c_mm if math.isfinite(cg.c_mm) else 20.0) + t,
+        )
+    plats = plateaus_from_mesh(tc.vertices_mm, tc.faces, side="right")
+    return KneeModel(
+        name="OpenSim JAM lenhart2015 right knee, ligament contact",
+        side="right",
+        contact="ligament",
+        medial=conds["medial"],
+        lateral=conds["lateral"],
+        plateaus=plats,
+        cartilage=Cartilage(modulus_mpa=5.0, poisson=0.45, thickness_mm=3.0 + 2.0),
+        ligaments=tuple(read_lenhart_ligaments(ligaments_csv, wrap=wrap)),
+        ml_restraint=MLRestraint(stiffness_n_per_mm=0.0),
+        load=load or JointLoad.compressive(PASSIVE_LOAD_N),
+        reference_translation_mm=(0.0, 0.0, 0.0),
+    )

@@ -1,0 +1,692 @@
+"""Compiled quasi-static solver of the ligament knee (``contact = "ligament"``).
+
+Right-knee convention (left knees are mirrored before packing). With flexion ``alpha``
+imposed, the unknowns are the five pose coordinates ``q = (beta, gamma, tx, ty, tz)``
+of the paper-mode solver (:mod:`condyle.solver._kernels`): adduction, internal
+rotation, and the tibial origin in the femoral frame, with the tibia's rotation
+``R = Rz(-alpha) Rx(beta) Ry(gamma)``.
+
+Every element is elastic, so an equilibrium is a stationary point of one potential
+``V(q)`` and a stable one is a minimum (the Hessian is positive definite):
+
+* **articular contact**, per compartment: the femoral condyle (an ellipsoid, femoral
+  frame) against the plateau (a quadratic height field ``y = h(x, z)``, tibial frame),
+  an elastic foundation. The depth ``d`` is the largest overlap along the tibial axis,
+  ``d = -min (p_y - h(p_x, p_z))`` over the ellipsoid's points ``p`` (tibial frame),
+  found by Newton's method on the point whose outward normal is ``(h_x, -1, h_z)``
+  (the ellipsoid's support point ``c + Q m / sqrt(m^T Q m)``, ``Q = R D^2 R^T``). The
+  energy is ``Kc d^3 / 3`` (force ``Kc d^2``; ``Kc = pi K sqrt(R1 R2)`` from the
+  cartilage, see :class:`condyle.model.Cartilage`); lift-off is ``d <= 0``. By the
+  envelope theorem the generalised force is that of the force ``Kc d^2 (-h_x, 1, -h_z)``
+  acting at the contact point (the femoral material point there), which is exact; the
+  contact's Hessian is the central difference of that exact gradient (it carries the
+  rolling terms a fixed-point model would miss).
+* **ligament bundles** (Blankevoort 1991 in the form of the Lenhart 2015 model):
+  ``f = k eps^2 / (2 eps_t)`` for ``0 < eps < eps_t``, ``k (eps - eps_t / 2)`` above,
+  ``eps = L / L0 - 1``; straight lines from the femoral insertion to the tibial
+  insertion or to a tibia-fixed via point, plus the constant length of the via
+  point-to-insertion segment (the wrap approximation). Gradient and Hessian analytic.
+* **menisci**: a linear spring in the tibial transverse plane on the condyle centre.
+* **load**: the paper mode's conservative load (force fixed in the femoral frame within
+  a frame, generalised moments on adduction and rotation) and the mediolateral spring.
+
+Newton's method on ``grad V = 0`` with a Levenberg shift wherever the Hessian is not
+positive definite and a backtracking line search on ``V``; continuation along the
+flexion grid with a secant predictor, step halving, and jump detection (a fold: the
+minimum the path followed has vanished). Stability: the smallest eigenvalue of the
+Hessian with rotations scaled to arc lengths at ``L_SCALE`` (N/mm).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from condyle._numba import jit
+from condyle.solver._kernels import _point_derivs, rotations
+from condyle.solver.outputs import (
+    ST_AFTER_FOLD,
+    ST_BAD_START,
+    ST_FOLD,
+    ST_NO_CONVERGENCE,
+    ST_OK,
+    ST_UNSTABLE,
+)
+
+# ---- packed model layout (right-knee convention) -----------------------------------
+S_COND = 0  # 2 x [xc, yc, z, a, b, c, theta_rad] (medial, lateral)
+COND_SIZE = 7
+S_PLAT = 14  # 2 x [x0, z0, y0, sx, sz, kxx, kxz, kzz, Kc]
+PLAT_SIZE = 9
+S_MEN = 32  # 2 x [x, z, k]
+MEN_SIZE = 3
+S_LOAD = 38  # [Fx, Fy, Fz (tibial reference frame), Ax, Ay, Az, M_add, M_rot]
+S_ML = 46  # [k, neutral]
+S_REF = 48  # [tx0, ty0, tz0]
+S_NLIG = 51
+S_LIG = 52  # n x [fx, fy, fz, tx, ty, tz, k, eps_t, L0, L_extra]
+LIG_SIZE = 10
+
+L_SCALE = 20.0  # mm: rotations scaled to arc lengths at this radius
+MAX_NEWTON = 40
+MAX_NEWTON_START = 200
+TOL_GRAD = 1e-7  # N (scaled gradient), plus the relative part below
+H_ROT = 1e-6  # rad: central-difference steps of the contact Hessian
+H_TRA = 2e-5  # mm
+
+
+# ------------------------------------------------------------------ elements
+@jit
+def _blankevoort(eps, k, et):
+    """(force, d force / d strain, energy / L0) of the Lenhart 2015 form of the law."""
+    if eps <= 0.0:
+        return 0.0, 0.0, 0.0
+    if eps < et:
+        return 0.5 * k * eps * eps / et, k * eps / et, k * eps**3 / (6.0 * et)
+    return (
+        k * (eps - 0.5 * et),
+        k,
+        k * et * et / 6.0 + k * (0.5 * (eps * eps - et * et) - 0.5 * et * (eps - et)),
+    )
+
+
+@jit
+def _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces):
+    """Energy of the bundles; adds gradient (want >= 1) and Hessian (want >= 2)."""
+    n = int(params[S_NLIG])
+    x = np.empty(3)
+    dx = np.empty((3, 5))
+    ddx = np.empty((3, 3))
+    p = np.empty(3)
+    e = 0.0
+    nd = np.empty(5)
+    for i in range(n):
+        o = S_LIG + LIG_SIZE * i
+        p[0], p[1], p[2] = params[o + 3], params[o + 4], params[o + 5]
+        _point_derivs(p, r, rb, rg, rbb, rbg, rgg, t, x, dx, ddx)
+        d0 = x[0] - params[o]
+        d1 = x[1] - params[o + 1]
+        d2 = x[2] - params[o + 2]
+        ls = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        l0 = params[o + 8]
+        eps = (ls + params[o + 9]) / l0 - 1.0
+        f, df, en = _blankevoort(eps, params[o + 6], params[o + 7])
+        forces[i] = f
+        e += en * l0
+        if want == 0 or f == 0.0:
+            continue
+        n0, n1, n2 = d0 / ls, d1 / ls, d2 / ls
+        for j in range(5):
+            nd[j] = n0 * dx[0, j] + n1 * dx[1, j] + n2 * dx[2, j]
+            g[j] += f * nd[j]
+        if want < 2:
+            continue
+        kax = df / l0
+        kg = f / ls
+        for a in range(5):
+            for b in range(a, 5):
+                dd = dx[0, a] * dx[0, b] + dx[1, a] * dx[1, b] + dx[2, a] * dx[2, b]
+                v = kax * nd[a] * nd[b] + kg * (dd - nd[a] * nd[b])
+                h[a, b] += v
+                if b != a:
+                    h[b, a] += v
+        # second derivatives of the point (rotations only): bb, bg, gg
+        s0 = f * (n0 * ddx[0, 0] + n1 * ddx[1, 0] + n2 * ddx[2, 0])
+        s1 = f * (n0 * ddx[0, 1] + n1 * ddx[1, 1] + n2 * ddx[2, 1])
+        s2 = f * (n0 * ddx[0, 2] + n1 * ddx[1, 2] + n2 * ddx[2, 2])
+        h[0, 0] += s0
+        h[0, 1] += s1
+        h[1, 0] += s1
+        h[1, 1] += s2
+    return e
+
+
+@jit
+def _menisci(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces):
+    """Energy of the two meniscus springs (condyle centre vs meniscus centre, in the
+    tibial transverse plane); adds gradient and Hessian."""
+    e = 0.0
+    dy = np.empty((3, 5))
+    v = np.empty(3)
+    for k in range(2):
+        km = params[S_MEN + MEN_SIZE * k + 2]
+        if km == 0.0:
+            forces[k] = 0.0
+            continue
+        o = S_COND + COND_SIZE * k
+        v[0] = params[o] - t[0]
+        v[1] = params[o + 1] - t[1]
+        v[2] = params[o + 2] - t[2]
+        # y = R^T v; the x and z components only
+        ex = r[0, 0] * v[0] + r[1, 0] * v[1] + r[2, 0] * v[2] - params[S_MEN + MEN_SIZE * k]
+        ez = (
+            r[0, 2] * v[0]
+            + r[1, 2] * v[1]
+            + r[2, 2] * v[2]
+            - params[S_MEN + MEN_SIZE * k + 1]
+        )
+        e += 0.5 * km * (ex * ex + ez * ez)
+        forces[k] = km * math.sqrt(ex * ex + ez * ez)
+        if want == 0:
+            continue
+        for ii in range(2):
+            i = 2 * ii  # component 0 (x) or 2 (z)
+            dy[i, 0] = rb[0, i] * v[0] + rb[1, i] * v[1] + rb[2, i] * v[2]
+            dy[i, 1] = rg[0, i] * v[0] + rg[1, i] * v[1] + rg[2, i] * v[2]
+            for j in range(3):
+                dy[i, 2 + j] = -r[j, i]
+        for j in range(5):
+            g[j] += km * (ex * dy[0, j] + ez * dy[2, j])
+        if want < 2:
+            continue
+        for a in range(5):
+            for b in range(5):
+                h[a, b] += km * (dy[0, a] * dy[0, b] + dy[2, a] * dy[2, b])
+        # e . d2y: rotation-rotation and rotation-translation terms
+        eb = (ex, 0.0, ez)
+        sbb = 0.0
+        sbg = 0.0
+        sgg = 0.0
+        for i in (0, 2):
+            w = eb[i]
+            sbb += w * (rbb[0, i] * v[0] + rbb[1, i] * v[1] + rbb[2, i] * v[2])
+            sbg += w * (rbg[0, i] * v[0] + rbg[1, i] * v[1] + rbg[2, i] * v[2])
+            sgg += w * (rgg[0, i] * v[0] + rgg[1, i] * v[1] + rgg[2, i] * v[2])
+            for j in range(3):
+                h[0, 2 + j] -= km * w * rb[j, i]
+                h[2 + j, 0] -= km * w * rb[j, i]
+                h[1, 2 + j] -= km * w * rg[j, i]
+                h[2 + j, 1] -= km * w * rg[j, i]
+        h[0, 0] += km * sbb
+        h[0, 1] += km * sbg
+        h[1, 0] += km * sbg
+        h[1, 1] += km * sgg
+    return e
+
+
+@jit
+def _contact(params, k, r, rb, rg, t, uw, g, pt):
+    """Elastic-foundation contact of compartment ``k``: returns (energy, depth, force)
+    and adds the exact generalised force to ``g``; ``uw`` (2, 2) holds the support
+    direction of each compartment (warm start in, solution out); ``pt`` (2, 3) receives
+    the contact point on the plateau (tibial frame). Depth is NaN if the support point
+    cannot be found."""
+    o = S_COND + COND_SIZE * k
+    xc, yc, zc = params[o], params[o + 1], params[o + 2]
+    a, b, c, th = params[o + 3], params[o + 4], params[o + 5], params[o + 6]
+    ct, st = math.cos(th), math.sin(th)
+    a2, b2, c2 = a * a, b * b, c * c
+    qf = np.empty((3, 3))
+    qf[0, 0] = ct * ct * a2 + st * st * b2
+    qf[0, 1] = ct * st * (a2 - b2)
+    qf[1, 0] = qf[0, 1]
+    qf[1, 1] = st * st * a2 + ct * ct * b2
+    qf[0, 2] = 0.0
+    qf[1, 2] = 0.0
+    qf[2, 0] = 0.0
+    qf[2, 1] = 0.0
+    qf[2, 2] = c2
+    # Q_t = R^T Qf R and c_t = R^T (c_f - t)
+    aq = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            aq[i, j] = qf[i, 0] * r[0, j] + qf[i, 1] * r[1, j] + qf[i, 2] * r[2, j]
+    qt = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            qt[i, j] = r[0, i] * aq[0, j] + r[1, i] * aq[1, j] + r[2, i] * aq[2, j]
+    v0, v1, v2 = xc - t[0], yc - t[1], zc - t[2]
+    cx = r[0, 0] * v0 + r[1, 0] * v1 + r[2, 0] * v2
+    cy = r[0, 1] * v0 + r[1, 1] * v1 + r[2, 1] * v2
+    cz = r[0, 2] * v0 + r[1, 2] * v1 + r[2, 2] * v2
+    op = S_PLAT + PLAT_SIZE * k
+    x0, z0, y0 = params[op], params[op + 1], params[op + 2]
+    sx, sz = params[op + 3], params[op + 4]
+    kxx, kxz, kzz, kc = params[op + 5], params[op + 6], params[op + 7], params[op + 8]
+    u, w = uw[k, 0], uw[k, 1]
+    ok = False
+    px = py = pz = hx = hz = 0.0
+    for _ in range(60):
+        q0 = qt[0, 0] * u - qt[0, 1] + qt[0, 2] * w
+        q1 = qt[1, 0] * u - qt[1, 1] + qt[1, 2] * w
+        q2 = qt[2, 0] * u - qt[2, 1] + qt[2, 2] * w
+        s2 = u * q0 - q1 + w * q2
+        if not s2 > 0.0:
+            break
+        s = math.sqrt(s2)
+        px, py, pz = cx + q0 / s, cy + q1 / s, cz + q2 / s
+        dxp, dzp = px - x0, pz - z0
+        hx = sx + kxx * dxp + kxz * dzp
+        hz = sz + kxz * dxp + kzz * dzp
+        r0, r1 = u - hx, w - hz
+        if abs(r0) + abs(r1) < 1e-14:
+            ok = True
+            break
+        is3 = 1.0 / (s2 * s)
+        # dp/du and dp/dw (x and z components)
+        pxu = qt[0, 0] / s - q0 * q0 * is3
+        pzu = qt[2, 0] / s - q2 * q0 * is3
+        pxw = qt[0, 2] / s - q0 * q2 * is3
+        pzw = qt[2, 2] / s - q2 * q2 * is3
+        j00 = 1.0 - (kxx * pxu + kxz * pzu)
+        j01 = -(kxx * pxw + kxz * pzw)
+        j10 = -(kxz * pxu + kzz * pzu)
+        j11 = 1.0 - (kxz * pxw + kzz * pzw)
+        det = j00 * j11 - j01 * j10
+        if det == 0.0:
+            break
+        du = -(j11 * r0 - j01 * r1) / det
+        dw = -(-j10 * r0 + j00 * r1) / det
+        nrm = abs(du) + abs(dw)
+        if nrm > 0.5:  # slopes: at most 0.5 per step
+            du *= 0.5 / nrm
+            dw *= 0.5 / nrm
+        u += du
+        w += dw
+        if abs(du) + abs(dw) < 1e-15:
+            ok = True
+            break
+    if not ok:
+        return 0.0, math.nan, math.nan
+    uw[k, 0], uw[k, 1] = u, w
+    dxp, dzp = px - x0, pz - z0
+    hgt = y0 + sx * dxp + sz * dzp + 0.5 * kxx * dxp * dxp + kxz * dxp * dzp
+    hgt += 0.5 * kzz * dzp * dzp
+    pt[k, 0], pt[k, 1], pt[k, 2] = px, hgt, pz
+    depth = hgt - py
+    if depth <= 0.0:
+        return 0.0, depth, 0.0
+    f = kc * depth * depth
+    # n_u = (-hx, 1, -hz) (tibial frame); v = R p (femoral frame)
+    nu0, nu1, nu2 = -hx, 1.0, -hz
+    vp0 = r[0, 0] * px + r[0, 1] * py + r[0, 2] * pz
+    vp1 = r[1, 0] * px + r[1, 1] * py + r[1, 2] * pz
+    vp2 = r[2, 0] * px + r[2, 1] * py + r[2, 2] * pz
+    gb = 0.0
+    gg = 0.0
+    for i in range(3):
+        rbn = rb[i, 0] * nu0 + rb[i, 1] * nu1 + rb[i, 2] * nu2
+        rgn = rg[i, 0] * nu0 + rg[i, 1] * nu1 + rg[i, 2] * nu2
+        vi = vp0 if i == 0 else (vp1 if i == 1 else vp2)
+        gb += rbn * vi
+        gg += rgn * vi
+        g[2 + i] += f * (r[i, 0] * nu0 + r[i, 1] * nu1 + r[i, 2] * nu2)
+    g[0] -= f * gb
+    g[1] -= f * gg
+    return kc * depth**3 / 3.0, depth, f
+
+
+# ------------------------------------------------------------------ the potential
+@jit
+def _load(params, rz, r, rb, rg, rbb, rbg, rgg, q, g, h, want):
+    fl = np.empty(3)
+    for i in range(3):
+        fl[i] = (
+            rz[i, 0] * params[S_LOAD]
+            + rz[i, 1] * params[S_LOAD + 1]
+            + rz[i, 2] * params[S_LOAD + 2]
+        )
+    pa = np.empty(3)
+    pa[0], pa[1], pa[2] = params[S_LOAD + 3], params[S_LOAD + 4], params[S_LOAD + 5]
+    t = q[2:5]
+    x = np.empty(3)
+    dx = np.empty((3, 5))
+    ddx = np.empty((3, 3))
+    _point_derivs(pa, r, rb, rg, rbb, rbg, rgg, t, x, dx, ddx)
+    madd, mrot = params[S_LOAD + 6], params[S_LOAD + 7]
+    e = -(fl[0] * x[0] + fl[1] * x[1] + fl[2] * x[2]) - madd * q[0] - mrot * q[1]
+    kml, neut = params[S_ML], params[S_ML + 1]
+    e += 0.5 * kml * (t[2] - neut) ** 2
+    if want >= 1:
+        for j in range(5):
+            g[j] -= fl[0] * dx[0, j] + fl[1] * dx[1, j] + fl[2] * dx[2, j]
+        g[0] -= madd
+        g[1] -= mrot
+        g[4] += kml * (t[2] - neut)
+    if want >= 2:
+        h[0, 0] -= fl[0] * ddx[0, 0] + fl[1] * ddx[1, 0] + fl[2] * ddx[2, 0]
+        v = fl[0] * ddx[0, 1] + fl[1] * ddx[1, 1] + fl[2] * ddx[2, 1]
+        h[0, 1] -= v
+        h[1, 0] -= v
+        h[1, 1] -= fl[0] * ddx[0, 2] + fl[1] * ddx[1, 2] + fl[2] * ddx[2, 2]
+        h[4, 4] += kml
+    return e
+
+
+@jit
+def _contacts(params, alpha, q, uw, g, pt, dep, frc):
+    """Energy of both contacts at ``q``; adds their gradient to ``g``."""
+    rz = np.empty((3, 3))
+    r = np.empty((3, 3))
+    rb = np.empty((3, 3))
+    rg = np.empty((3, 3))
+    rbb = np.empty((3, 3))
+    rbg = np.empty((3, 3))
+    rgg = np.empty((3, 3))
+    rotations(alpha, q[0], q[1], rz, r, rb, rg, rbb, rbg, rgg)
+    t = q[2:5]
+    e = 0.0
+    for k in range(2):
+        ek, d, f = _contact(params, k, r, rb, rg, t, uw, g, pt)
+        dep[k] = d
+        frc[k] = f
+        e += ek
+    return e
+
+
+@jit
+def evaluate(params, alpha, q, uw, g, h, want, ws):
+    """Potential ``V(q)``; gradient into ``g`` (want >= 1) and Hessian into ``h``
+    (want >= 2). ``ws`` is the tuple of per-frame output arrays (contact points,
+    depths, contact forces, meniscus forces, ligament forces). Returns V (NaN when a
+    contact point cannot be found)."""
+    pt, dep, frc, menf, ligf = ws
+    rz = np.empty((3, 3))
+    r = np.empty((3, 3))
+    rb = np.empty((3, 3))
+    rg = np.empty((3, 3))
+    rbb = np.empty((3, 3))
+    rbg = np.empty((3, 3))
+    rgg = np.empty((3, 3))
+    rotations(alpha, q[0], q[1], rz, r, rb, rg, rbb, rbg, rgg)
+    t = q[2:5]
+    for j in range(5):
+        g[j] = 0.0
+        for i in range(5):
+            h[i, j] = 0.0
+    e = _load(params, rz, r, rb, rg, rbb, rbg, rgg, q, g, h, want)
+    e += _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, ligf)
+    e += _menisci(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, menf)
+    gc = np.zeros(5)
+    ec = 0.0
+    for k in range(2):
+        ek, d, f = _contact(params, k, r, rb, rg, t, uw, gc, pt)
+        dep[k] = d
+        frc[k] = f
+        ec += ek
+        if not math.isfinite(d):
+            return math.nan
+    e += ec
+    if want >= 1:
+        for j in range(5):
+            g[j] += gc[j]
+    if want >= 2 and (frc[0] > 0.0 or frc[1] > 0.0):
+        qq = np.empty(5)
+        gp = np.empty(5)
+        gm = np.empty(5)
+        uw0 = uw.copy()
+        pt2 = np.empty((2, 3))
+        d2 = np.empty(2)
+        f2 = np.empty(2)
+        for j in range(5):
+            hs = H_ROT if j < 2 else H_TRA
+            for i in range(5):
+                qq[i] = q[i]
+                gp[i] = 0.0
+                gm[i] = 0.0
+            qq[j] = q[j] + hs
+            uw[:, :] = uw0
+            _contacts(params, alpha, qq, uw, gp, pt2, d2, f2)
+            qq[j] = q[j] - hs
+            uw[:, :] = uw0
+            _contacts(params, alpha, qq, uw, gm, pt2, d2, f2)
+            for i in range(5):
+                h[i, j] += 0.5 * (gp[i] - gm[i]) / (2.0 * hs)
+                h[j, i] += 0.5 * (gp[i] - gm[i]) / (2.0 * hs)
+        uw[:, :] = uw0
+    return e
+
+
+# ------------------------------------------------------------------ Newton
+@jit
+def _scaled_norm(g):
+    s = 0.0
+    for j in range(5):
+        v = g[j] / L_SCALE if j < 2 else g[j]
+        s = max(s, abs(v))
+    return s
+
+
+@jit
+def _chol_solve(a, b, out):
+    """Solve a x = b for a symmetric positive definite 5x5 ``a``; False if not PD."""
+    n = 5
+    lo = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            s = a[i, j]
+            for k in range(j):
+                s -= lo[i, k] * lo[j, k]
+            if i == j:
+                if not s > 0.0:
+                    return False
+                lo[i, i] = math.sqrt(s)
+            else:
+                lo[i, j] = s / lo[j, j]
+    y = np.empty(n)
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= lo[i, k] * y[k]
+        y[i] = s / lo[i, i]
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= lo[k, i] * out[k]
+        out[i] = s / lo[i, i]
+    return True
+
+
+@jit
+def newton(params, alpha, q, uw, max_iter, tol, ws):
+    """Minimise V from ``q`` (in place). Returns (converged, iterations, |grad|)."""
+    g = np.empty(5)
+    h = np.empty((5, 5))
+    hs = np.empty((5, 5))
+    gs = np.empty(5)
+    step = np.empty(5)
+    qn = np.empty(5)
+    gn = np.empty(5)
+    hn = np.empty((5, 5))
+    sc = np.array([L_SCALE, L_SCALE, 1.0, 1.0, 1.0])
+    e = evaluate(params, alpha, q, uw, g, h, 2, ws)
+    if not math.isfinite(e):
+        return False, 0, math.inf
+    for it in range(max_iter):
+        gnorm = _scaled_norm(g)
+        if gnorm < tol:
+            return True, it, gnorm
+        # scaled system: (S^-1 H S^-1) (S dq) = -S^-1 g
+        dmax = 0.0
+        for i in range(5):
+            gs[i] = -g[i] / sc[i]
+            for j in range(5):
+                hs[i, j] = h[i, j] / (sc[i] * sc[j])
+            dmax = max(dmax, abs(hs[i, i]))
+        mu = 0.0
+        while True:
+            for i in range(5):
+                hs[i, i] = h[i, i] / (sc[i] * sc[i]) + mu
+            if _chol_solve(hs, gs, step):
+                break
+            mu = max(10.0 * mu, 1e-6 * dmax + 1e-9)
+            if mu > 1e12 * (dmax + 1.0):
+                return False, it, gnorm
+        # limit the step to 2 mm (scaled)
+        sn = 0.0
+        for i in range(5):
+            sn = max(sn, abs(step[i]))
+        if sn > 2.0:
+            for i in range(5):
+                step[i] *= 2.0 / sn
+        slope = 0.0
+        for i in range(5):
+            slope -= gs[i] * step[i]
+        lam = 1.0
+        accepted = False
+        uw_keep = uw.copy()
+        for _ in range(12):
+            for i in range(5):
+                qn[i] = q[i] + lam * step[i] / sc[i]
+            en = evaluate(params, alpha, qn, uw, gn, hn, 2, ws)
+            if math.isfinite(en) and (
+                en <= e + 1e-4 * lam * slope
+                or _scaled_norm(gn) < 0.5 * gnorm
+                and abs(en - e) <= 1e-12 * (abs(e) + 1.0)
+            ):
+                accepted = True
+                break
+            uw[:, :] = uw_keep
+            lam *= 0.5
+        if not accepted:
+            return False, it, gnorm
+        for i in range(5):
+            q[i] = qn[i]
+            g[i] = gn[i]
+            for j in range(5):
+                h[i, j] = hn[i, j]
+        e = en
+    gnorm = _scaled_norm(g)
+    return gnorm < tol, max_iter, gnorm
+
+
+@jit
+def stiffness_min(params, alpha, q, uw, ws):
+    """Smallest eigenvalue of the scaled Hessian (N/mm) at ``q``."""
+    g = np.empty(5)
+    h = np.empty((5, 5))
+    evaluate(params, alpha, q, uw, g, h, 2, ws)
+    sc = np.array([L_SCALE, L_SCALE, 1.0, 1.0, 1.0])
+    hs = np.empty((5, 5))
+    for i in range(5):
+        for j in range(5):
+            hs[i, j] = 0.5 * (h[i, j] + h[j, i]) / (sc[i] * sc[j])
+    return np.linalg.eigvalsh(hs)[0]
+
+
+@jit
+def _tolerance(params):
+    f = abs(params[S_LOAD]) + abs(params[S_LOAD + 1]) + abs(params[S_LOAD + 2])
+    return TOL_GRAD * (1.0 + f / 100.0)
+
+
+@jit
+def _jump(q1, q2):
+    s = 0.0
+    for j in range(5):
+        v = (q1[j] - q2[j]) * (L_SCALE if j < 2 else 1.0)
+        s = max(s, abs(v))
+    return s
+
+
+@jit
+def solve_path(
+    params, alphas, max_step, min_step, jump_mm, jump_per_rad, q_out, status, iters,
+    res, stable, kmin, pts, depth, cforce, menf, ligf,
+):
+    """One model's flexion path: continuation from the reference pose at zero
+    flexion through the frames in order; fills the output rows."""
+    n_f = alphas.shape[0]
+    nl = int(params[S_NLIG])
+    pt = np.zeros((2, 3))
+    dep = np.zeros(2)
+    frc = np.zeros(2)
+    mf = np.zeros(2)
+    lf = np.zeros(max(nl, 1))
+    ws = (pt, dep, frc, mf, lf)
+    tol = _tolerance(params)
+    q = np.zeros(5)
+    q[2], q[3], q[4] = params[S_REF], params[S_REF + 1], params[S_REF + 2]
+    uw = np.zeros((2, 2))
+    uw[0, 0] = params[S_PLAT + 3]
+    uw[0, 1] = params[S_PLAT + 4]
+    uw[1, 0] = params[S_PLAT + PLAT_SIZE + 3]
+    uw[1, 1] = params[S_PLAT + PLAT_SIZE + 4]
+    ok, it0, rn = newton(params, 0.0, q, uw, MAX_NEWTON_START, tol, ws)
+    if not ok:
+        for i in range(n_f):
+            status[i] = ST_BAD_START
+        return
+    a_cur = 0.0
+    q_prev = q.copy()
+    a_prev = 0.0
+    have_prev = False
+    qt = np.empty(5)
+    uwt = np.empty((2, 2))
+    for fi in range(n_f):
+        target = alphas[fi]
+        h = max_step
+        failed = 0
+        total_it = 0
+        while a_cur != target:
+            d = target - a_cur
+            stp = d if abs(d) <= h else math.copysign(h, d)
+            a_new = a_cur + stp
+            # secant predictor (same direction only)
+            for j in range(5):
+                qt[j] = q[j]
+            if have_prev and (a_cur - a_prev) * stp > 0.0:
+                fac = stp / (a_cur - a_prev)
+                for j in range(5):
+                    qt[j] = q[j] + fac * (q[j] - q_prev[j])
+            uwt[:, :] = uw
+            pred = qt.copy()
+            ok, it, rn = newton(params, a_new, qt, uwt, MAX_NEWTON, tol, ws)
+            total_it += it
+            if ok and _jump(qt, pred) > jump_mm + jump_per_rad * abs(stp):
+                ok = False
+                failed = 2
+            elif not ok:
+                failed = 1
+            if ok:
+                q_prev[:] = q
+                a_prev = a_cur
+                have_prev = True
+                q[:] = qt
+                uw[:, :] = uwt
+                a_cur = a_new
+                h = min(max_step, 2.0 * h)
+            else:
+                h *= 0.5
+                if h < min_step:
+                    status[fi] = ST_FOLD if failed == 2 else ST_NO_CONVERGENCE
+                    iters[fi] = total_it
+                    res[fi] = rn
+                    for j in range(fi + 1, n_f):
+                        status[j] = ST_AFTER_FOLD
+                    return
+        # the converged frame (re-evaluated for its outputs)
+        g = np.empty(5)
+        hh = np.empty((5, 5))
+        evaluate(params, a_cur, q, uw, g, hh, 1, ws)
+        rn = _scaled_norm(g)
+        q_out[fi, :] = q
+        iters[fi] = total_it
+        res[fi] = rn
+        for k in range(2):
+            cforce[fi, k] = frc[k]
+            depth[fi, k] = dep[k]
+            menf[fi, k] = mf[k]
+            for j in range(3):
+                pts[fi, k, j] = pt[k, j]
+        for j in range(nl):
+            ligf[fi, j] = lf[j]
+        km = stiffness_min(params, a_cur, q, uw, ws)
+        kmin[fi] = km
+        stable[fi] = km > 0.0
+        status[fi] = ST_OK if km > 0.0 else ST_UNSTABLE
+
+
+@jit
+def solve_batch(
+    params_all, alphas, max_step, min_step, jump_mm, jump_per_rad, q_out, status,
+    iters, res, stable, kmin, pts, depth, cforce, menf, ligf,
+):
+    """Every model's path (rows of ``params_all``), one after the other."""
+    for m in range(params_all.shape[0]):
+        solve_path(
+            params_all[m], alphas, max_step, min_step, jump_mm, jump_per_rad,
+            q_out[m], status[m], iters[m], res[m], stable[m], kmin[m], pts[m],
+            depth[m], cforce[m], menf[m], ligf[m],
+        )

@@ -1,0 +1,202 @@
+"""The ligament knee (``contact = "ligament"``): packing and the batch run.
+
+:func:`condyle.solver.solve` and :func:`condyle.solver.solve_batch` dispatch here for
+ligament-mode models; the equations are in :mod:`condyle.solver._sliding`. Left knees
+are solved as their mirror image, like the paper mode.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from condyle._typing import FloatArray
+from condyle.model.model import COMPARTMENTS, KneeModel
+
+__all__ = ["contact_stiffness", "ligament_layout", "pack_sliding", "run_sliding"]
+
+MIN_RELATIVE_CURVATURE_PER_MM = 1.0 / 1000.0
+
+
+def _distal_curvatures(c) -> tuple[float, float]:
+    """Sagittal and frontal curvature (1/mm) of the condyle ellipsoid at the distal-most
+    point of its mid-sagittal ellipse."""
+    th = math.radians(c.theta_deg)
+    # lowest point of x = a cos t u + b sin t v, u = (cos th, sin th), v = (-sin, cos)
+    t = math.atan2(-c.b_mm * math.cos(th), -c.a_mm * math.sin(th))
+    st, ct = math.sin(t), math.cos(t)
+    k_sag = c.a_mm * c.b_mm / (c.a_mm**2 * st * st + c.b_mm**2 * ct * ct) ** 1.5
+    u, v = ct * c.a_mm, st * c.b_mm
+    g = math.hypot(u / c.a_mm**2, v / c.b_mm**2)
+    k_front = 1.0 / (c.c_mm**2 * g)
+    return k_sag, k_front
+
+
+def contact_stiffness(model: KneeModel) -> dict[str, float]:
+    """``Kc = pi K sqrt(R1 R2)`` (N/mm^2) per compartment: the elastic foundation of
+    :class:`condyle.model.Cartilage` between the condyle at its distal-most point and the
+    plateau at its centre, with relative curvatures ``1/R = k_condyle - k_plateau``
+    (a concave plateau conforms), at least ``1/1000 mm``."""
+    kf = model.cartilage.foundation_modulus_n_per_mm3
+    out = {}
+    for k in COMPARTMENTS:
+        c = getattr(model, k)
+        p = model.plateaus[k]
+        ks, kfr = _distal_curvatures(c)
+        k1 = max(ks - p.curvature_sagittal_per_mm, MIN_RELATIVE_CURVATURE_PER_MM)
+        k2 = max(kfr - p.curvature_frontal_per_mm, MIN_RELATIVE_CURVATURE_PER_MM)
+        out[k] = math.pi * kf / math.sqrt(k1 * k2)
+    return out
+
+
+def ligament_layout(model: KneeModel) -> list[dict]:
+    """Per bundle, the packed ends, stiffness and slack length (right-knee convention):
+    ``femur``, ``tibia`` (or the via point), ``extra_mm`` (via point to insertion),
+    ``stiffness_n`` and ``slack_mm`` with the group scales applied."""
+    zs = -1.0 if model.side == "left" else 1.0
+    mz = np.array([1.0, 1.0, zs])
+    t0 = np.array(model.reference_translation_mm) * mz
+    out = []
+    for lg in model.ligaments:
+        grp = model.ligament_groups.get(lg.group)
+        s_slack = grp.slack_scale if grp else 1.0
+        s_k = grp.stiffness_scale if grp else 1.0
+        fm = np.array(lg.femur_mm) * mz
+        tb = np.array(lg.tibia_mm) * mz
+        extra = 0.0
+        if lg.via_mm is not None:
+            # a via point fixed in one bone: the segment from it to that bone's
+            # insertion has a constant length
+            via = np.array(lg.via_mm) * mz
+            if lg.via_body == "tibia":
+                extra, tb = float(np.linalg.norm(tb - via)), via
+            else:
+                extra, fm = float(np.linalg.norm(fm - via)), via
+        end = tb
+        l_ref = float(np.linalg.norm(fm - (end + t0))) + extra
+        if lg.slack_length_mm is not None:
+            l0 = lg.slack_length_mm
+        else:
+            l0 = l_ref / (1.0 + lg.reference_strain)
+        out.append(
+            {
+                "name": lg.name,
+                "femur": fm,
+                "tibia": end,
+                "extra_mm": extra,
+                "stiffness_n": lg.stiffness_n * s_k,
+                "transition_strain": 2.0 * lg.linear_strain,
+                "slack_mm": l0 * s_slack,
+            }
+        )
+    return out
+
+
+def pack_sliding(model: KneeModel) -> FloatArray:
+    """The packed parameter vector of :mod:`condyle.solver._sliding`."""
+    from condyle.solver import _sliding as S
+
+    if model.contact != "ligament":
+        raise ValueError(f"model {model.name!r} has contact = {model.contact!r}")
+    zs = -1.0 if model.side == "left" else 1.0
+    ligs = ligament_layout(model)
+    p = np.zeros(S.S_LIG + S.LIG_SIZE * len(ligs))
+    kc = contact_stiffness(model)
+    for k, n in enumerate(COMPARTMENTS):
+        c = getattr(model, n)
+        o = S.S_COND + S.COND_SIZE * k
+        p[o : o + S.COND_SIZE] = (
+            c.xc_mm,
+            c.yc_mm,
+            zs * c.z_mm,
+            c.a_mm,
+            c.b_mm,
+            c.c_mm,
+            math.radians(c.theta_deg),
+        )
+        pl = model.plateaus[n]
+        o = S.S_PLAT + S.PLAT_SIZE * k
+        p[o : o + S.PLAT_SIZE] = (
+            pl.x0_mm,
+            zs * pl.z0_mm,
+            pl.y0_mm,
+            pl.slope_sagittal,
+            zs * pl.slope_frontal,
+            pl.curvature_sagittal_per_mm,
+            zs * pl.curvature_twist_per_mm,
+            pl.curvature_frontal_per_mm,
+            kc[n],
+        )
+        men = model.menisci.get(n)
+        if men is not None:
+            o = S.S_MEN + S.MEN_SIZE * k
+            p[o : o + S.MEN_SIZE] = (men.x_mm, zs * men.z_mm, men.stiffness_n_per_mm)
+    f = model.load.force_n
+    a = model.load.point_mm
+    p[S.S_LOAD : S.S_LOAD + 8] = (
+        f[0],
+        f[1],
+        zs * f[2],
+        a[0],
+        a[1],
+        zs * a[2],
+        model.load.adduction_moment_nmm,
+        model.load.internal_rotation_moment_nmm,
+    )
+    p[S.S_ML] = model.ml_restraint.stiffness_n_per_mm
+    p[S.S_ML + 1] = zs * model.ml_restraint.neutral_mm
+    p[S.S_REF : S.S_REF + 3] = np.array(model.reference_translation_mm) * [1, 1, zs]
+    p[S.S_NLIG] = len(ligs)
+    for i, lg in enumerate(ligs):
+        o = S.S_LIG + S.LIG_SIZE * i
+        p[o : o + S.LIG_SIZE] = (
+            *lg["femur"],
+            *lg["tibia"],
+            lg["stiffness_n"],
+            lg["transition_strain"],
+            lg["slack_mm"],
+            lg["extra_mm"],
+        )
+    return p
+
+
+def run_sliding(params_all: FloatArray, alphas: FloatArray, n_lig: int, opts) -> dict:
+    """Solve packed ligament-knee models (rows) on one flexion grid; the raw arrays."""
+    from condyle.solver import _sliding as S
+
+    n_m, n_f = params_all.shape[0], alphas.shape[0]
+    o = {
+        "q": np.full((n_m, n_f, 5), np.nan),
+        "status": np.zeros((n_m, n_f), np.int64),
+        "iter": np.zeros((n_m, n_f), np.int64),
+        "res": np.full((n_m, n_f), np.nan),
+        "stable": np.zeros((n_m, n_f), bool),
+        "kmin": np.full((n_m, n_f), np.nan),
+        "x": np.full((n_m, n_f, 2, 3), np.nan),
+        "depth": np.full((n_m, n_f, 2), np.nan),
+        "lam": np.full((n_m, n_f, 2), np.nan),
+        "meniscus": np.full((n_m, n_f, 2), np.nan),
+        "ligament": np.full((n_m, n_f, max(n_lig, 1)), np.nan),
+    }
+    S.solve_batch(
+        np.ascontiguousarray(params_all),
+        np.ascontiguousarray(alphas),
+        math.radians(opts.max_step_deg),
+        math.radians(opts.min_step_deg),
+        opts.jump_mm,
+        opts.jump_mm_per_deg * 180.0 / math.pi,
+        o["q"],
+        o["status"],
+        o["iter"],
+        o["res"],
+        o["stable"],
+        o["kmin"],
+        o["x"],
+        o["depth"],
+        o["lam"],
+        o["meniscus"],
+        o["ligament"],
+    )
+    o["contact"] = "ligament"
+    return o
