@@ -63,7 +63,16 @@ __all__ = [
 
 LIGAMENT_CSV = "studies/data/lenhart2015_ligaments.csv"
 TIBIOFEMORAL_GROUPS = (
-    "MCLd", "MCLs", "MCLp", "ACLam", "ACLpl", "PCLal", "PCLpm", "LCL", "PFL", "pCAP",
+    "MCLd",
+    "MCLs",
+    "MCLp",
+    "ACLam",
+    "ACLpl",
+    "PCLal",
+    "PCLpm",
+    "LCL",
+    "PFL",
+    "pCAP",
 )
 PASSIVE_LOAD_N = 20.0
 
@@ -71,16 +80,25 @@ PASSIVE_LOAD_N = 20.0
 # rotation rad, kind, sizes mm
 WRAPS = {
     "Med_Lig_r": (
-        "tibia", (1.0, -34.6, -18.7), (-0.104907, -0.0349066, 0.181613),
-        "ellipsoid", (30.0, 18.0, 12.0),
+        "tibia",
+        (1.0, -34.6, -18.7),
+        (-0.104907, -0.0349066, 0.181613),
+        "ellipsoid",
+        (30.0, 18.0, 12.0),
     ),
     "Med_LigP_r": (
-        "tibia", (-10.4, -31.4, -22.7), (-0.139813, 0.349066, 0.181613),
-        "ellipsoid", (25.0, 5.4, 5.3),
+        "tibia",
+        (-10.4, -31.4, -22.7),
+        (-0.139813, 0.349066, 0.181613),
+        "ellipsoid",
+        (25.0, 5.4, 5.3),
     ),
     "Capsule_r": (
-        "femur", (-4.0, -3.0, 0.0), (-0.0299066, 0.02, 0.331613),
-        "cylinder", (18.0,),
+        "femur",
+        (-4.0, -3.0, 0.0),
+        (-0.0299066, 0.02, 0.331613),
+        "cylinder",
+        (18.0,),
     ),
 }
 

@@ -1,6 +1,6 @@
 """The ``condyle`` command: a thin argparse layer over the library.
 
-One module per command group (``fit``, ``extract``, ``solve``, ``study``, ``run`` and
+One module per command group (``fit``, ``extract``, ``model``, ``solve``, ``study``, ``run`` and
 ``calibrate``, ``limb``, ``demo``); each command parses its arguments, calls the library
 function of the same name, prints a summary and sets the exit code. Logging is
 configured here only.
@@ -29,7 +29,7 @@ EPILOG = """exit codes:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command (imports no numerical library)."""
     from condyle import __version__
-    from condyle.cli import demo, extract, fit, limb, paper, solve, study
+    from condyle.cli import demo, extract, fit, limb, model, paper, solve, study
 
     parser = argparse.ArgumentParser(
         prog="condyle",
@@ -41,7 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log each stage")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     parent = verbose_parent()
-    for module in (fit, extract, solve, study, paper, limb, demo):
+    for module in (fit, extract, model, solve, study, paper, limb, demo):
         module.add_parsers(sub, parent)
     return parser
 

@@ -19,7 +19,37 @@ def add_parsers(sub, parent) -> None:
     )
     p.add_argument("--plot", metavar="OUT.png", help="rotations and translations")
     p.add_argument("--strict", action="store_true", help="exit 3 if any frame fails")
+    g = p.add_argument_group(
+        "load (replaces the model's load when any is given; tibial frame, N and N mm)"
+    )
+    g.add_argument(
+        "--compression-n", type=float, help="compressive force along the tibia"
+    )
+    g.add_argument("--drawer-n", type=float, help="anterior force on the tibia")
+    g.add_argument("--varus-nmm", type=float, help="adduction (varus) moment")
+    g.add_argument("--internal-nmm", type=float, help="internal-rotation moment")
     p.set_defaults(func=solve)
+
+
+def _load_override(args, model):
+    from condyle.model import JointLoad
+
+    given = [
+        args.compression_n,
+        args.drawer_n,
+        args.varus_nmm,
+        args.internal_nmm,
+    ]
+    if all(v is None for v in given):
+        return model
+    c, d, v, r = (0.0 if x is None else float(x) for x in given)
+    return model.replace(
+        load=JointLoad(
+            force_n=(d, c, 0.0),
+            adduction_moment_nmm=v,
+            internal_rotation_moment_nmm=r,
+        )
+    )
 
 
 def parse_flexion(spec: str):
@@ -81,7 +111,7 @@ def solve(args: argparse.Namespace) -> int:
     from condyle.solver import solve as solve_model
 
     with inputs():
-        model = load_model(args.model)
+        model = _load_override(args, load_model(args.model))
     flex = parse_flexion(args.flexion)
     with inputs(ValueError):
         kin = solve_model(model, flex)

@@ -126,6 +126,7 @@ def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
         if not isinstance(val, dict):
             raise ConfigError(f"{source}: [{key}] must be a table of tables")
         return {k: build(cls, f"{key}.{k}", v) for k, v in val.items()}
+
     try:
         return KneeModel(
             name=str(d.get("name", "knee")),

@@ -424,9 +424,7 @@ class KneeModel:
         for h, p in horns.items():
             if not isinstance(p, ContactPoint):
                 raise ValueError(f"KneeModel.horns[{h!r}] must be a ContactPoint")
-        object.__setattr__(
-            self, "horns", {h: horns[h] for h in HORN_NAMES if h in horns}
-        )
+        object.__setattr__(self, "horns", {h: horns[h] for h in HORN_NAMES if h in horns})
         ligs = tuple(self.ligaments)
         for lg in ligs:
             if not isinstance(lg, Ligament):
@@ -438,7 +436,10 @@ class KneeModel:
         _vec3(self, "reference_translation_mm")
         t0 = np.asarray(self.reference_translation_mm)
         for lg in ligs:
-            if np.linalg.norm(np.asarray(lg.femur_mm) - np.asarray(lg.tibia_mm) - t0) < 1e-6:
+            if (
+                np.linalg.norm(np.asarray(lg.femur_mm) - np.asarray(lg.tibia_mm) - t0)
+                < 1e-6
+            ):
                 raise ValueError(
                     f"ligament {lg.name}: the femoral and tibial insertions coincide in "
                     f"the reference pose ({list(lg.femur_mm)}); a bundle needs two "
@@ -548,7 +549,8 @@ class KneeModel:
             for k, mn in self.menisci.items():
                 for f in fields(Meniscus):
                     d[f"menisci.{k}.{f.name}"] = getattr(mn, f.name)
-            for g, lgp in self.ligament_groups.items():
+            for g in dict.fromkeys(lg.group for lg in self.ligaments):
+                lgp = self.ligament_groups.get(g, LigamentGroup())
                 for f in fields(LigamentGroup):
                     d[f"ligament_groups.{g}.{f.name}"] = getattr(lgp, f.name)
         return d

@@ -159,7 +159,12 @@ def _menisci(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces):
         v[1] = params[o + 1] - t[1]
         v[2] = params[o + 2] - t[2]
         # y = R^T v; the x and z components only
-        ex = r[0, 0] * v[0] + r[1, 0] * v[1] + r[2, 0] * v[2] - params[S_MEN + MEN_SIZE * k]
+        ex = (
+            r[0, 0] * v[0]
+            + r[1, 0] * v[1]
+            + r[2, 0] * v[2]
+            - params[S_MEN + MEN_SIZE * k]
+        )
         ez = (
             r[0, 2] * v[0]
             + r[1, 2] * v[1]
@@ -582,8 +587,23 @@ def _jump(q1, q2):
 
 @jit
 def solve_path(
-    params, alphas, max_step, min_step, jump_mm, jump_per_rad, q_out, status, iters,
-    res, stable, kmin, pts, depth, cforce, menf, ligf,
+    params,
+    alphas,
+    max_step,
+    min_step,
+    jump_mm,
+    jump_per_rad,
+    q_out,
+    status,
+    iters,
+    res,
+    stable,
+    kmin,
+    pts,
+    depth,
+    cforce,
+    menf,
+    ligf,
 ):
     """One model's flexion path: continuation from the reference pose at zero
     flexion through the frames in order; fills the output rows."""
@@ -680,13 +700,42 @@ def solve_path(
 
 @jit
 def solve_batch(
-    params_all, alphas, max_step, min_step, jump_mm, jump_per_rad, q_out, status,
-    iters, res, stable, kmin, pts, depth, cforce, menf, ligf,
+    params_all,
+    alphas,
+    max_step,
+    min_step,
+    jump_mm,
+    jump_per_rad,
+    q_out,
+    status,
+    iters,
+    res,
+    stable,
+    kmin,
+    pts,
+    depth,
+    cforce,
+    menf,
+    ligf,
 ):
     """Every model's path (rows of ``params_all``), one after the other."""
     for m in range(params_all.shape[0]):
         solve_path(
-            params_all[m], alphas, max_step, min_step, jump_mm, jump_per_rad,
-            q_out[m], status[m], iters[m], res[m], stable[m], kmin[m], pts[m],
-            depth[m], cforce[m], menf[m], ligf[m],
+            params_all[m],
+            alphas,
+            max_step,
+            min_step,
+            jump_mm,
+            jump_per_rad,
+            q_out[m],
+            status[m],
+            iters[m],
+            res[m],
+            stable[m],
+            kmin[m],
+            pts[m],
+            depth[m],
+            cforce[m],
+            menf[m],
+            ligf[m],
         )

@@ -92,12 +92,22 @@ def pack_model(model: KneeModel) -> FloatArray:
         l_ref = float(np.linalg.norm(fm - (tb + t0)))
         if l_ref <= 0:
             raise ValueError(f"ligament {lg.name}: zero length in the reference pose")
+        if lg.via_mm is not None:
+            raise ValueError(
+                f"ligament {lg.name}: via points belong to contact = 'ligament'; the "
+                "paper mode's bundles are straight"
+            )
+        l0 = (
+            lg.slack_length_mm
+            if lg.slack_length_mm is not None
+            else l_ref / (1.0 + lg.reference_strain)
+        )
         p[o : o + K.LIG_SIZE] = (
             *fm,
             *tb,
             lg.stiffness_n,
             lg.linear_strain,
-            l_ref / (1.0 + lg.reference_strain),
+            l0,
             float(lg.isometric),
             l_ref,
         )
@@ -288,9 +298,7 @@ def _sliding_kinematics(model, flexion_deg: FloatArray, o: dict, m: int) -> Kine
         residual_norm=o["res"][m].copy(),
         _raw={
             k: o[k][m]
-            for k in (
-                "q", "lam", "x", "stable", "kmin", "depth", "meniscus", "ligament"
-            )
+            for k in ("q", "lam", "x", "stable", "kmin", "depth", "meniscus", "ligament")
         },
         contact="ligament",
         ligament_names=tuple(lg.name for lg in model.ligaments),
@@ -442,6 +450,7 @@ def solve_batch(
             f"{sorted(modes)}; solve each mode in its own batch"
         )
     opts = _Options(max_step_deg, min_step_deg)
+    # report the flexion angles exactly as given (not via radians and back)
     flex_deg = np.atleast_1d(np.asarray(flexion_deg, dtype=float)).copy()
     if modes == {"ligament"}:
         from condyle.solver.sliding import pack_sliding, run_sliding
@@ -460,9 +469,7 @@ def solve_batch(
     for i, p in enumerate(packed):
         params[i, : len(p)] = p
     n_iso = [sum(1 for lg in m.ligaments if lg.isometric) for m in models]
-    raw = _run(params, alphas, max(n_iso), _Options(max_step_deg, min_step_deg))
-    # report the flexion angles exactly as given (not via radians and back)
-    flex_deg = np.atleast_1d(np.asarray(flexion_deg, dtype=float)).copy()
+    raw = _run(params, alphas, max(n_iso), opts)
     return KinematicsBatch(models, flex_deg, raw, n_iso)
 
 

@@ -332,7 +332,9 @@ def plot_study(folder: str | Path, *, meniscus_flexion_deg: float | None = None)
         mf = meniscus_flexion_deg
         if mf is None:
             mf = float((man.get("report") or {}).get("meniscus_flexion_deg", 11.459))
-        horns = man["study"]["base_model"]["horns"]
+        horns = man["study"]["base_model"].get("horns") or {}
+        if not horns or "delta_medial_anterior_x_mm" not in df:
+            return written  # the ligament knee has no horn contacts
         base_horns = {h: (v["x_mm"], v["y_mm"], v["z_mm"]) for h, v in horns.items()}
         men = meniscus_table(df, base_horns, mf)
         men.to_csv(figs / "meniscus.csv", index=False)

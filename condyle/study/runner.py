@@ -34,7 +34,13 @@ from pathlib import Path
 import numpy as np
 
 from condyle.model.model import KneeModel
-from condyle.solver.outputs import FLOAT_COLUMNS, frame_columns
+from condyle.solver.outputs import (
+    FLOAT_COLUMNS,
+    SLIDING_FLOAT_COLUMNS,
+    frame_columns,
+    ligament_group_names,
+    sliding_columns,
+)
 from condyle.study.designs import Design, make_design
 from condyle.study.spec import StudySpec
 from condyle.study.store import (
@@ -76,6 +82,26 @@ def _columns(case_ids, names, values, varied, level, seeds, flex, time_s, raw, n
     if raw is None:
         return cols
     n_f = len(flex)
+    if raw.get("contact") == "ligament":
+        cols.update(
+            sliding_columns(
+                flexion_deg=cols["flexion_deg"],
+                q=raw["q"],
+                side_sign=np.repeat(raw["side_sign"], n_f),
+                status=raw["status"],
+                stable=raw["stable"],
+                contact_points_mm=raw["x"],
+                forces_n=raw["lam"],
+                depth_mm=raw["depth"],
+                meniscus_n=raw["meniscus"],
+                ligament_n=raw["ligament"],
+                ligament_names=raw["ligament_names"],
+                kmin=raw["kmin"],
+                n_iter=raw["iter"],
+                residual=raw["res"],
+            )
+        )
+        return cols
     cols.update(
         frame_columns(
             flexion_deg=cols["flexion_deg"],
@@ -126,6 +152,7 @@ def solve_cases(
             raw["side_sign"] = np.array(
                 [-1.0 if m.side == "left" else 1.0 for m in models]
             )
+            raw["ligament_names"] = [lg.name for lg in base_model.ligaments]
             sel = np.array(ok_idx)
             cols = _columns(
                 [case_ids[i] for i in sel],
@@ -161,7 +188,12 @@ def solve_cases(
             len(sel) * n_f,
         )
         df = pd.DataFrame(cols)
-        for c in FLOAT_COLUMNS:
+        if base_model.contact == "ligament":
+            groups = ligament_group_names(lg.name for lg in base_model.ligaments)
+            float_cols = (*SLIDING_FLOAT_COLUMNS, *(f"ligament_{g}_n" for g in groups))
+        else:
+            float_cols = FLOAT_COLUMNS
+        for c in float_cols:
             df[c] = np.nan
         df["converged"] = False
         df["stable"] = False

@@ -1,0 +1,49 @@
+"""``condyle model``: build shipped models reproducibly."""
+
+from __future__ import annotations
+
+import argparse
+
+from condyle.cli._common import inputs
+
+
+def add_parsers(sub, parent) -> None:
+    p = sub.add_parser("model", parents=[parent], help="build a shipped knee model")
+    msub = p.add_subparsers(dest="model_command", metavar="MODEL", required=True)
+    b = msub.add_parser(
+        "lenhart2015",
+        parents=[parent],
+        help="the ligament knee of the OpenSim JAM Lenhart 2015 model (meshes/)",
+    )
+    b.add_argument("--out", required=True, help="model file to write (.toml or .json)")
+    b.add_argument("--meshes", help="folder with the jam_lenhart2015_R_*.ply meshes")
+    b.add_argument(
+        "--no-wrap", action="store_true", help="straight bundles, no via points"
+    )
+    b.add_argument(
+        "--femoral-cartilage-mm",
+        type=float,
+        default=2.0,
+        help="femoral cartilage added to the subchondral condyles (default 2.0)",
+    )
+    b.set_defaults(func=lenhart2015)
+
+
+def lenhart2015(args: argparse.Namespace) -> int:
+    from condyle.anatomy.lenhart import build_lenhart_model
+    from condyle.model import save_model
+
+    with inputs():
+        m = build_lenhart_model(
+            args.meshes,
+            wrap=not args.no_wrap,
+            femoral_cartilage_mm=args.femoral_cartilage_mm,
+        )
+    save_model(m, args.out)
+    for k, pl in m.plateaus.items():
+        print(
+            f"{k} plateau: sagittal curvature {pl.curvature_sagittal_per_mm:+.4f}/mm, "
+            f"frontal {pl.curvature_frontal_per_mm:+.4f}/mm, fit RMS {pl.rms_mm:.2f} mm"
+        )
+    print(f"{len(m.ligaments)} ligament bundles; wrote {args.out}")
+    return 0
