@@ -62,15 +62,15 @@ __all__ = [
     "CONTACT_MODES",
     "HORN_NAMES",
     "Cartilage",
-    "LigamentGroup",
-    "Meniscus",
-    "Plateau",
     "Condyle",
     "ContactPoint",
     "JointLoad",
     "KneeModel",
     "Ligament",
+    "LigamentGroup",
     "MLRestraint",
+    "Meniscus",
+    "Plateau",
     "parameter_names",
 ]
 

@@ -537,8 +537,8 @@ def newton(params, alpha, q, uw, max_iter, tol, ws):
             en = evaluate(params, alpha, qn, uw, gn, hn, 2, ws)
             if math.isfinite(en) and (
                 en <= e + 1e-4 * lam * slope
-                or _scaled_norm(gn) < 0.5 * gnorm
-                and abs(en - e) <= 1e-12 * (abs(e) + 1.0)
+                or (_scaled_norm(gn) < 0.5 * gnorm
+                and abs(en - e) <= 1e-12 * (abs(e) + 1.0))
             ):
                 accepted = True
                 break
@@ -623,7 +623,7 @@ def solve_path(
     uw[0, 1] = params[S_PLAT + 4]
     uw[1, 0] = params[S_PLAT + PLAT_SIZE + 3]
     uw[1, 1] = params[S_PLAT + PLAT_SIZE + 4]
-    ok, it0, rn = newton(params, 0.0, q, uw, MAX_NEWTON_START, tol, ws)
+    ok, _, rn = newton(params, 0.0, q, uw, MAX_NEWTON_START, tol, ws)
     if not ok:
         for i in range(n_f):
             status[i] = ST_BAD_START

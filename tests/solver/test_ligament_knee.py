@@ -1,0 +1,248 @@
+"""The ligament knee (contact = "ligament"): known answers, invariants, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from condyle._paths import repo_root
+from condyle.model import JointLoad, KneeModel, load_model, save_model
+from condyle.model.model import (
+    Cartilage,
+    Condyle,
+    Ligament,
+    Meniscus,
+    Plateau,
+)
+from condyle.solver import solve, solve_batch
+from condyle.solver import _sliding as S
+from condyle.solver.sliding import contact_stiffness, pack_sliding
+
+LENHART = repo_root() / "studies" / "models" / "lenhart2015.toml"
+
+
+@pytest.fixture(scope="module")
+def lenhart() -> KneeModel:
+    return load_model(LENHART)
+
+
+def _sphere_knee(load_n=700.0, k_men=50.0, side="right") -> KneeModel:
+    """Two spheres (R = 25 mm) centred on the femoral z axis over flat plateaus that
+    touch them at the reference pose; menisci anchored under the sphere centres."""
+    zs = 1.0 if side == "right" else -1.0
+    r = 25.0
+    cond = {
+        k: Condyle(a_mm=r, b_mm=r, xc_mm=0.0, yc_mm=0.0, theta_deg=0.0, z_mm=z, c_mm=r)
+        for k, z in (("medial", -20.0 * zs), ("lateral", 20.0 * zs))
+    }
+    plats = {
+        k: Plateau(x0_mm=0.0, z0_mm=z, y0_mm=-r)
+        for k, z in (("medial", -20.0 * zs), ("lateral", 20.0 * zs))
+    }
+    men = {
+        k: Meniscus(x_mm=0.0, z_mm=z, stiffness_n_per_mm=k_men)
+        for k, z in (("medial", -20.0 * zs), ("lateral", 20.0 * zs))
+    }
+    return KneeModel(
+        side=side,
+        contact="ligament",
+        medial=cond["medial"],
+        lateral=cond["lateral"],
+        plateaus=plats,
+        menisci=men,
+        load=JointLoad.compressive(load_n),
+    )
+
+
+# ---------------------------------------------------------------- known answers
+def test_sphere_on_flat_plateau_depth_is_the_elastic_foundation_answer():
+    m = _sphere_knee(700.0)
+    kc = contact_stiffness(m)
+    k_found = Cartilage().foundation_modulus_n_per_mm3
+    # sphere on a plane: R1 = R2 = R, Kc = pi K R
+    assert kc["medial"] == pytest.approx(math.pi * k_found * 25.0, rel=1e-12)
+    kin = solve(m, [0.0, 30.0, 60.0, 90.0])
+    assert kin.converged.all() and kin.stable.all()
+    depth = math.sqrt(350.0 / kc["medial"])
+    np.testing.assert_allclose(kin.contact_forces_n, 350.0, rtol=1e-8)
+    np.testing.assert_allclose(kin.contact_depth_mm, depth, rtol=1e-8)
+    # the tibia rises by the depth; nothing rotates, nothing slides
+    np.testing.assert_allclose(kin.compression_mm, depth, atol=1e-8)
+    np.testing.assert_allclose(kin.internal_rotation_deg, 0.0, atol=1e-8)
+    np.testing.assert_allclose(kin.adduction_deg, 0.0, atol=1e-8)
+    np.testing.assert_allclose(kin.contact_points_mm[:, :, 0], 0.0, atol=1e-7)
+
+
+def test_cartilage_foundation_modulus_formula():
+    c = Cartilage(modulus_mpa=5.0, poisson=0.45, thickness_mm=3.0)
+    assert c.foundation_modulus_n_per_mm3 == pytest.approx(
+        0.55 * 5.0 / (1.45 * 0.1 * 3.0), rel=1e-12
+    )
+
+
+def test_blankevoort_law_energy_derivative_is_the_force_and_continuous():
+    k, et = 800.0, 0.06
+    for eps in (0.01, 0.05, 0.0599, 0.0601, 0.1):
+        f, df, e = S._blankevoort(eps, k, et)
+        h = 1e-7
+        ep = S._blankevoort(eps + h, k, et)[2]
+        em = S._blankevoort(eps - h, k, et)[2]
+        assert (ep - em) / (2 * h) == pytest.approx(f, rel=1e-6)
+        fp, fm = S._blankevoort(eps + h, k, et)[0], S._blankevoort(eps - h, k, et)[0]
+        assert (fp - fm) / (2 * h) == pytest.approx(df, rel=1e-5)
+    assert S._blankevoort(-0.01, k, et) == (0.0, 0.0, 0.0)
+    # the Lenhart form: k eps^2 / (2 eps_t) in the toe, k (eps - eps_t / 2) above
+    assert S._blankevoort(0.03, k, et)[0] == pytest.approx(k * 0.03**2 / 0.12)
+    assert S._blankevoort(0.1, k, et)[0] == pytest.approx(k * (0.1 - 0.03))
+
+
+def _ws(n_lig):
+    return (np.zeros((2, 3)), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(n_lig))
+
+
+@pytest.mark.parametrize("flex_deg", [0.0, 45.0, 100.0])
+def test_gradient_and_hessian_match_differences_of_the_potential(lenhart, flex_deg):
+    """The analytic gradient against central differences of V, and the Hessian
+    against differences of the gradient, at a pose off equilibrium with both contacts
+    loaded and ligaments taut."""
+    m = lenhart.replace(load=JointLoad.compressive(700.0))
+    p = pack_sliding(m)
+    nl = len(m.ligaments)
+    a = math.radians(flex_deg)
+    q = np.array([0.02, 0.05, 0.5, 0.8, -0.3])
+    uw = np.zeros((2, 2))
+    g = np.zeros(5)
+    h = np.zeros((5, 5))
+    S.evaluate(p, a, q, uw, g, h, 2, _ws(nl))
+    assert np.isfinite(g).all()
+    steps = np.array([1e-6, 1e-6, 1e-5, 1e-5, 1e-5])
+    gf = np.zeros(5)
+    hf = np.zeros((5, 5))
+    for j in range(5):
+        qp, qm = q.copy(), q.copy()
+        qp[j] += steps[j]
+        qm[j] -= steps[j]
+        gp, gm = np.zeros(5), np.zeros(5)
+        ep = S.evaluate(p, a, qp, uw.copy(), gp, np.zeros((5, 5)), 1, _ws(nl))
+        em = S.evaluate(p, a, qm, uw.copy(), gm, np.zeros((5, 5)), 1, _ws(nl))
+        gf[j] = (ep - em) / (2 * steps[j])
+        hf[:, j] = (gp - gm) / (2 * steps[j])
+    np.testing.assert_allclose(g, gf, rtol=1e-5, atol=1e-3 * np.abs(g).max())
+    np.testing.assert_allclose(
+        0.5 * (hf + hf.T), h, rtol=1e-4, atol=1e-4 * np.abs(h).max()
+    )
+
+
+# ---------------------------------------------------------------- the Lenhart knee
+def test_lenhart_passive_sweep_every_frame_converges_stable(lenhart):
+    kin = solve(lenhart, np.arange(0.0, 121.0, 1.0))
+    assert kin.converged.all() and kin.stable.all()
+    assert np.all(kin.stiffness_min_n_per_mm > 0)
+    # equilibrium, checked independently of the analytic gradient: differences of V
+    p = pack_sliding(lenhart)
+    nl = len(lenhart.ligaments)
+    for i in (0, 40, 90, 120):
+        q = kin._raw["q"][i]
+        a = math.radians(kin.flexion_deg[i])
+        uw = np.zeros((2, 2))
+        for j in range(5):
+            hstep = 1e-6 if j < 2 else 1e-5
+            qp, qm = q.copy(), q.copy()
+            qp[j] += hstep
+            qm[j] -= hstep
+            ep = S.evaluate(p, a, qp, uw.copy(), np.zeros(5), np.zeros((5, 5)), 0, _ws(nl))
+            em = S.evaluate(p, a, qm, uw.copy(), np.zeros(5), np.zeros((5, 5)), 0, _ws(nl))
+            scale = S.L_SCALE if j < 2 else 1.0
+            assert abs((ep - em) / (2 * hstep)) / scale < 1e-3  # N
+
+
+def test_lenhart_loaded_no_fold(lenhart):
+    for f in (700.0, 1400.0, 2100.0):
+        kin = solve(lenhart.replace(load=JointLoad.compressive(f)), np.arange(0, 121, 2.0))
+        assert kin.converged.all(), f
+        # the two contacts carry the load (ligaments add to it)
+        assert np.all(kin.contact_forces_n.sum(axis=1) > 0.9 * f)
+
+
+def test_left_mirror_gives_the_same_angles_and_mirrored_translations(lenhart):
+    d = lenhart.to_flat_dict()
+    flip = {}
+    for k, v in d.items():
+        if k.endswith(("z_mm", "z0_mm")) and isinstance(v, float):
+            flip[k] = -v
+        elif k.endswith(("slope_frontal", "curvature_twist_per_mm")):
+            flip[k] = -v
+        elif isinstance(v, list) and len(v) == 3 and k.endswith(("_mm", "force_n")):
+            flip[k] = [v[0], v[1], -v[2]]
+    left = KneeModel.from_flat_dict({**d, **flip, "side": "left"})
+    flex = np.arange(0, 121, 10.0)
+    kr, kl = solve(lenhart, flex), solve(left, flex)
+    np.testing.assert_allclose(kl.internal_rotation_deg, kr.internal_rotation_deg, atol=1e-9)
+    np.testing.assert_allclose(kl.adduction_deg, kr.adduction_deg, atol=1e-9)
+    np.testing.assert_allclose(
+        kl.translation_mm, kr.translation_mm * [1, 1, -1], atol=1e-9
+    )
+
+
+def test_batch_equals_single_and_modes_do_not_mix(lenhart):
+    flex = np.arange(0, 61, 5.0)
+    m2 = lenhart.with_params(**{"ligament_groups.ACLam.slack_scale": 0.97})
+    b = solve_batch([lenhart, m2], flex)
+    np.testing.assert_array_equal(
+        b[1].internal_rotation_deg, solve(m2, flex).internal_rotation_deg
+    )
+    paper = load_model(repo_root() / "studies" / "models" / "knee_a.toml")
+    with pytest.raises(ValueError, match="mix contact modes"):
+        solve_batch([lenhart, paper], flex)
+
+
+def test_lenhart_toml_is_the_build(lenhart, tmp_path):
+    from condyle.anatomy.lenhart import build_lenhart_model
+
+    built = build_lenhart_model()
+    a, b = built.to_flat_dict(), lenhart.to_flat_dict()
+    assert a.keys() == b.keys()
+    for k in a:
+        if isinstance(a[k], float):
+            assert a[k] == pytest.approx(b[k], rel=1e-12, abs=1e-12), k
+        else:
+            assert a[k] == b[k], k
+    save_model(lenhart, tmp_path / "m.toml")
+    assert load_model(tmp_path / "m.toml").to_flat_dict() == b
+
+
+def test_dotted_ligament_parameters_change_the_model(lenhart):
+    m = lenhart.with_params(
+        **{"ligaments.ACLam1.slack_length_mm": 30.0, "ligaments.ACLam1.stiffness_n": 900.0}
+    )
+    lg = next(x for x in m.ligaments if x.name == "ACLam1")
+    assert (lg.slack_length_mm, lg.stiffness_n) == (30.0, 900.0)
+    with pytest.raises(ValueError, match="ligament_groups.ACLam.slack_scale"):
+        lenhart.with_params(**{"ligament_groups.ACLam.slack_scal": 1.0})
+
+
+# ---------------------------------------------------------------- bad input
+def test_bad_ligament_inputs_name_the_bundle():
+    with pytest.raises(ValueError, match="ligament X1: .*slack_length_mm must be > 0"):
+        Ligament(name="X1", femur_mm=(0, 0, 0), tibia_mm=(0, -30, 0), slack_length_mm=0.0)
+    m = _sphere_knee()
+    with pytest.raises(ValueError, match="ligament X1: the femoral and tibial insertions coincide"):
+        m.replace(ligaments=(Ligament(name="X1", femur_mm=(1, 2, 3), tibia_mm=(1, 2, 3)),))
+
+
+def test_mixed_mode_models_are_refused():
+    m = _sphere_knee()
+    with pytest.raises(ValueError, match=r"\[plateaus\] belongs to contact = 'ligament'"):
+        m.replace(contact="paper")
+    with pytest.raises(ValueError, match="needs \\[plateaus.medial\\]"):
+        m.replace(plateaus={"medial": m.plateaus["medial"]})
+    with pytest.raises(ValueError, match="contact must be one of"):
+        m.replace(contact="sliding")
+    with pytest.raises(ValueError, match="isometric fibres"):
+        m.replace(
+            ligaments=(
+                Ligament(name="I1", femur_mm=(0, 0, 0), tibia_mm=(0, -30, 0), isometric=True),
+            )
+        )
