@@ -71,9 +71,9 @@ LIG_SIZE = 10
 L_SCALE = 20.0  # mm: rotations scaled to arc lengths at this radius
 MAX_NEWTON = 40
 MAX_NEWTON_START = 200
-TOL_GRAD = 1e-7  # N (scaled gradient), plus the relative part below
-H_ROT = 1e-6  # rad: central-difference steps of the contact Hessian
-H_TRA = 2e-5  # mm
+N_HIST = 4  # accepted states of the predictor (cubic Lagrange extrapolation)
+TOL_GRAD = 2e-5  # N (scaled gradient), plus the relative part below
+H_ROT = 1e-7  # rad: forward-difference step of the contact Hessian's rotation columns
 
 
 # ------------------------------------------------------------------ elements
@@ -92,15 +92,15 @@ def _blankevoort(eps, k, et):
 
 
 @jit
-def _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces):
+def _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces, sc):
     """Energy of the bundles; adds gradient (want >= 1) and Hessian (want >= 2)."""
     n = int(params[S_NLIG])
-    x = np.empty(3)
-    dx = np.empty((3, 5))
-    ddx = np.empty((3, 3))
-    p = np.empty(3)
+    x = sc[2][0]
+    p = sc[2][1]
+    dx = sc[3]
+    ddx = sc[4]
+    nd = sc[5][0]
     e = 0.0
-    nd = np.empty(5)
     for i in range(n):
         o = S_LIG + LIG_SIZE * i
         p[0], p[1], p[2] = params[o + 3], params[o + 4], params[o + 5]
@@ -117,20 +117,34 @@ def _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces):
         if want == 0 or f == 0.0:
             continue
         n0, n1, n2 = d0 / ls, d1 / ls, d2 / ls
+        nd[0] = n0 * dx[0, 0] + n1 * dx[1, 0] + n2 * dx[2, 0]
+        nd[1] = n0 * dx[0, 1] + n1 * dx[1, 1] + n2 * dx[2, 1]
+        nd[2], nd[3], nd[4] = n0, n1, n2  # dx/dt = I
         for j in range(5):
-            nd[j] = n0 * dx[0, j] + n1 * dx[1, j] + n2 * dx[2, j]
             g[j] += f * nd[j]
         if want < 2:
             continue
         kax = df / l0
         kg = f / ls
-        for a in range(5):
-            for b in range(a, 5):
+        kd = kax - kg
+        # rotation-rotation: dx_a . dx_b; rotation-translation: dx[t, a]; t-t: delta
+        for a in range(2):
+            for b in range(a, 2):
                 dd = dx[0, a] * dx[0, b] + dx[1, a] * dx[1, b] + dx[2, a] * dx[2, b]
-                v = kax * nd[a] * nd[b] + kg * (dd - nd[a] * nd[b])
+                v = kd * nd[a] * nd[b] + kg * dd
                 h[a, b] += v
                 if b != a:
                     h[b, a] += v
+            for b in range(2, 5):
+                v = kd * nd[a] * nd[b] + kg * dx[b - 2, a]
+                h[a, b] += v
+                h[b, a] += v
+        for a in range(2, 5):
+            h[a, a] += kd * nd[a] * nd[a] + kg
+            for b in range(a + 1, 5):
+                v = kd * nd[a] * nd[b]
+                h[a, b] += v
+                h[b, a] += v
         # second derivatives of the point (rotations only): bb, bg, gg
         s0 = f * (n0 * ddx[0, 0] + n1 * ddx[1, 0] + n2 * ddx[2, 0])
         s1 = f * (n0 * ddx[0, 1] + n1 * ddx[1, 1] + n2 * ddx[2, 1])
@@ -143,12 +157,12 @@ def _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces):
 
 
 @jit
-def _menisci(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces):
+def _menisci(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces, sc):
     """Energy of the two meniscus springs (condyle centre vs meniscus centre, in the
     tibial transverse plane); adds gradient and Hessian."""
     e = 0.0
-    dy = np.empty((3, 5))
-    v = np.empty(3)
+    dy = sc[3]
+    v = sc[2][2]
     for k in range(2):
         km = params[S_MEN + MEN_SIZE * k + 2]
         if km == 0.0:
@@ -211,7 +225,7 @@ def _menisci(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces):
 
 
 @jit
-def _contact(params, k, r, rb, rg, t, uw, g, pt):
+def _contact(params, k, r, rb, rg, t, uw, g, pt, sc, h, want_h):
     """Elastic-foundation contact of compartment ``k``: returns (energy, depth, force)
     and adds the exact generalised force to ``g``; ``uw`` (2, 2) holds the support
     direction of each compartment (warm start in, solution out); ``pt`` (2, 3) receives
@@ -222,7 +236,7 @@ def _contact(params, k, r, rb, rg, t, uw, g, pt):
     a, b, c, th = params[o + 3], params[o + 4], params[o + 5], params[o + 6]
     ct, st = math.cos(th), math.sin(th)
     a2, b2, c2 = a * a, b * b, c * c
-    qf = np.empty((3, 3))
+    qf = sc[6][0]
     qf[0, 0] = ct * ct * a2 + st * st * b2
     qf[0, 1] = ct * st * (a2 - b2)
     qf[1, 0] = qf[0, 1]
@@ -233,11 +247,11 @@ def _contact(params, k, r, rb, rg, t, uw, g, pt):
     qf[2, 1] = 0.0
     qf[2, 2] = c2
     # Q_t = R^T Qf R and c_t = R^T (c_f - t)
-    aq = np.empty((3, 3))
+    aq = sc[6][1]
     for i in range(3):
         for j in range(3):
             aq[i, j] = qf[i, 0] * r[0, j] + qf[i, 1] * r[1, j] + qf[i, 2] * r[2, j]
-    qt = np.empty((3, 3))
+    qt = sc[6][2]
     for i in range(3):
         for j in range(3):
             qt[i, j] = r[0, i] * aq[0, j] + r[1, i] * aq[1, j] + r[2, i] * aq[2, j]
@@ -251,7 +265,6 @@ def _contact(params, k, r, rb, rg, t, uw, g, pt):
     kxx, kxz, kzz, kc = params[op + 5], params[op + 6], params[op + 7], params[op + 8]
     u, w = uw[k, 0], uw[k, 1]
     ok = False
-    px = py = pz = hx = hz = 0.0
     for _ in range(60):
         q0 = qt[0, 0] * u - qt[0, 1] + qt[0, 2] * w
         q1 = qt[1, 0] * u - qt[1, 1] + qt[1, 2] * w
@@ -260,11 +273,10 @@ def _contact(params, k, r, rb, rg, t, uw, g, pt):
         if not s2 > 0.0:
             break
         s = math.sqrt(s2)
-        px, py, pz = cx + q0 / s, cy + q1 / s, cz + q2 / s
+        px, pz = cx + q0 / s, cz + q2 / s
         dxp, dzp = px - x0, pz - z0
-        hx = sx + kxx * dxp + kxz * dzp
-        hz = sz + kxz * dxp + kzz * dzp
-        r0, r1 = u - hx, w - hz
+        r0 = u - (sx + kxx * dxp + kxz * dzp)
+        r1 = w - (sz + kxz * dxp + kzz * dzp)
         if abs(r0) + abs(r1) < 1e-14:
             ok = True
             break
@@ -289,13 +301,22 @@ def _contact(params, k, r, rb, rg, t, uw, g, pt):
             dw *= 0.5 / nrm
         u += du
         w += dw
-        if abs(du) + abs(dw) < 1e-15:
+        if abs(du) + abs(dw) < 1e-13:
             ok = True
             break
     if not ok:
         return 0.0, math.nan, math.nan
     uw[k, 0], uw[k, 1] = u, w
+    # the support point at the final direction
+    q0 = qt[0, 0] * u - qt[0, 1] + qt[0, 2] * w
+    q1 = qt[1, 0] * u - qt[1, 1] + qt[1, 2] * w
+    q2 = qt[2, 0] * u - qt[2, 1] + qt[2, 2] * w
+    s2 = u * q0 - q1 + w * q2
+    s = math.sqrt(s2)
+    px, py, pz = cx + q0 / s, cy + q1 / s, cz + q2 / s
     dxp, dzp = px - x0, pz - z0
+    hx = sx + kxx * dxp + kxz * dzp
+    hz = sz + kxz * dxp + kzz * dzp
     hgt = y0 + sx * dxp + sz * dzp + 0.5 * kxx * dxp * dxp + kxz * dxp * dzp
     hgt += 0.5 * kzz * dzp * dzp
     pt[k, 0], pt[k, 1], pt[k, 2] = px, hgt, pz
@@ -310,34 +331,60 @@ def _contact(params, k, r, rb, rg, t, uw, g, pt):
     vp2 = r[2, 0] * px + r[2, 1] * py + r[2, 2] * pz
     gb = 0.0
     gg = 0.0
+    rn = sc[2][3]
     for i in range(3):
         rbn = rb[i, 0] * nu0 + rb[i, 1] * nu1 + rb[i, 2] * nu2
         rgn = rg[i, 0] * nu0 + rg[i, 1] * nu1 + rg[i, 2] * nu2
         vi = vp0 if i == 0 else (vp1 if i == 1 else vp2)
         gb += rbn * vi
         gg += rgn * vi
-        g[2 + i] += f * (r[i, 0] * nu0 + r[i, 1] * nu1 + r[i, 2] * nu2)
+        rn[i] = r[i, 0] * nu0 + r[i, 1] * nu1 + r[i, 2] * nu2
+        g[2 + i] += f * rn[i]
     g[0] -= f * gb
     g[1] -= f * gg
+    if want_h:
+        # the translation block, exact: d(Kc d^2 R n_u)/dt with dd/dt = R n_u and the
+        # support direction moving by dm = -J^-1 H_h (R^T dt)_xz
+        is3 = 1.0 / (s2 * s)
+        pxu = qt[0, 0] / s - q0 * q0 * is3
+        pzu = qt[2, 0] / s - q2 * q0 * is3
+        pxw = qt[0, 2] / s - q0 * q2 * is3
+        pzw = qt[2, 2] / s - q2 * q2 * is3
+        j00 = 1.0 - (kxx * pxu + kxz * pzu)
+        j01 = -(kxx * pxw + kxz * pzw)
+        j10 = -(kxz * pxu + kzz * pzu)
+        j11 = 1.0 - (kxz * pxw + kzz * pzw)
+        det = j00 * j11 - j01 * j10
+        c2 = 2.0 * kc * depth
+        for bb in range(3):
+            vx, vz = r[bb, 0], r[bb, 2]
+            hv0 = kxx * vx + kxz * vz
+            hv1 = kxz * vx + kzz * vz
+            du = -(j11 * hv0 - j01 * hv1) / det
+            dw = -(-j10 * hv0 + j00 * hv1) / det
+            for aa in range(3):
+                val = c2 * rn[aa] * rn[bb] - f * (r[aa, 0] * du + r[aa, 2] * dw)
+                h[2 + aa, 2 + bb] += 0.5 * val
+                h[2 + bb, 2 + aa] += 0.5 * val
     return kc * depth**3 / 3.0, depth, f
 
 
 # ------------------------------------------------------------------ the potential
 @jit
-def _load(params, rz, r, rb, rg, rbb, rbg, rgg, q, g, h, want):
-    fl = np.empty(3)
+def _load(params, rz, r, rb, rg, rbb, rbg, rgg, q, g, h, want, sc):
+    fl = sc[2][2]
     for i in range(3):
         fl[i] = (
             rz[i, 0] * params[S_LOAD]
             + rz[i, 1] * params[S_LOAD + 1]
             + rz[i, 2] * params[S_LOAD + 2]
         )
-    pa = np.empty(3)
+    pa = sc[2][1]
     pa[0], pa[1], pa[2] = params[S_LOAD + 3], params[S_LOAD + 4], params[S_LOAD + 5]
     t = q[2:5]
-    x = np.empty(3)
-    dx = np.empty((3, 5))
-    ddx = np.empty((3, 3))
+    x = sc[2][0]
+    dx = sc[3]
+    ddx = sc[4]
     _point_derivs(pa, r, rb, rg, rbb, rbg, rgg, t, x, dx, ddx)
     madd, mrot = params[S_LOAD + 6], params[S_LOAD + 7]
     e = -(fl[0] * x[0] + fl[1] * x[1] + fl[2] * x[2]) - madd * q[0] - mrot * q[1]
@@ -360,20 +407,15 @@ def _load(params, rz, r, rb, rg, rbb, rbg, rgg, q, g, h, want):
 
 
 @jit
-def _contacts(params, alpha, q, uw, g, pt, dep, frc):
+def _contacts(params, alpha, q, uw, g, pt, dep, frc, sc):
     """Energy of both contacts at ``q``; adds their gradient to ``g``."""
-    rz = np.empty((3, 3))
-    r = np.empty((3, 3))
-    rb = np.empty((3, 3))
-    rg = np.empty((3, 3))
-    rbb = np.empty((3, 3))
-    rbg = np.empty((3, 3))
-    rgg = np.empty((3, 3))
+    rt = sc[1]
+    rz, r, rb, rg, rbb, rbg, rgg = rt[0], rt[1], rt[2], rt[3], rt[4], rt[5], rt[6]
     rotations(alpha, q[0], q[1], rz, r, rb, rg, rbb, rbg, rgg)
     t = q[2:5]
     e = 0.0
     for k in range(2):
-        ek, d, f = _contact(params, k, r, rb, rg, t, uw, g, pt)
+        ek, d, f = _contact(params, k, r, rb, rg, t, uw, g, pt, sc, sc[4], False)
         dep[k] = d
         frc[k] = f
         e += ek
@@ -386,27 +428,25 @@ def evaluate(params, alpha, q, uw, g, h, want, ws):
     (want >= 2). ``ws`` is the tuple of per-frame output arrays (contact points,
     depths, contact forces, meniscus forces, ligament forces). Returns V (NaN when a
     contact point cannot be found)."""
-    pt, dep, frc, menf, ligf = ws
-    rz = np.empty((3, 3))
-    r = np.empty((3, 3))
-    rb = np.empty((3, 3))
-    rg = np.empty((3, 3))
-    rbb = np.empty((3, 3))
-    rbg = np.empty((3, 3))
-    rgg = np.empty((3, 3))
+    pt, dep, frc, menf, ligf, sc = ws
+    rt = sc[0]
+    rz, r, rb, rg, rbb, rbg, rgg = rt[0], rt[1], rt[2], rt[3], rt[4], rt[5], rt[6]
     rotations(alpha, q[0], q[1], rz, r, rb, rg, rbb, rbg, rgg)
     t = q[2:5]
     for j in range(5):
         g[j] = 0.0
         for i in range(5):
             h[i, j] = 0.0
-    e = _load(params, rz, r, rb, rg, rbb, rbg, rgg, q, g, h, want)
-    e += _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, ligf)
-    e += _menisci(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, menf)
-    gc = np.zeros(5)
+    e = _load(params, rz, r, rb, rg, rbb, rbg, rgg, q, g, h, want, sc)
+    e += _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, ligf, sc)
+    e += _menisci(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, menf, sc)
+    v5 = sc[5]
+    gc = v5[1]
+    for j in range(5):
+        gc[j] = 0.0
     ec = 0.0
     for k in range(2):
-        ek, d, f = _contact(params, k, r, rb, rg, t, uw, gc, pt)
+        ek, d, f = _contact(params, k, r, rb, rg, t, uw, gc, pt, sc, h, want >= 2)
         dep[k] = d
         frc[k] = f
         ec += ek
@@ -417,30 +457,53 @@ def evaluate(params, alpha, q, uw, g, h, want, ws):
         for j in range(5):
             g[j] += gc[j]
     if want >= 2 and (frc[0] > 0.0 or frc[1] > 0.0):
-        qq = np.empty(5)
-        gp = np.empty(5)
-        gm = np.empty(5)
-        uw0 = uw.copy()
-        pt2 = np.empty((2, 3))
-        d2 = np.empty(2)
-        f2 = np.empty(2)
-        for j in range(5):
-            hs = H_ROT if j < 2 else H_TRA
+        qq, gp, gm = v5[2], v5[3], v5[4]
+        uw0 = sc[7]
+        uw0[:, :] = uw
+        pt2 = sc[8]
+        d2, f2 = sc[9][0], sc[9][1]
+        # the rotation columns: forward differences of the exact contact gradient
+        for j in range(2):
             for i in range(5):
                 qq[i] = q[i]
                 gp[i] = 0.0
-                gm[i] = 0.0
-            qq[j] = q[j] + hs
+            qq[j] = q[j] + H_ROT
             uw[:, :] = uw0
-            _contacts(params, alpha, qq, uw, gp, pt2, d2, f2)
-            qq[j] = q[j] - hs
-            uw[:, :] = uw0
-            _contacts(params, alpha, qq, uw, gm, pt2, d2, f2)
+            _contacts(params, alpha, qq, uw, gp, pt2, d2, f2, sc)
             for i in range(5):
-                h[i, j] += 0.5 * (gp[i] - gm[i]) / (2.0 * hs)
-                h[j, i] += 0.5 * (gp[i] - gm[i]) / (2.0 * hs)
+                v = (gp[i] - gc[i]) / H_ROT
+                if i < 2:
+                    v *= 0.5
+                h[i, j] += v
+                h[j, i] += v
         uw[:, :] = uw0
     return e
+
+
+@jit
+def make_ws(n_lig):
+    """Per-path work arrays: the frame outputs (contact points, depths, contact forces,
+    meniscus forces, ligament forces) and the scratch tuple of the evaluation."""
+    sc = (
+        np.zeros((7, 3, 3)),  # rotations of evaluate
+        np.zeros((7, 3, 3)),  # rotations of the contact differences
+        np.zeros((4, 3)),
+        np.zeros((3, 5)),
+        np.zeros((3, 3)),
+        np.zeros((8, 5)),
+        np.zeros((3, 3, 3)),
+        np.zeros((2, 2)),
+        np.zeros((2, 3)),
+        np.zeros((2, 2)),
+    )
+    return (
+        np.zeros((2, 3)),
+        np.zeros(2),
+        np.zeros(2),
+        np.zeros(2),
+        np.zeros(max(n_lig, 1)),
+        sc,
+    )
 
 
 # ------------------------------------------------------------------ Newton
@@ -454,10 +517,9 @@ def _scaled_norm(g):
 
 
 @jit
-def _chol_solve(a, b, out):
+def _chol_solve(a, b, out, lo, y):
     """Solve a x = b for a symmetric positive definite 5x5 ``a``; False if not PD."""
     n = 5
-    lo = np.zeros((n, n))
     for i in range(n):
         for j in range(i + 1):
             s = a[i, j]
@@ -469,7 +531,6 @@ def _chol_solve(a, b, out):
                 lo[i, i] = math.sqrt(s)
             else:
                 lo[i, j] = s / lo[j, j]
-    y = np.empty(n)
     for i in range(n):
         s = b[i]
         for k in range(i):
@@ -484,24 +545,30 @@ def _chol_solve(a, b, out):
 
 
 @jit
-def newton(params, alpha, q, uw, max_iter, tol, ws):
-    """Minimise V from ``q`` (in place). Returns (converged, iterations, |grad|)."""
-    g = np.empty(5)
-    h = np.empty((5, 5))
-    hs = np.empty((5, 5))
-    gs = np.empty(5)
-    step = np.empty(5)
-    qn = np.empty(5)
-    gn = np.empty(5)
-    hn = np.empty((5, 5))
-    sc = np.array([L_SCALE, L_SCALE, 1.0, 1.0, 1.0])
+def make_newton_ws():
+    """Newton's work arrays: vectors (g, gs, step, qn, gn, y, scale) and matrices
+    (h, hs, hn, lo), and a copy of the contact directions."""
+    v = np.zeros((7, 5))
+    v[6, :] = (L_SCALE, L_SCALE, 1.0, 1.0, 1.0)
+    return v, np.zeros((4, 5, 5)), np.zeros((2, 2))
+
+
+@jit
+def newton(params, alpha, q, uw, max_iter, tol, ws, nw):
+    """Minimise V from ``q`` (in place). Returns (converged, iterations, |grad|); on
+    convergence ``nw[1][0]`` holds the Hessian at ``q`` and ``ws`` its outputs."""
+    vv, mm, uw_keep = nw
+    g, gs, step, qn, gn, y, sc = vv[0], vv[1], vv[2], vv[3], vv[4], vv[5], vv[6]
+    h, hs, hn, lo = mm[0], mm[1], mm[2], mm[3]
     e = evaluate(params, alpha, q, uw, g, h, 2, ws)
     if not math.isfinite(e):
         return False, 0, math.inf
-    for it in range(max_iter):
+    for it in range(max_iter + 1):
         gnorm = _scaled_norm(g)
         if gnorm < tol:
             return True, it, gnorm
+        if it == max_iter:
+            break
         # scaled system: (S^-1 H S^-1) (S dq) = -S^-1 g
         dmax = 0.0
         for i in range(5):
@@ -513,7 +580,7 @@ def newton(params, alpha, q, uw, max_iter, tol, ws):
         while True:
             for i in range(5):
                 hs[i, i] = h[i, i] / (sc[i] * sc[i]) + mu
-            if _chol_solve(hs, gs, step):
+            if _chol_solve(hs, gs, step, lo, y):
                 break
             mu = max(10.0 * mu, 1e-6 * dmax + 1e-9)
             if mu > 1e12 * (dmax + 1.0):
@@ -530,15 +597,18 @@ def newton(params, alpha, q, uw, max_iter, tol, ws):
             slope -= gs[i] * step[i]
         lam = 1.0
         accepted = False
-        uw_keep = uw.copy()
+        uw_keep[:, :] = uw
+        en = e
         for _ in range(12):
             for i in range(5):
                 qn[i] = q[i] + lam * step[i] / sc[i]
             en = evaluate(params, alpha, qn, uw, gn, hn, 2, ws)
             if math.isfinite(en) and (
                 en <= e + 1e-4 * lam * slope
-                or (_scaled_norm(gn) < 0.5 * gnorm
-                and abs(en - e) <= 1e-12 * (abs(e) + 1.0))
+                or (
+                    _scaled_norm(gn) < 0.5 * gnorm
+                    and abs(en - e) <= 1e-12 * (abs(e) + 1.0)
+                )
             ):
                 accepted = True
                 break
@@ -552,21 +622,17 @@ def newton(params, alpha, q, uw, max_iter, tol, ws):
             for j in range(5):
                 h[i, j] = hn[i, j]
         e = en
-    gnorm = _scaled_norm(g)
-    return gnorm < tol, max_iter, gnorm
+    return False, max_iter, _scaled_norm(g)
 
 
 @jit
-def stiffness_min(params, alpha, q, uw, ws):
-    """Smallest eigenvalue of the scaled Hessian (N/mm) at ``q``."""
-    g = np.empty(5)
-    h = np.empty((5, 5))
-    evaluate(params, alpha, q, uw, g, h, 2, ws)
-    sc = np.array([L_SCALE, L_SCALE, 1.0, 1.0, 1.0])
-    hs = np.empty((5, 5))
+def _stiffness_min(h, hs):
+    """Smallest eigenvalue of the Hessian with rotations scaled to arc lengths (N/mm)."""
     for i in range(5):
+        si = L_SCALE if i < 2 else 1.0
         for j in range(5):
-            hs[i, j] = 0.5 * (h[i, j] + h[j, i]) / (sc[i] * sc[j])
+            sj = L_SCALE if j < 2 else 1.0
+            hs[i, j] = 0.5 * (h[i, j] + h[j, i]) / (si * sj)
     return np.linalg.eigvalsh(hs)[0]
 
 
@@ -583,6 +649,20 @@ def _jump(q1, q2):
         v = (q1[j] - q2[j]) * (L_SCALE if j < 2 else 1.0)
         s = max(s, abs(v))
     return s
+
+
+@jit
+def _predict(hist_a, hist_q, n_hist, a_new, out):
+    """Lagrange extrapolation through the last ``n_hist`` accepted states (<= N_HIST)."""
+    for j in range(5):
+        out[j] = 0.0
+    for i in range(n_hist):
+        w = 1.0
+        for k in range(n_hist):
+            if k != i:
+                w *= (a_new - hist_a[k]) / (hist_a[i] - hist_a[k])
+        for j in range(5):
+            out[j] += w * hist_q[i, j]
 
 
 @jit
@@ -609,12 +689,9 @@ def solve_path(
     flexion through the frames in order; fills the output rows."""
     n_f = alphas.shape[0]
     nl = int(params[S_NLIG])
-    pt = np.zeros((2, 3))
-    dep = np.zeros(2)
-    frc = np.zeros(2)
-    mf = np.zeros(2)
-    lf = np.zeros(max(nl, 1))
-    ws = (pt, dep, frc, mf, lf)
+    ws = make_ws(nl)
+    nw = make_newton_ws()
+    pt, dep, frc, mf, lf = ws[0], ws[1], ws[2], ws[3], ws[4]
     tol = _tolerance(params)
     q = np.zeros(5)
     q[2], q[3], q[4] = params[S_REF], params[S_REF + 1], params[S_REF + 2]
@@ -623,17 +700,21 @@ def solve_path(
     uw[0, 1] = params[S_PLAT + 4]
     uw[1, 0] = params[S_PLAT + PLAT_SIZE + 3]
     uw[1, 1] = params[S_PLAT + PLAT_SIZE + 4]
-    ok, _, rn = newton(params, 0.0, q, uw, MAX_NEWTON_START, tol, ws)
+    ok, _, rn = newton(params, 0.0, q, uw, MAX_NEWTON_START, tol, ws, nw)
     if not ok:
         for i in range(n_f):
             status[i] = ST_BAD_START
         return
     a_cur = 0.0
-    q_prev = q.copy()
-    a_prev = 0.0
-    have_prev = False
+    hist_a = np.zeros(N_HIST)
+    hist_q = np.zeros((N_HIST, 5))
+    hist_a[0] = 0.0
+    hist_q[0, :] = q
+    n_hist = 1
     qt = np.empty(5)
+    pred = np.empty(5)
     uwt = np.empty((2, 2))
+    hs = np.empty((5, 5))
     for fi in range(n_f):
         target = alphas[fi]
         h = max_step
@@ -643,16 +724,15 @@ def solve_path(
             d = target - a_cur
             stp = d if abs(d) <= h else math.copysign(h, d)
             a_new = a_cur + stp
-            # secant predictor (same direction only)
-            for j in range(5):
-                qt[j] = q[j]
-            if have_prev and (a_cur - a_prev) * stp > 0.0:
-                fac = stp / (a_cur - a_prev)
-                for j in range(5):
-                    qt[j] = q[j] + fac * (q[j] - q_prev[j])
+            # the predictor uses the history only while the path keeps its direction
+            if n_hist > 1 and (hist_a[n_hist - 1] - hist_a[n_hist - 2]) * stp <= 0.0:
+                hist_a[0] = hist_a[n_hist - 1]
+                hist_q[0, :] = hist_q[n_hist - 1, :]
+                n_hist = 1
+            _predict(hist_a, hist_q, n_hist, a_new, pred)
+            qt[:] = pred
             uwt[:, :] = uw
-            pred = qt.copy()
-            ok, it, rn = newton(params, a_new, qt, uwt, MAX_NEWTON, tol, ws)
+            ok, it, rn = newton(params, a_new, qt, uwt, MAX_NEWTON, tol, ws, nw)
             total_it += it
             if ok and _jump(qt, pred) > jump_mm + jump_per_rad * abs(stp):
                 ok = False
@@ -660,9 +740,14 @@ def solve_path(
             elif not ok:
                 failed = 1
             if ok:
-                q_prev[:] = q
-                a_prev = a_cur
-                have_prev = True
+                if n_hist == N_HIST:
+                    for k in range(N_HIST - 1):
+                        hist_a[k] = hist_a[k + 1]
+                        hist_q[k, :] = hist_q[k + 1, :]
+                    n_hist = N_HIST - 1
+                hist_a[n_hist] = a_new
+                hist_q[n_hist, :] = qt
+                n_hist += 1
                 q[:] = qt
                 uw[:, :] = uwt
                 a_cur = a_new
@@ -676,14 +761,11 @@ def solve_path(
                     for j in range(fi + 1, n_f):
                         status[j] = ST_AFTER_FOLD
                     return
-        # the converged frame (re-evaluated for its outputs)
-        g = np.empty(5)
-        hh = np.empty((5, 5))
-        evaluate(params, a_cur, q, uw, g, hh, 1, ws)
-        rn = _scaled_norm(g)
+        # the last Newton call (this frame's, or an earlier one when the path did not
+        # move) left the outputs of the converged state in ws and its Hessian in nw
         q_out[fi, :] = q
         iters[fi] = total_it
-        res[fi] = rn
+        res[fi] = _scaled_norm(nw[0][0])
         for k in range(2):
             cforce[fi, k] = frc[k]
             depth[fi, k] = dep[k]
@@ -692,7 +774,7 @@ def solve_path(
                 pts[fi, k, j] = pt[k, j]
         for j in range(nl):
             ligf[fi, j] = lf[j]
-        km = stiffness_min(params, a_cur, q, uw, ws)
+        km = _stiffness_min(nw[1][0], hs)
         kmin[fi] = km
         stable[fi] = km > 0.0
         status[fi] = ST_OK if km > 0.0 else ST_UNSTABLE

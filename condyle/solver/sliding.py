@@ -50,47 +50,51 @@ def contact_stiffness(model: KneeModel) -> dict[str, float]:
     return out
 
 
-def ligament_layout(model: KneeModel) -> list[dict]:
-    """Per bundle, the packed ends, stiffness and slack length (right-knee convention):
-    ``femur``, ``tibia`` (or the via point), ``extra_mm`` (via point to insertion),
-    ``stiffness_n`` and ``slack_mm`` with the group scales applied."""
+def ligament_layout(model: KneeModel) -> dict[str, np.ndarray]:
+    """The bundles' packed ends, stiffness and slack length (right-knee convention),
+    as arrays with one row per bundle: ``femur`` and ``tibia`` (n, 3) (a via point
+    replaces the end of its bone), ``extra_mm`` (via point to insertion, constant),
+    ``stiffness_n``, ``transition_strain`` and ``slack_mm`` with the group scales
+    applied."""
+    ligs = model.ligaments
+    n = len(ligs)
     zs = -1.0 if model.side == "left" else 1.0
     mz = np.array([1.0, 1.0, zs])
     t0 = np.array(model.reference_translation_mm) * mz
-    out = []
-    for lg in model.ligaments:
-        grp = model.ligament_groups.get(lg.group)
-        s_slack = grp.slack_scale if grp else 1.0
-        s_k = grp.stiffness_scale if grp else 1.0
-        fm = np.array(lg.femur_mm) * mz
-        tb = np.array(lg.tibia_mm) * mz
-        extra = 0.0
+    fm = np.array([lg.femur_mm for lg in ligs], float).reshape(n, 3) * mz
+    tb = np.array([lg.tibia_mm for lg in ligs], float).reshape(n, 3) * mz
+    extra = np.zeros(n)
+    s_slack = np.ones(n)
+    s_k = np.ones(n)
+    slack = np.full(n, np.nan)
+    for i, lg in enumerate(ligs):
+        grp = model.ligament_groups.get(lg.group) if model.ligament_groups else None
+        if grp is not None:
+            s_slack[i], s_k[i] = grp.slack_scale, grp.stiffness_scale
+        if lg.slack_length_mm is not None:
+            slack[i] = lg.slack_length_mm
         if lg.via_mm is not None:
             # a via point fixed in one bone: the segment from it to that bone's
             # insertion has a constant length
             via = np.array(lg.via_mm) * mz
             if lg.via_body == "tibia":
-                extra, tb = float(np.linalg.norm(tb - via)), via
+                extra[i] = math.dist(tb[i], via)
+                tb[i] = via
             else:
-                extra, fm = float(np.linalg.norm(fm - via)), via
-        end = tb
-        l_ref = float(np.linalg.norm(fm - (end + t0))) + extra
-        if lg.slack_length_mm is not None:
-            l0 = lg.slack_length_mm
-        else:
-            l0 = l_ref / (1.0 + lg.reference_strain)
-        out.append(
-            {
-                "name": lg.name,
-                "femur": fm,
-                "tibia": end,
-                "extra_mm": extra,
-                "stiffness_n": lg.stiffness_n * s_k,
-                "transition_strain": 2.0 * lg.linear_strain,
-                "slack_mm": l0 * s_slack,
-            }
-        )
-    return out
+                extra[i] = math.dist(fm[i], via)
+                fm[i] = via
+    l_ref = np.linalg.norm(fm - (tb + t0), axis=1) + extra
+    ref_strain = np.array([lg.reference_strain for lg in ligs], float)
+    slack = np.where(np.isnan(slack), l_ref / (1.0 + ref_strain), slack)
+    return {
+        "names": [lg.name for lg in ligs],
+        "femur": fm,
+        "tibia": tb,
+        "extra_mm": extra,
+        "stiffness_n": np.array([lg.stiffness_n for lg in ligs], float) * s_k,
+        "transition_strain": 2.0 * np.array([lg.linear_strain for lg in ligs], float),
+        "slack_mm": slack * s_slack,
+    }
 
 
 def pack_sliding(model: KneeModel) -> FloatArray:
@@ -101,7 +105,7 @@ def pack_sliding(model: KneeModel) -> FloatArray:
         raise ValueError(f"model {model.name!r} has contact = {model.contact!r}")
     zs = -1.0 if model.side == "left" else 1.0
     ligs = ligament_layout(model)
-    p = np.zeros(S.S_LIG + S.LIG_SIZE * len(ligs))
+    p = np.zeros(S.S_LIG + S.LIG_SIZE * len(model.ligaments))
     kc = contact_stiffness(model)
     for k, n in enumerate(COMPARTMENTS):
         c = getattr(model, n)
@@ -147,17 +151,20 @@ def pack_sliding(model: KneeModel) -> FloatArray:
     p[S.S_ML] = model.ml_restraint.stiffness_n_per_mm
     p[S.S_ML + 1] = zs * model.ml_restraint.neutral_mm
     p[S.S_REF : S.S_REF + 3] = np.array(model.reference_translation_mm) * [1, 1, zs]
-    p[S.S_NLIG] = len(ligs)
-    for i, lg in enumerate(ligs):
-        o = S.S_LIG + S.LIG_SIZE * i
-        p[o : o + S.LIG_SIZE] = (
-            *lg["femur"],
-            *lg["tibia"],
-            lg["stiffness_n"],
-            lg["transition_strain"],
-            lg["slack_mm"],
-            lg["extra_mm"],
+    n = len(ligs["names"])
+    p[S.S_NLIG] = n
+    if n:
+        block = np.column_stack(
+            [
+                ligs["femur"],
+                ligs["tibia"],
+                ligs["stiffness_n"],
+                ligs["transition_strain"],
+                ligs["slack_mm"],
+                ligs["extra_mm"],
+            ]
         )
+        p[S.S_LIG : S.S_LIG + S.LIG_SIZE * n] = block.reshape(-1)
     return p
 
 

@@ -31,6 +31,7 @@ from condyle.solver.outputs import (
 
 __all__ = [
     "STATUS",
+    "condyle_centres_in_tibia",
     "Kinematics",
     "KinematicsBatch",
     "pack_model",
@@ -485,3 +486,20 @@ def pose_from_kinematics(kin: Kinematics, frame: int):
 
 
 _ = jcs_from_rotation  # re-exported for users of this module
+
+
+def condyle_centres_in_tibia(model: KneeModel, kin: Kinematics) -> FloatArray:
+    """(n, 2, 3): each condyle's centre (``xc, yc, z``; medial, lateral) in the tibial
+    frame at every frame (NaN where the frame failed). Its x is the condyle's
+    anteroposterior position on the tibia: its change with flexion is the femoral
+    rollback of either contact mode (imaging studies track the same point, the
+    flexion-facet centre: Iwaki et al. 2000, Johal et al. 2005)."""
+    n = len(kin.flexion_deg)
+    out = np.full((n, 2, 3), np.nan)
+    for i in range(n):
+        if not kin.converged[i]:
+            continue
+        r, t = pose_from_kinematics(kin, i)
+        for k, c in enumerate((model.medial, model.lateral)):
+            out[i, k] = r.T @ (np.array([c.xc_mm, c.yc_mm, c.z_mm]) - t)
+    return out

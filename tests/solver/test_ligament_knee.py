@@ -99,7 +99,7 @@ def test_blankevoort_law_energy_derivative_is_the_force_and_continuous():
 
 
 def _ws(n_lig):
-    return (np.zeros((2, 3)), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(n_lig))
+    return S.make_ws(n_lig)
 
 
 @pytest.mark.parametrize("flex_deg", [0.0, 45.0, 100.0])
@@ -246,3 +246,36 @@ def test_mixed_mode_models_are_refused():
                 Ligament(name="I1", femur_mm=(0, 0, 0), tibia_mm=(0, -30, 0), isometric=True),
             )
         )
+
+
+def test_independent_newton_euler_reference_agrees(lenhart):
+    """Forces and moments on the tibia (scipy, Nelder-Mead contact search, no shared
+    code) vanish at the compiled solver's poses, with a drawer force and moments."""
+    from condyle.solver.sliding_reference import reference_residual, reference_solve_frame
+
+    m = lenhart.replace(
+        load=JointLoad(
+            force_n=(50.0, 1400.0, 0.0),
+            adduction_moment_nmm=2000.0,
+            internal_rotation_moment_nmm=1000.0,
+        )
+    )
+    kin = solve(m, [0.0, 60.0, 120.0])
+    for i, f in enumerate(kin.flexion_deg):
+        r = reference_residual(m, f, kin._raw["q"][i])
+        assert np.abs(r[:3]).max() < 2e-3  # N, of about 1400 N in the contacts
+        assert np.abs(r[3:]).max() < 5e-2  # N mm
+    q0 = kin._raw["q"][1] + [0.01, 0.02, 0.3, 0.2, 0.1]
+    q, _ = reference_solve_frame(m, 60.0, q0)
+    np.testing.assert_allclose(q, kin._raw["q"][1], atol=1e-6)
+
+
+def test_condyle_centres_in_tibia_follow_the_pose(lenhart):
+    from condyle.solver.solve import condyle_centres_in_tibia
+
+    kin = solve(lenhart, [0.0])
+    c = condyle_centres_in_tibia(lenhart, kin)
+    t = kin.translation_mm[0]
+    # near zero pose: the tibial frame is the femoral frame shifted by t (tiny angles)
+    assert c[0, 0, 0] == pytest.approx(lenhart.medial.xc_mm - t[0], abs=0.5)
+    assert c.shape == (1, 2, 3)

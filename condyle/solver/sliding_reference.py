@@ -1,0 +1,155 @@
+"""An independent formulation of the ligament knee's frame equations, in plain numpy.
+
+The compiled solver (:mod:`condyle.solver._sliding`) minimises a potential in the joint
+coordinates, with each contact point found as the ellipsoid's support point. This
+module writes the same physics as forces and moments on the tibia, from the model
+dataclasses and :mod:`condyle.geometry.frames`, sharing no code with the kernel:
+
+* each contact: the deepest point of the condyle below the plateau found by minimising
+  the vertical gap between the ellipsoid's lower sheet (a quadratic in ``y`` at given
+  ``(x, z)``) and the height field, by Nelder-Mead; the tibia receives
+  ``-Kc d^2 (-h_x, 1, -h_z)`` (tibial frame) at that point;
+* each bundle: ``f(L)`` along the straight line from its tibial end (or tibial via
+  point) to its femoral end (or femoral via point), applied at the tibial end;
+* each meniscus: ``k P (c - a)`` (``P`` the tibial transverse plane, ``c`` the condyle
+  centre, ``a`` the meniscus centre) at the condyle centre;
+* the load and the mediolateral spring as in :mod:`condyle.solver.reference`;
+
+and equilibrium as the net force (femoral frame) and the net moment about the tibial
+origin projected on the floating axis and the tibial axis, plus the generalised
+moments: five equations. Slow (a few residuals per second per frame): used for
+cross-checks and as the naive per-frame baseline of ``benchmarks/ligament_knee.py``
+(``scipy.optimize.root``, finite-difference Jacobian). Right knees.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import minimize, root
+
+from condyle.geometry.frames import jcs_rotation
+from condyle.model.model import COMPARTMENTS, KneeModel
+
+__all__ = ["reference_residual", "reference_solve_frame"]
+
+
+def _law(eps: float, k: float, et: float) -> float:
+    if eps <= 0:
+        return 0.0
+    return 0.5 * k * eps * eps / et if eps < et else k * (eps - 0.5 * et)
+
+
+def _deepest(cond, plat, r, t):
+    """Deepest point (tibial frame) of the condyle below the plateau and the slopes."""
+    th = math.radians(cond.theta_deg)
+    u = np.array([math.cos(th), math.sin(th), 0.0])
+    v = np.array([-math.sin(th), math.cos(th), 0.0])
+    w = np.array([0.0, 0.0, 1.0])
+    axes_f = np.column_stack([u, v, w])  # femoral frame
+    a_f = axes_f @ np.diag([cond.a_mm**-2, cond.b_mm**-2, cond.c_mm**-2]) @ axes_f.T
+    a_t = r.T @ a_f @ r
+    c_t = r.T @ (np.array([cond.xc_mm, cond.yc_mm, cond.z_mm]) - t)
+
+    def lower(xz):
+        dx, dz = xz[0] - c_t[0], xz[1] - c_t[2]
+        qa = a_t[1, 1]
+        qb = a_t[0, 1] * dx + a_t[1, 2] * dz
+        qc = a_t[0, 0] * dx * dx + 2 * a_t[0, 2] * dx * dz + a_t[2, 2] * dz * dz - 1.0
+        disc = qb * qb - qa * qc
+        if disc < 0:
+            return None
+        return c_t[1] + (-qb - math.sqrt(disc)) / qa
+
+    def gap(xz):
+        y = lower(xz)
+        if y is None:
+            return 1e3 + float(np.hypot(xz[0] - c_t[0], xz[1] - c_t[2]))
+        return y - float(plat.height(xz[0], xz[1]))
+
+    res = minimize(
+        gap,
+        np.array([c_t[0], c_t[2]]),
+        method="Nelder-Mead",
+        options={"xatol": 1e-11, "fatol": 1e-14, "maxiter": 20000},
+    )
+    x, z = res.x
+    dx, dz = x - plat.x0_mm, z - plat.z0_mm
+    hx = plat.slope_sagittal + plat.curvature_sagittal_per_mm * dx
+    hx += plat.curvature_twist_per_mm * dz
+    hz = plat.slope_frontal + plat.curvature_twist_per_mm * dx
+    hz += plat.curvature_frontal_per_mm * dz
+    p = np.array([x, lower(res.x), z])
+    return p, -float(res.fun), hx, hz
+
+
+def reference_residual(model: KneeModel, flexion_deg: float, q) -> np.ndarray:
+    """The five equilibrium residuals (N, N mm) at ``q = (adduction rad, internal
+    rotation rad, tx, ty, tz mm)``."""
+    from condyle.solver.sliding import contact_stiffness, ligament_layout
+
+    if model.side != "right" or model.contact != "ligament":
+        raise ValueError("the reference handles right ligament-mode knees")
+    a = math.radians(flexion_deg)
+    b, g = float(q[0]), float(q[1])
+    t = np.asarray(q[2:5], float)
+    r = jcs_rotation(a, b, g, "right")
+    force = np.zeros(3)
+    moment = np.zeros(3)
+
+    def apply(f_fem, p_fem):
+        nonlocal force, moment
+        force = force + f_fem
+        moment = moment + np.cross(p_fem - t, f_fem)
+
+    kc = contact_stiffness(model)
+    for k in COMPARTMENTS:
+        p, d, hx, hz = _deepest(getattr(model, k), model.plateaus[k], r, t)
+        if d > 0:
+            f_t = -kc[k] * d * d * np.array([-hx, 1.0, -hz])
+            apply(r @ f_t, r @ p + t)
+        men = model.menisci.get(k)
+        if men is not None and men.stiffness_n_per_mm > 0:
+            c = getattr(model, k)
+            y = r.T @ (np.array([c.xc_mm, c.yc_mm, c.z_mm]) - t)
+            e = np.array([y[0] - men.x_mm, 0.0, y[2] - men.z_mm])
+            apply(r @ (men.stiffness_n_per_mm * e), r @ y + t)
+    lay = ligament_layout(model)
+    for i in range(len(lay["names"])):
+        xt = r @ lay["tibia"][i] + t
+        d = lay["femur"][i] - xt
+        ln = float(np.linalg.norm(d))
+        eps = (ln + lay["extra_mm"][i]) / lay["slack_mm"][i] - 1.0
+        f = _law(eps, lay["stiffness_n"][i], lay["transition_strain"][i])
+        if f > 0:
+            apply(f * d / ln, xt)
+    rz = jcs_rotation(a, 0.0, 0.0, "right")
+    apply(rz @ np.array(model.load.force_n), r @ np.array(model.load.point_mm) + t)
+    kml = model.ml_restraint.stiffness_n_per_mm
+    force = force + np.array([0.0, 0.0, -kml * (t[2] - model.ml_restraint.neutral_mm)])
+    e1 = np.array([0.0, 0.0, 1.0])
+    e3 = r[:, 1]
+    e2 = np.cross(e3, e1)
+    e2 /= np.linalg.norm(e2)
+    return np.array(
+        [
+            *force,
+            moment @ e2 + model.load.adduction_moment_nmm,
+            moment @ e3 + model.load.internal_rotation_moment_nmm,
+        ]
+    )
+
+
+def reference_solve_frame(model: KneeModel, flexion_deg: float, q0):
+    """``scipy.optimize.root`` (hybr) on :func:`reference_residual` from ``q0``;
+    returns (q, converged)."""
+    sc = np.array([20.0, 20.0, 1.0, 1.0, 1.0])
+
+    def fun(x):
+        return reference_residual(model, flexion_deg, x / sc) / np.array(
+            [1.0, 1.0, 1.0, 20.0, 20.0]
+        )
+
+    sol = root(fun, np.asarray(q0, float) * sc, method="hybr", options={"xtol": 1e-12})
+    return sol.x / sc, bool(sol.success)
