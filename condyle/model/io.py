@@ -29,6 +29,7 @@ __all__ = [
     "model_from_dict",
     "model_from_geometry",
     "model_to_dict",
+    "paper_model_from_ligament",
     "save_model",
 ]
 
@@ -316,4 +317,50 @@ def model_from_geometry(
         ml_restraint=mlr,
         load=load or JointLoad(),
         reference_translation_mm=ref,
+    )
+
+
+def paper_model_from_ligament(
+    model: KneeModel, *, horn_fraction: float = 0.8, name: str | None = None
+) -> KneeModel:
+    """The paper's four-horn model of the same knee as a ligament-mode model, for side
+    by side comparisons: the same condyles; each compartment's two horn points at
+    ``x0 +- horn_fraction * half_length`` of its plateau, in the condyle's sagittal
+    plane, on the condyle's mid-sagittal ellipse at the reference pose (where the
+    meniscal horns hold the condyle in paper 001). Default menisci (1000 N/mm),
+    mediolateral restraint (200 N/mm) and load (700 N); no ligaments."""
+    if model.contact != "ligament":
+        raise ValueError("paper_model_from_ligament needs a contact = 'ligament' model")
+    t0 = np.array(model.reference_translation_mm)
+    horns = {}
+    for comp in ("medial", "lateral"):
+        c = getattr(model, comp)
+        pl = model.plateaus[comp]
+        th = math.radians(c.theta_deg)
+        for end, sgn in (("anterior", 1.0), ("posterior", -1.0)):
+            x = pl.x0_mm + sgn * horn_fraction * pl.half_length_mm + t0[0]
+            # lowest y of the ellipse at this x: points c + a cos s u + b sin s v
+            s = np.linspace(0.0, 2.0 * np.pi, 20001)
+            ex = (
+                c.xc_mm
+                + c.a_mm * np.cos(s) * math.cos(th)
+                - c.b_mm * np.sin(s) * math.sin(th)
+            )
+            ey = (
+                c.yc_mm
+                + c.a_mm * np.cos(s) * math.sin(th)
+                + c.b_mm * np.sin(s) * math.cos(th)
+            )
+            lower = ey < c.yc_mm
+            i = int(np.argmin(np.where(lower, np.abs(ex - x), np.inf)))
+            horns[f"{comp}_{end}"] = ContactPoint(
+                x_mm=float(ex[i] - t0[0]), y_mm=float(ey[i] - t0[1]), z_mm=c.z_mm - t0[2]
+            )
+    return KneeModel(
+        name=name or f"{model.name} (paper mode, four horns)",
+        side=model.side,
+        medial=model.medial,
+        lateral=model.lateral,
+        horns=horns,
+        reference_translation_mm=model.reference_translation_mm,
     )

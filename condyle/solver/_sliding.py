@@ -103,11 +103,11 @@ def _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces, sc):
     e = 0.0
     for i in range(n):
         o = S_LIG + LIG_SIZE * i
-        p[0], p[1], p[2] = params[o + 3], params[o + 4], params[o + 5]
-        _point_derivs(p, r, rb, rg, rbb, rbg, rgg, t, x, dx, ddx)
-        d0 = x[0] - params[o]
-        d1 = x[1] - params[o + 1]
-        d2 = x[2] - params[o + 2]
+        p0, p1, p2 = params[o + 3], params[o + 4], params[o + 5]
+        # the length first: a slack bundle needs no derivatives
+        d0 = r[0, 0] * p0 + r[0, 1] * p1 + r[0, 2] * p2 + t[0] - params[o]
+        d1 = r[1, 0] * p0 + r[1, 1] * p1 + r[1, 2] * p2 + t[1] - params[o + 1]
+        d2 = r[2, 0] * p0 + r[2, 1] * p1 + r[2, 2] * p2 + t[2] - params[o + 2]
         ls = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         l0 = params[o + 8]
         eps = (ls + params[o + 9]) / l0 - 1.0
@@ -116,6 +116,8 @@ def _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces, sc):
         e += en * l0
         if want == 0 or f == 0.0:
             continue
+        p[0], p[1], p[2] = p0, p1, p2
+        _point_derivs(p, r, rb, rg, rbb, rbg, rgg, t, x, dx, ddx)
         n0, n1, n2 = d0 / ls, d1 / ls, d2 / ls
         nd[0] = n0 * dx[0, 0] + n1 * dx[1, 0] + n2 * dx[2, 0]
         nd[1] = n0 * dx[0, 1] + n1 * dx[1, 1] + n2 * dx[2, 1]
@@ -457,7 +459,7 @@ def evaluate(params, alpha, q, uw, g, h, want, ws):
         for j in range(5):
             g[j] += gc[j]
     if want >= 2 and (frc[0] > 0.0 or frc[1] > 0.0):
-        qq, gp, gm = v5[2], v5[3], v5[4]
+        qq, gp = v5[2], v5[3]
         uw0 = sc[7]
         uw0[:, :] = uw
         pt2 = sc[8]

@@ -31,9 +31,9 @@ from condyle.solver.outputs import (
 
 __all__ = [
     "STATUS",
-    "condyle_centres_in_tibia",
     "Kinematics",
     "KinematicsBatch",
+    "condyle_centres_in_tibia",
     "pack_model",
     "solve",
     "solve_batch",
