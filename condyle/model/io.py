@@ -70,6 +70,8 @@ def model_to_dict(m: KneeModel) -> dict:
     ]
     if m.contact != "paper":
         d["contact"] = m.contact
+        if not m.horns:
+            del d["horns"]
         d["plateaus"] = {k: _plain(v) for k, v in m.plateaus.items()}
         d["cartilage"] = _plain(m.cartilage)
         if m.menisci:

@@ -1,0 +1,76 @@
+"""The ligament knee through the command line, the model file and the study runner."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from condyle._paths import repo_root
+from condyle.cli import main
+from condyle.config import ConfigError
+from condyle.model import load_model, model_from_dict, model_to_dict
+
+ROOT = repo_root()
+LENHART = ROOT / "studies" / "models" / "lenhart2015.toml"
+
+
+def test_model_command_rebuilds_the_shipped_file(tmp_path, capsys):
+    out = tmp_path / "l.toml"
+    assert main(["model", "lenhart2015", "--out", str(out)]) == 0
+    assert "55 ligament bundles" in capsys.readouterr().out
+    assert out.read_text() == LENHART.read_text()
+
+
+def test_solve_passive_and_loaded(tmp_path, capsys):
+    out = tmp_path / "k.csv"
+    assert main(["solve", str(LENHART), "--flexion", "0:120:10", "--out", str(out)]) == 0
+    df = pd.read_csv(out)
+    assert (df["status"] == "ok").all()
+    assert {"contact_medial_x_mm", "force_lateral_n", "ligament_ACLam_n"} <= set(df)
+    # passive (20 N) vs 2100 N: the contacts carry the load
+    out2 = tmp_path / "k2.csv"
+    args = ["solve", str(LENHART), "--flexion", "0:120:10", "--out", str(out2)]
+    assert main([*args, "--compression-n", "2100", "--varus-nmm", "1000"]) == 0
+    d2 = pd.read_csv(out2)
+    assert (d2["status"] == "ok").all()
+    total = d2["force_medial_n"] + d2["force_lateral_n"]
+    passive = df["force_medial_n"] + df["force_lateral_n"]
+    # passive: ligament tension alone presses the condyles together (most in flexion)
+    assert (total > 2000).all() and (passive[df["flexion_deg"] <= 30] < 300).all()
+
+
+def test_model_file_errors_name_the_table():
+    d = model_to_dict(load_model(LENHART))
+    bad = dict(d)
+    bad.pop("plateaus")
+    with pytest.raises(ConfigError, match=r"needs \[plateaus.medial\]"):
+        model_from_dict(bad, source="m.toml")
+    bad = dict(d, contact="paper")
+    with pytest.raises(ConfigError, match=r"m.toml: missing key 'horns'"):
+        model_from_dict(bad, source="m.toml")
+    bad = dict(d)
+    bad["plateaus"] = {**d["plateaus"], "medial": {**d["plateaus"]["medial"], "x0": 1}}
+    with pytest.raises(ConfigError, match=r"plateaus.medial.*x0"):
+        model_from_dict(bad, source="m.toml")
+    bad = dict(d)
+    bad["ligaments"] = [dict(d["ligaments"][0], slack_length_mm=-1.0)]
+    with pytest.raises(ConfigError, match="MCLd1: .*slack_length_mm must be > 0"):
+        model_from_dict(bad, source="m.toml")
+
+
+def test_shipped_ligament_oat_study_runs(tmp_path, capsys):
+    study = ROOT / "studies" / "examples" / "oat_ligament.toml"
+    out = tmp_path / "oat"
+    assert main(["study", "run", str(study), "--out", str(out)]) == 0
+    from condyle.study import load_results
+
+    df = load_results(out)
+    assert (df["case_status"] == "ok").all() and (df["status"] == "ok").all()
+    assert df["case_id"].nunique() == 19
+    # slackening the MCLs (scale 1.03) changes the rotation path; the baseline repeats
+    base = df[df["varied_parameter"].isna() | (df["varied_parameter"] == "")]
+    mcl = df[df["param_ligament_groups.MCLs.slack_scale"] > 1.0]
+    b = base.groupby("flexion_deg")["internal_rotation_deg"].first()
+    m = mcl.groupby("flexion_deg")["internal_rotation_deg"].first()
+    assert np.abs(m - b).max() > 0.5
