@@ -18,9 +18,11 @@ Every element is elastic, so an equilibrium is a stationary point of one potenti
   energy is ``Kc d^3 / 3`` (force ``Kc d^2``; ``Kc = pi K sqrt(R1 R2)`` from the
   cartilage, see :class:`condyle.model.Cartilage`); lift-off is ``d <= 0``. By the
   envelope theorem the generalised force is that of the force ``Kc d^2 (-h_x, 1, -h_z)``
-  acting at the contact point (the femoral material point there), which is exact; the
-  contact's Hessian is the central difference of that exact gradient (it carries the
-  rolling terms a fixed-point model would miss).
+  acting at the contact point (the femoral material point there), which is exact. The
+  contact's Hessian carries the rolling terms a fixed-material-point model would miss:
+  its translation block is exact (the support direction moves by
+  ``dm = -J^-1 H_h (R^T dt)_xz``, ``J`` the inner Newton matrix, ``H_h`` the plateau's
+  curvature), its two rotation columns are forward differences of the exact gradient.
 * **ligament bundles** (Blankevoort 1991 in the form of the Lenhart 2015 model):
   ``f = k eps^2 / (2 eps_t)`` for ``0 < eps < eps_t``, ``k (eps - eps_t / 2)`` above,
   ``eps = L / L0 - 1``; straight lines from the femoral insertion to the tibial
