@@ -74,3 +74,25 @@ def test_shipped_ligament_oat_study_runs(tmp_path, capsys):
     b = base.groupby("flexion_deg")["internal_rotation_deg"].first()
     m = mcl.groupby("flexion_deg")["internal_rotation_deg"].first()
     assert np.abs(m - b).max() > 0.5
+
+
+def test_calibration_recovers_a_known_slack_length_of_the_ligament_knee():
+    from condyle.calibration import calibrate
+
+    base = load_model(LENHART)
+    flex = np.arange(0.0, 121.0, 5.0)
+    truth = base.with_params(**{"ligament_groups.MCLs.slack_scale": 1.02})
+    from condyle.solver import solve
+
+    target = {"internal_rotation_deg": solve(truth, flex).internal_rotation_deg}
+    res = calibrate(
+        base,
+        flex,
+        target,
+        {"ligament_groups.MCLs.slack_scale": (0.95, 1.05)},
+        step={"ligament_groups.MCLs.slack_scale": 0.002},
+    )
+    assert res.names[0] == "ligament_groups.MCLs.slack_scale"
+    assert res.fitted[0] == pytest.approx(1.02, abs=1e-4)
+    assert abs(res.fitted[0] - 1.02) <= max(3 * res.stderr[0], 1e-6)
+    assert res.rms_deg < 1e-3 < res.rms_initial_deg

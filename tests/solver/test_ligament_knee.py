@@ -152,15 +152,21 @@ def test_lenhart_passive_sweep_every_frame_converges_stable(lenhart):
             qp, qm = q.copy(), q.copy()
             qp[j] += hstep
             qm[j] -= hstep
-            ep = S.evaluate(p, a, qp, uw.copy(), np.zeros(5), np.zeros((5, 5)), 0, _ws(nl))
-            em = S.evaluate(p, a, qm, uw.copy(), np.zeros(5), np.zeros((5, 5)), 0, _ws(nl))
+            ep = S.evaluate(
+                p, a, qp, uw.copy(), np.zeros(5), np.zeros((5, 5)), 0, _ws(nl)
+            )
+            em = S.evaluate(
+                p, a, qm, uw.copy(), np.zeros(5), np.zeros((5, 5)), 0, _ws(nl)
+            )
             scale = S.L_SCALE if j < 2 else 1.0
             assert abs((ep - em) / (2 * hstep)) / scale < 1e-3  # N
 
 
 def test_lenhart_loaded_no_fold(lenhart):
     for f in (700.0, 1400.0, 2100.0):
-        kin = solve(lenhart.replace(load=JointLoad.compressive(f)), np.arange(0, 121, 2.0))
+        kin = solve(
+            lenhart.replace(load=JointLoad.compressive(f)), np.arange(0, 121, 2.0)
+        )
         assert kin.converged.all(), f
         # the two contacts carry the load (ligaments add to it)
         assert np.all(kin.contact_forces_n.sum(axis=1) > 0.9 * f)
@@ -179,7 +185,9 @@ def test_left_mirror_gives_the_same_angles_and_mirrored_translations(lenhart):
     left = KneeModel.from_flat_dict({**d, **flip, "side": "left"})
     flex = np.arange(0, 121, 10.0)
     kr, kl = solve(lenhart, flex), solve(left, flex)
-    np.testing.assert_allclose(kl.internal_rotation_deg, kr.internal_rotation_deg, atol=1e-9)
+    np.testing.assert_allclose(
+        kl.internal_rotation_deg, kr.internal_rotation_deg, atol=1e-9
+    )
     np.testing.assert_allclose(kl.adduction_deg, kr.adduction_deg, atol=1e-9)
     np.testing.assert_allclose(
         kl.translation_mm, kr.translation_mm * [1, 1, -1], atol=1e-9
@@ -215,7 +223,10 @@ def test_lenhart_toml_is_the_build(lenhart, tmp_path):
 
 def test_dotted_ligament_parameters_change_the_model(lenhart):
     m = lenhart.with_params(
-        **{"ligaments.ACLam1.slack_length_mm": 30.0, "ligaments.ACLam1.stiffness_n": 900.0}
+        **{
+            "ligaments.ACLam1.slack_length_mm": 30.0,
+            "ligaments.ACLam1.stiffness_n": 900.0,
+        }
     )
     lg = next(x for x in m.ligaments if x.name == "ACLam1")
     assert (lg.slack_length_mm, lg.stiffness_n) == (30.0, 900.0)
@@ -228,8 +239,12 @@ def test_bad_ligament_inputs_name_the_bundle():
     with pytest.raises(ValueError, match="ligament X1: .*slack_length_mm must be > 0"):
         Ligament(name="X1", femur_mm=(0, 0, 0), tibia_mm=(0, -30, 0), slack_length_mm=0.0)
     m = _sphere_knee()
-    with pytest.raises(ValueError, match="ligament X1: the femoral and tibial insertions coincide"):
-        m.replace(ligaments=(Ligament(name="X1", femur_mm=(1, 2, 3), tibia_mm=(1, 2, 3)),))
+    with pytest.raises(
+        ValueError, match="ligament X1: the femoral and tibial insertions coincide"
+    ):
+        m.replace(
+            ligaments=(Ligament(name="X1", femur_mm=(1, 2, 3), tibia_mm=(1, 2, 3)),)
+        )
 
 
 def test_mixed_mode_models_are_refused():
@@ -243,7 +258,9 @@ def test_mixed_mode_models_are_refused():
     with pytest.raises(ValueError, match="isometric fibres"):
         m.replace(
             ligaments=(
-                Ligament(name="I1", femur_mm=(0, 0, 0), tibia_mm=(0, -30, 0), isometric=True),
+                Ligament(
+                    name="I1", femur_mm=(0, 0, 0), tibia_mm=(0, -30, 0), isometric=True
+                ),
             )
         )
 
