@@ -55,7 +55,7 @@ def test_model_file_errors_name_the_table():
         model_from_dict(bad, source="m.toml")
     bad = dict(d)
     bad["ligaments"] = [dict(d["ligaments"][0], slack_length_mm=-1.0)]
-    with pytest.raises(ConfigError, match="MCLd1: .*slack_length_mm must be > 0"):
+    with pytest.raises(ConfigError, match=r"MCLd1: .*slack_length_mm must be > 0"):
         model_from_dict(bad, source="m.toml")
 
 

@@ -16,8 +16,8 @@ from condyle.model.model import (
     Meniscus,
     Plateau,
 )
-from condyle.solver import solve, solve_batch
 from condyle.solver import _sliding as S
+from condyle.solver import solve, solve_batch
 from condyle.solver.sliding import contact_stiffness, pack_sliding
 
 LENHART = repo_root() / "studies" / "models" / "lenhart2015.toml"
@@ -85,7 +85,7 @@ def test_cartilage_foundation_modulus_formula():
 def test_blankevoort_law_energy_derivative_is_the_force_and_continuous():
     k, et = 800.0, 0.06
     for eps in (0.01, 0.05, 0.0599, 0.0601, 0.1):
-        f, df, e = S._blankevoort(eps, k, et)
+        f, df, _ = S._blankevoort(eps, k, et)
         h = 1e-7
         ep = S._blankevoort(eps + h, k, et)[2]
         em = S._blankevoort(eps - h, k, et)[2]
@@ -230,13 +230,13 @@ def test_dotted_ligament_parameters_change_the_model(lenhart):
     )
     lg = next(x for x in m.ligaments if x.name == "ACLam1")
     assert (lg.slack_length_mm, lg.stiffness_n) == (30.0, 900.0)
-    with pytest.raises(ValueError, match="ligament_groups.ACLam.slack_scale"):
+    with pytest.raises(ValueError, match=r"ligament_groups\.ACLam\.slack_scale"):
         lenhart.with_params(**{"ligament_groups.ACLam.slack_scal": 1.0})
 
 
 # ---------------------------------------------------------------- bad input
 def test_bad_ligament_inputs_name_the_bundle():
-    with pytest.raises(ValueError, match="ligament X1: .*slack_length_mm must be > 0"):
+    with pytest.raises(ValueError, match=r"ligament X1: .*slack_length_mm must be > 0"):
         Ligament(name="X1", femur_mm=(0, 0, 0), tibia_mm=(0, -30, 0), slack_length_mm=0.0)
     m = _sphere_knee()
     with pytest.raises(
@@ -251,7 +251,7 @@ def test_mixed_mode_models_are_refused():
     m = _sphere_knee()
     with pytest.raises(ValueError, match=r"\[plateaus\] belongs to contact = 'ligament'"):
         m.replace(contact="paper")
-    with pytest.raises(ValueError, match="needs \\[plateaus.medial\\]"):
+    with pytest.raises(ValueError, match=r"needs \[plateaus\.medial\]"):
         m.replace(plateaus={"medial": m.plateaus["medial"]})
     with pytest.raises(ValueError, match="contact must be one of"):
         m.replace(contact="sliding")
