@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from condyle._typing import FloatArray
-from condyle.anatomy.frames import AnatomyError, femur_frame, tibia_frame
+from condyle.anatomy.frames import AnatomyError, femur_frame, given_frames, tibia_frame
 from condyle.anatomy.mesh import BoneMesh, load_mesh
 from condyle.anatomy.profiles import SagittalProfile, _circle_lsq, sagittal_profile
 from condyle.anatomy.tibia import HORNS, horns_from_menisci, horns_from_rule
@@ -275,6 +275,7 @@ def extract_knee(
     side: str | None = None,
     plane_z_mm: dict[str, float] | None = None,
     units: str = "auto",
+    frames: str = "detect",
     return_profiles: bool = False,
 ):
     """Knee geometry from a femur and a tibia mesh (and optionally the menisci).
@@ -290,6 +291,11 @@ def extract_knee(
         Inferred from the femur when omitted.
     plane_z_mm : {"medial": z, "lateral": z}, optional
         Override the automatic sagittal planes (femoral frame, mm).
+    frames : {"detect", "given"}
+        ``"given"``: the meshes are already in the knee's femoral and tibial frames
+        (a model whose joint frames coincide at zero angles, such as the OpenSim JAM
+        knees); no frame is detected (:func:`condyle.anatomy.frames.given_frames`) and
+        ``side`` is required.
     return_profiles : bool
         Also return ``{"medial": SagittalProfile, "lateral": ...}`` and the tibial frame
         (for figures).
@@ -302,14 +308,24 @@ def extract_knee(
     """
     fm = femur if isinstance(femur, BoneMesh) else load_mesh(femur, units=units)
     tm = tibia if isinstance(tibia, BoneMesh) else load_mesh(tibia, units=units)
-    try:
-        ff = femur_frame(fm, side=side, plane_z_mm=plane_z_mm)
-    except AnatomyError as exc:
-        raise AnatomyError(f"femur {fm.source}: {exc}") from None
-    try:
-        tf = tibia_frame(tm, side=ff.side)
-    except AnatomyError as exc:
-        raise AnatomyError(f"tibia {tm.source}: {exc}") from None
+    if frames == "given":
+        if side is None:
+            raise ValueError("extract_knee(frames='given') needs side='right' or 'left'")
+        try:
+            ff, tf = given_frames(fm, tm, side=side, plane_z_mm=plane_z_mm)
+        except AnatomyError as exc:
+            raise AnatomyError(f"{fm.source} / {tm.source}: {exc}") from None
+    elif frames != "detect":
+        raise ValueError(f"frames must be 'detect' or 'given', got {frames!r}")
+    else:
+        try:
+            ff = femur_frame(fm, side=side, plane_z_mm=plane_z_mm)
+        except AnatomyError as exc:
+            raise AnatomyError(f"femur {fm.source}: {exc}") from None
+        try:
+            tf = tibia_frame(tm, side=ff.side)
+        except AnatomyError as exc:
+            raise AnatomyError(f"tibia {tm.source}: {exc}") from None
     local = ff.transform.apply(fm.vertices_mm)
     profiles = {
         k: sagittal_profile(local, fm.faces, ff.plane_z_mm[k])

@@ -325,3 +325,73 @@ def tibia_frame(mesh: BoneMesh, *, side: str) -> TibiaFrame:
         plateau_points_mm=pts,
         ap_score_mm=retreat_minus,
     )
+
+
+# ------------------------------------------------------------------ given frames
+def given_frames(
+    femur: BoneMesh,
+    tibia: BoneMesh,
+    *,
+    side: str,
+    plane_z_mm: dict[str, float] | None = None,
+) -> tuple[FemurFrame, TibiaFrame]:
+    """Frames taken as given: both meshes are already in their knee's femoral and
+    tibial frames (x anterior, y proximal, z right), as in a musculoskeletal model whose
+    joint frames coincide at zero angles (the OpenSim JAM knees). Nothing is detected
+    but the condyles: each side of the distal femur (split at the 2-means of the distal
+    10 mm in z) is profiled in the sagittal plane through its distal-most region (mean z
+    of the vertices within 3 mm of its lowest point) unless ``plane_z_mm`` says; the
+    tibial compartments are found as in :func:`tibia_frame`, in the given frame."""
+    from condyle.anatomy.profiles import sagittal_profile
+
+    if side not in ("right", "left"):
+        raise ValueError(f"given frames need side = 'right' or 'left', got {side!r}")
+    v = femur.vertices_mm
+    distal = v[v[:, 1] < v[:, 1].min() + 10.0]
+    zs = float(np.median(distal[:, 2]))
+    for _ in range(50):
+        lo, hi = distal[distal[:, 2] < zs, 2], distal[distal[:, 2] >= zs, 2]
+        if lo.size == 0 or hi.size == 0:
+            raise AnatomyError("the distal femur does not show two condyles")
+        new = 0.5 * (lo.mean() + hi.mean())
+        if abs(new - zs) < 1e-9:
+            break
+        zs = new
+    neg_name, pos_name = (
+        ("medial", "lateral") if side == "right" else ("lateral", "medial")
+    )
+    lobes, planes, prof = {}, {}, {}
+    for name, sel in ((neg_name, v[:, 2] < zs), (pos_name, v[:, 2] >= zs)):
+        part = v[sel]
+        low = part[part[:, 1] < part[:, 1].min() + 3.0]
+        lobes[name] = (float(part[:, 2].min()), float(part[:, 2].max()))
+        planes[name] = float((plane_z_mm or {}).get(name, low[:, 2].mean()))
+        try:
+            prof[name] = sagittal_profile(v, femur.faces, planes[name])
+        except ValueError as exc:
+            raise AnatomyError(f"{name} condyle: {exc}") from None
+    ident = RigidTransform.identity()
+    ff = FemurFrame(
+        transform=ident,
+        side=side,
+        side_inferred=False,
+        distal_margin_mm=float("nan"),
+        notch_depth_mm=float("nan"),
+        axis_from="given",
+        plane_z_mm=planes,
+        lobe_z_mm=lobes,
+        circle_centres_mm={k: np.r_[p.centre_mm, p.plane_z_mm] for k, p in prof.items()},
+        circle_radii_mm={k: p.radius_mm for k, p in prof.items()},
+    )
+    cen, area, nrm = _face_data(tibia)
+    comps, ext, pts = _compartments(cen, nrm, area, side)
+    tf = TibiaFrame(
+        transform=ident,
+        side=side,
+        axis_from="given",
+        compartment_centres_mm=comps,
+        compartment_extent_x_mm=ext,
+        plateau_points_mm=pts,
+        ap_score_mm=float("nan"),
+    )
+    return ff, tf

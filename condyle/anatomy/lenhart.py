@@ -12,8 +12,9 @@ Interpretations (each one a modelling choice, written down here):
 * **Condyles.** The full femur is not available, so each condyle's mid-sagittal ellipse
   is fitted to the profile of the femoral *subchondral* surface in the sagittal plane
   through that condyle's distal-most region (the mean z of the vertices within 3 mm of
-  its lowest point), with the mediolateral semi-axis from the frontal curvature
-  (:mod:`condyle.anatomy.extract`). The articular surface is the bone plus the femoral
+  its lowest point), with the mediolateral semi-axis from the frontal curvature:
+  :func:`condyle.anatomy.extract_knee` with ``frames="given"``
+  (``condyle extract ... --frames given``). The articular surface is the bone plus the femoral
   cartilage: the semi-axes grow by ``femoral_cartilage_mm`` (2 mm; the model places the
   tibial cartilage 1.7-1.9 mm below the femoral subchondral bone at zero pose). An offset
   ellipse is not exactly an ellipse; at radii of 20-40 mm the difference is below 0.1 mm.
@@ -175,16 +176,6 @@ def read_lenhart_ligaments(
     return out
 
 
-def _profile_plane(local: np.ndarray, medial_negative: bool) -> dict[str, float]:
-    out = {}
-    for name, sel in (("neg", local[:, 2] < 0), ("pos", local[:, 2] >= 0)):
-        v = local[sel]
-        low = v[v[:, 1] < v[:, 1].min() + 3.0]
-        out[name] = float(low[:, 2].mean())
-    m, l_ = ("neg", "pos") if medial_negative else ("pos", "neg")
-    return {"medial": out[m], "lateral": out[l_]}
-
-
 def build_lenhart_model(
     meshes: str | Path | None = None,
     ligaments_csv: str | Path | None = None,
@@ -194,21 +185,16 @@ def build_lenhart_model(
     load: JointLoad | None = None,
 ) -> KneeModel:
     """The ligament knee of the Lenhart 2015 model (module docstring: every choice)."""
-    from condyle.anatomy.extract import _condyle
+    from condyle.anatomy.extract import extract_knee
     from condyle.anatomy.mesh import load_mesh
     from condyle.anatomy.plateau import plateaus_from_mesh
-    from condyle.anatomy.profiles import sagittal_profile
 
     d = Path(meshes) if meshes is not None else repo_root() / "meshes"
     fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply", units="mm")
     tc = load_mesh(d / "jam_lenhart2015_R_tibia_cartilage.ply", units="mm")
-    local = fm.vertices_mm
-    planes = _profile_plane(local, medial_negative=True)
+    geo = extract_knee(fm, tc, side="right", frames="given")
     conds = {}
-    for k, z in planes.items():
-        prof = sagittal_profile(local, fm.faces, z)
-        half = local[(local[:, 2] < 0) == (k == "medial")][:, 2]
-        cg = _condyle(local, fm.faces, prof, (float(half.min()), float(half.max())))
+    for k, cg in geo.condyles.items():
         t = femoral_cartilage_mm
         conds[k] = Condyle(
             a_mm=cg.a_mm + t,

@@ -28,6 +28,13 @@ def add_parsers(sub, parent) -> None:
         help="sagittal planes (femoral frame, mm) instead of the automatic ones",
     )
     p.add_argument("--units", default="auto", choices=["auto", "mm", "cm", "m", "in"])
+    p.add_argument(
+        "--frames",
+        default="detect",
+        choices=["detect", "given"],
+        help="'given': the meshes are already in the knee's femoral and tibial frames "
+        "(e.g. an OpenSim JAM knee); needs --side",
+    )
     p.add_argument("--out", required=True, help="knee geometry JSON to write")
     p.add_argument("--plot", metavar="OUT.png", help="figure of sections and plateau")
     p.set_defaults(func=extract)
@@ -63,6 +70,7 @@ def extract(args: argparse.Namespace) -> int:
             side=args.side,
             plane_z_mm=planes,
             units=args.units,
+            frames=args.frames,
             return_profiles=True,
         )
     _print_record(record)

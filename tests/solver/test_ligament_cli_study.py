@@ -96,3 +96,21 @@ def test_calibration_recovers_a_known_slack_length_of_the_ligament_knee():
     assert res.fitted[0] == pytest.approx(1.02, abs=1e-4)
     assert abs(res.fitted[0] - 1.02) <= max(3 * res.stderr[0], 1e-6)
     assert res.rms_deg < 1e-3 < res.rms_initial_deg
+
+
+def test_extract_with_given_frames(tmp_path, capsys):
+    fem = ROOT / "meshes" / "jam_lenhart2015_R_femur_subchondral.ply"
+    tib = ROOT / "meshes" / "jam_lenhart2015_R_tibia_cartilage.ply"
+    out = tmp_path / "g.json"
+    args = ["extract", str(fem), str(tib), "--frames", "given", "--out", str(out)]
+    assert main(args) == 1  # the side is required with given frames
+    assert "needs side" in capsys.readouterr().err
+    assert main([*args, "--side", "right"]) == 0
+    from condyle.anatomy import load_knee_geometry
+
+    g = load_knee_geometry(out)
+    np.testing.assert_allclose(np.asarray(g.femur_frame), np.eye(4))
+    assert g.condyles["medial"].plane_z_mm < 0 < g.condyles["lateral"].plane_z_mm
+    # the shipped model's condyles are these plus the 2 mm of femoral cartilage
+    m = load_model(LENHART)
+    assert m.medial.a_mm == pytest.approx(g.condyles["medial"].a_mm + 2.0, rel=1e-12)

@@ -296,3 +296,29 @@ def test_condyle_centres_in_tibia_follow_the_pose(lenhart):
     # near zero pose: the tibial frame is the femoral frame shifted by t (tiny angles)
     assert c[0, 0, 0] == pytest.approx(lenhart.medial.xc_mm - t[0], abs=0.5)
     assert c.shape == (1, 2, 3)
+
+
+@pytest.mark.parametrize("curv", [-0.01, 0.01])
+def test_stability_flag_is_the_rolling_stiffness_of_a_sphere(curv):
+    """Spheres (R = 25 mm) on plateaus curved in the sagittal plane, no menisci, no
+    ligaments: the symmetric pose is an equilibrium; on convex plateaus (radius
+    rho = 100 mm) sliding lets the load fall, with stiffness -F / (R + rho) (N/mm) in
+    AP translation (and the same, scaled to 20 mm, in rotation about the tibial axis);
+    on concave ones it is stable, +F / (rho - R)."""
+    m = _sphere_knee(700.0, k_men=0.0)
+    m = m.with_params(
+        **{f"plateaus.{k}.curvature_sagittal_per_mm": curv for k in ("medial", "lateral")}
+    )
+    kin = solve(m, [0.0])
+    assert kin.converged[0]
+    rho = 1.0 / abs(curv)
+    if curv < 0:
+        assert kin.status[0] == 1 and not kin.stable[0]  # unstable (saddle)
+        assert kin.stiffness_min_n_per_mm[0] == pytest.approx(
+            -700.0 / (25 + rho), rel=0.05
+        )
+    else:
+        assert kin.status[0] == 0 and kin.stable[0]
+        assert kin.stiffness_min_n_per_mm[0] == pytest.approx(
+            700.0 / (rho - 25), rel=0.05
+        )
