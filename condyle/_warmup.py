@@ -21,9 +21,13 @@ def compile_solver() -> None:
     from condyle.model import load_model
     from condyle.solver import solve, solve_batch
 
-    model = load_model(Path(__file__).resolve().parent / "data" / "warmup_model.toml")
+    data = Path(__file__).resolve().parent / "data"
+    model = load_model(data / "warmup_model.toml")
     solve(model, [0.0, 1.0])
     solve_batch([model, model], [0.0, 1.0])
+    lig = load_model(data / "warmup_ligament.toml")  # the ligament knee's kernels
+    solve(lig, [0.0, 1.0])
+    solve_batch([lig, lig], [0.0, 1.0])
 
 
 def start() -> subprocess.Popen | None:

@@ -49,6 +49,7 @@ __all__ = ["CondyleGeometry", "KneeGeometry", "extract_knee", "load_knee_geometr
 
 FORMAT = "condyle.KneeGeometry/1"
 POSTERIOR_ARC_DEG = (10.0, 120.0)
+BONE_PLATEAU_CORE = 0.5
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -102,6 +103,10 @@ class KneeGeometry:
     units: dict[str, str] = field(default_factory=dict)
     side_inferred: bool = False
     notes: list[str] = field(default_factory=list)
+    plateaus: dict[str, dict] = field(default_factory=dict)
+    plateau_surface: str = ""
+    ligaments: list[dict] = field(default_factory=list)
+    registration: dict = field(default_factory=dict)
     format: str = FORMAT
 
     def to_dict(self) -> dict:
@@ -149,6 +154,10 @@ class KneeGeometry:
                 units=d.get("units", {}),
                 side_inferred=d.get("side_inferred", False),
                 notes=d.get("notes", []),
+                plateaus=d.get("plateaus", {}),
+                plateau_surface=d.get("plateau_surface", ""),
+                ligaments=d.get("ligaments", []),
+                registration=d.get("registration", {}),
             )
         except (KeyError, TypeError) as exc:
             raise ValueError(
@@ -276,6 +285,7 @@ def extract_knee(
     plane_z_mm: dict[str, float] | None = None,
     units: str = "auto",
     frames: str = "detect",
+    ligaments: str | None = None,
     return_profiles: bool = False,
 ):
     """Knee geometry from a femur and a tibia mesh (and optionally the menisci).
@@ -296,6 +306,12 @@ def extract_knee(
         (a model whose joint frames coincide at zero angles, such as the OpenSim JAM
         knees); no frame is detected (:func:`condyle.anatomy.frames.given_frames`) and
         ``side`` is required.
+    ligaments : {"lenhart2015"}, optional
+        Also fit the tibial plateaus (:mod:`condyle.anatomy.plateau`, on the tibia's
+        proximal surface) and transfer the Lenhart 2015 bundles by registering its
+        bones onto these (:func:`condyle.anatomy.lenhart.transfer_ligaments`;
+        ``RegistrationError`` when the registration fails or is clearly wrong), for
+        ``model_from_geometry(..., contact="ligament")``.
     return_profiles : bool
         Also return ``{"medial": SagittalProfile, "lateral": ...}`` and the tibial frame
         (for figures).
@@ -342,6 +358,9 @@ def extract_knee(
                 "determined (the curve is well determined)"
             )
     tib_in_fem = ff.transform @ tf.transform.inverse()
+    extra: dict = {}
+    if ligaments is not None:
+        extra = _ligament_extras(ligaments, ff, tf, fm, tm, local, condyles)
     record = KneeGeometry(
         side=ff.side,
         condyles=condyles,
@@ -361,6 +380,7 @@ def extract_knee(
         units={"femur": fm.units, "tibia": tm.units},
         side_inferred=ff.side_inferred,
         notes=notes,
+        **extra,
     )
     if return_profiles:
         return record, {
@@ -371,6 +391,48 @@ def extract_knee(
             "femur_faces": fm.faces,
         }
     return record
+
+
+def _ligament_extras(which, ff, tf, fm, tm, femur_local, condyles) -> dict:
+    """Plateau fits and transferred ligaments for the ligament knee."""
+    from dataclasses import asdict as _asdict
+
+    from condyle.anatomy.lenhart import transfer_ligaments
+    from condyle.anatomy.plateau import plateaus_from_mesh
+
+    if which != "lenhart2015":
+        raise ValueError(f"ligaments: the only template is 'lenhart2015', got {which!r}")
+    tib_local = tf.transform.apply(tm.vertices_mm)
+    top = float(tib_local[:, 1].max())
+    # the articular region: faces whose vertices all lie within 15 mm of the top
+    near = tib_local[:, 1] > top - 15.0
+    faces = tm.faces[near[tm.faces].all(axis=1)]
+    try:
+        # on bone the top 15 mm also hold the eminence and the rim: keep the flatter
+        # (normals within 25 deg of proximal) central half of each compartment
+        plats = plateaus_from_mesh(
+            tib_local, faces, side=ff.side, core=BONE_PLATEAU_CORE, min_normal_y=0.9
+        )
+    except (AnatomyError, ValueError) as exc:
+        raise AnatomyError(f"tibia {tm.source}: {exc}") from None
+    comps = tf.compartment_centres_mm
+    res = transfer_ligaments(
+        femur_local,
+        fm.faces,
+        tib_local,
+        tm.faces,
+        side=ff.side,
+        femur_width_mm=abs(
+            condyles["lateral"].plane_z_mm - condyles["medial"].plane_z_mm
+        ),
+        tibia_width_mm=abs(float(comps["lateral"][2]) - float(comps["medial"][2])),
+    )
+    return {
+        "plateaus": {k: _asdict(v) for k, v in plats.items()},
+        "plateau_surface": "bone",
+        "ligaments": res["ligaments"],
+        "registration": {"template": res["template"], **res["registration"]},
+    }
 
 
 def _tibia_in_femur(record: KneeGeometry) -> RigidTransform:

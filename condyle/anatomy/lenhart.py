@@ -219,3 +219,174 @@ def build_lenhart_model(
         load=load or JointLoad.compressive(PASSIVE_LOAD_N),
         reference_translation_mm=(0.0, 0.0, 0.0),
     )
+
+
+# ------------------------------------------------------- transfer to another knee
+def _surface_sample(vertices: np.ndarray, faces: np.ndarray, min_points: int = 60000):
+    """Vertices, face centroids and a barycentric grid on each face (deterministic)."""
+    tri = vertices[faces]
+    n = max(1, math.ceil(math.sqrt(2.0 * min_points / max(len(faces), 1))))
+    ij = [(i, j) for i in range(n + 1) for j in range(n + 1 - i)]
+    w = np.array([(i / n, j / n, 1 - (i + j) / n) for i, j in ij])
+    pts = np.einsum("kw,fwd->fkd", w, tri).reshape(-1, 3)
+    return np.unique(np.round(np.concatenate([vertices, pts]), 6), axis=0)
+
+
+def _template() -> dict:
+    """The Lenhart bones in their frames, their landmarks, and the bundles with their
+    zero-pose reference strains (cached per process)."""
+    global _TEMPLATE
+    if _TEMPLATE is not None:
+        return _TEMPLATE
+    from condyle.anatomy.frames import _compartments, _face_data, given_frames
+    from condyle.anatomy.mesh import load_mesh
+    from condyle.solver.sliding import ligament_layout
+
+    d = repo_root() / "meshes"
+    fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply", units="mm")
+    tb = load_mesh(d / "jam_lenhart2015_R_tibia_bone.ply", units="mm")
+    ff, _ = given_frames(
+        fm, load_mesh(d / "jam_lenhart2015_R_tibia_cartilage.ply"), side="right"
+    )
+    cen, area, nrm = _face_data(tb)
+    comps, _, _ = _compartments(cen, nrm, area, "right")
+    top = float(tb.vertices_mm[:, 1].max())
+    prox = tb.vertices_mm[tb.vertices_mm[:, 1] > top - 30.0]
+    model = build_lenhart_model()
+    lay = ligament_layout(model)
+    l_ref = np.linalg.norm(lay["femur"] - lay["tibia"], axis=1) + lay["extra_mm"]
+    _TEMPLATE = {
+        "femur_points": fm.vertices_mm,
+        "tibia_points": prox,
+        "femur_centre": 0.5
+        * (ff.circle_centres_mm["medial"] + ff.circle_centres_mm["lateral"]),
+        "femur_width": abs(ff.plane_z_mm["lateral"] - ff.plane_z_mm["medial"]),
+        "tibia_centre": 0.5 * (comps["medial"] + comps["lateral"]),
+        "tibia_width": abs(comps["lateral"][2] - comps["medial"][2]),
+        "ligaments": model.ligaments,
+        "reference_strain": l_ref / lay["slack_mm"] - 1.0,
+    }
+    return _TEMPLATE
+
+
+_TEMPLATE: dict | None = None
+
+
+def _thin(p: np.ndarray, n: int) -> np.ndarray:
+    step = max(1, len(p) // n)
+    return p[::step]
+
+
+def transfer_ligaments(
+    femur_local: np.ndarray,
+    femur_faces: np.ndarray,
+    tibia_local: np.ndarray,
+    tibia_faces: np.ndarray,
+    *,
+    side: str,
+    femur_width_mm: float,
+    tibia_width_mm: float,
+    femur_centre_mm=(0.0, 0.0, 0.0),
+    tibia_centre_mm=(0.0, 0.0, 0.0),
+) -> dict:
+    """The Lenhart bundles on a subject knee whose bones are given in its femoral and
+    tibial frames (mm): registrations (:mod:`condyle.anatomy.register`), the bundles
+    with their insertions and via points mapped, and their zero-pose reference strains
+    (the subject's slack lengths follow from its own reference pose). ``*_width_mm``
+    are the subject's condyle-plane and compartment-centre separations, ``*_centre_mm``
+    the flexion-facet and compartment midpoints (the frames' origins by default)."""
+    from condyle.anatomy.register import (
+        MAX_SCALE_MISMATCH,
+        MIRROR_GAIN,
+        RegistrationError,
+        check_registration,
+        register_points,
+    )
+
+    tpl = _template()
+    left = side == "left"
+    regs = {}
+    for name, src, faces_all, verts_all, c_t, w_t, c_s, w_s in (
+        (
+            "femur",
+            tpl["femur_points"],
+            femur_faces,
+            femur_local,
+            tpl["femur_centre"],
+            tpl["femur_width"],
+            femur_centre_mm,
+            femur_width_mm,
+        ),
+        (
+            "tibia",
+            tpl["tibia_points"],
+            tibia_faces,
+            tibia_local,
+            tpl["tibia_centre"],
+            tpl["tibia_width"],
+            tibia_centre_mm,
+            tibia_width_mm,
+        ),
+    ):
+        surf = _surface_sample(np.asarray(verts_all, float), np.asarray(faces_all))
+        keep = (
+            surf[:, 1] < surf[:, 1].min() + 70.0
+            if name == "femur"
+            else surf[:, 1] > surf[:, 1].max() - 45.0
+        )
+        surf = surf[keep]
+        s0 = float(w_s / w_t)
+        src_n = _thin(src, 3000)
+
+        def run(mirror, src_n=src_n, surf=surf, s0=s0, c_t=c_t, c_s=c_s, name=name):
+            c = np.asarray(c_t) * (np.array([1, 1, -1]) if mirror else 1.0)
+            return register_points(
+                src_n,
+                surf,
+                initial_scale=s0,
+                initial_translation_mm=np.asarray(c_s) - s0 * c,
+                mirrored=mirror,
+                name=name,
+            )
+
+        reg = run(left)
+        check_registration(reg, f"{name} (Lenhart 2015 template)")
+        other = run(not left)
+        if other.rms_mm < MIRROR_GAIN * reg.rms_mm:
+            raise RegistrationError(
+                f"{name}: the mirrored template fits better ({other.rms_mm:.2f} vs "
+                f"{reg.rms_mm:.2f} mm RMS): the bone looks like a "
+                f"{'right' if left else 'left'} knee but side = {side!r}"
+            )
+        regs[name] = reg
+    ratio = regs["femur"].scale / regs["tibia"].scale
+    if abs(ratio - 1.0) > MAX_SCALE_MISMATCH:
+        raise RegistrationError(
+            f"the femur registers at scale {regs['femur'].scale:.3f} and the tibia at "
+            f"{regs['tibia'].scale:.3f} (ratio {ratio:.2f}, limit 1 +- "
+            f"{MAX_SCALE_MISMATCH}): the meshes look like bones of different knees"
+        )
+    out = []
+    for lg, eps in zip(tpl["ligaments"], tpl["reference_strain"], strict=True):
+        f = regs["femur"].apply(lg.femur_mm)[0]
+        t = regs["tibia"].apply(lg.tibia_mm)[0]
+        via = None
+        if lg.via_mm is not None:
+            via = regs[lg.via_body].apply(lg.via_mm)[0]
+        out.append(
+            {
+                "name": lg.name,
+                "femur_mm": [float(v) for v in f],
+                "tibia_mm": [float(v) for v in t],
+                "via_mm": None if via is None else [float(v) for v in via],
+                "via_body": lg.via_body,
+                "stiffness_n": float(lg.stiffness_n),
+                "linear_strain": float(lg.linear_strain),
+                "reference_strain": float(eps),
+            }
+        )
+    return {
+        "template": "lenhart2015",
+        "registration": {k: r.summary() for k, r in regs.items()},
+        "ligaments": out,
+    }

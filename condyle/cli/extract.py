@@ -35,6 +35,12 @@ def add_parsers(sub, parent) -> None:
         help="'given': the meshes are already in the knee's femoral and tibial frames "
         "(e.g. an OpenSim JAM knee); needs --side",
     )
+    p.add_argument(
+        "--ligaments",
+        choices=["lenhart2015"],
+        help="also fit the plateaus and transfer the Lenhart 2015 ligaments by "
+        "registration (for contact = 'ligament' models)",
+    )
     p.add_argument("--out", required=True, help="knee geometry JSON to write")
     p.add_argument("--plot", metavar="OUT.png", help="figure of sections and plateau")
     p.set_defaults(func=extract)
@@ -52,6 +58,22 @@ def _print_record(record) -> None:
         )
     for key, h in record.horns_mm.items():
         print(f"  horn {key:18s} ({h[0]:7.2f}, {h[1]:7.2f}, {h[2]:7.2f}) mm")
+    for name, pl in record.plateaus.items():
+        print(
+            f"  {name:8s} plateau: curvature sagittal {pl['curvature_sagittal_per_mm']:+.4f}"
+            f"/mm, frontal {pl['curvature_frontal_per_mm']:+.4f}/mm, fit RMS "
+            f"{pl['rms_mm']:.2f} mm"
+        )
+    for bone in ("femur", "tibia"):
+        r = record.registration.get(bone)
+        if r:
+            print(
+                f"  {bone} registration ({record.registration['template']}): scale "
+                f"{r['scale']:.3f}, residual {r['rms_mm']:.2f} mm RMS, "
+                f"{r['p95_mm']:.2f} mm 95th percentile"
+            )
+    if record.ligaments:
+        print(f"  {len(record.ligaments)} ligament bundles transferred")
     for note in record.notes:
         print(f"  note: {note}")
 
@@ -71,6 +93,7 @@ def extract(args: argparse.Namespace) -> int:
             plane_z_mm=planes,
             units=args.units,
             frames=args.frames,
+            ligaments=args.ligaments,
             return_profiles=True,
         )
     _print_record(record)

@@ -27,6 +27,28 @@ def add_parsers(sub, parent) -> None:
         help="femoral cartilage added to the subchondral condyles (default 2.0)",
     )
     b.set_defaults(func=lenhart2015)
+    g = msub.add_parser(
+        "from-geometry",
+        parents=[parent],
+        help="a model from a knee geometry JSON (condyle extract), in either mode",
+    )
+    g.add_argument("geometry", help="knee geometry JSON written by condyle extract")
+    g.add_argument("--contact", choices=["paper", "ligament"], default="paper")
+    g.add_argument("--name", help="model name")
+    g.add_argument("--out", required=True, help="model file to write (.toml or .json)")
+    g.set_defaults(func=from_geometry)
+
+
+def from_geometry(args: argparse.Namespace) -> int:
+    from condyle.anatomy import load_knee_geometry
+    from condyle.model import model_from_geometry, save_model
+
+    with inputs():
+        geo = load_knee_geometry(args.geometry)
+        m = model_from_geometry(geo, contact=args.contact, name=args.name)
+    save_model(m, args.out)
+    print(f"{m.side} knee, contact = {m.contact!r}; wrote {args.out}")
+    return 0
 
 
 def lenhart2015(args: argparse.Namespace) -> int:

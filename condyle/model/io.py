@@ -256,8 +256,19 @@ def model_from_geometry(
     load: JointLoad | None = None,
     ml_restraint: MLRestraint | None = None,
     name: str | None = None,
+    contact: str = "paper",
+    femoral_cartilage_mm: float = 2.0,
+    tibial_cartilage_mm: float = 3.0,
 ) -> KneeModel:
     """A knee model from a :class:`condyle.anatomy.KneeGeometry`.
+
+    ``contact="ligament"`` builds the ligament knee from a geometry extracted with
+    ``ligaments="lenhart2015"``: the condyles grown by ``femoral_cartilage_mm``, the
+    plateau fits raised by ``tibial_cartilage_mm`` when they were fitted to bone, the
+    transferred bundles with their slack lengths from the template's reference strains
+    in this knee's reference pose (zero angles, the tibia at the height where condyles
+    and plateaus touch), the passive protocol (20 N) unless ``load`` is given, and no
+    mediolateral spring (the collaterals hold the tibia).
 
     The condyles and horn points are the extracted ones. With ``joint_consistent``
     (both meshes from one scan) the tibia's scanned position in the femoral frame is the
@@ -265,6 +276,16 @@ def model_from_geometry(
     otherwise the tibial origin starts under the femoral origin, at the height where the
     horns meet the condyles.
     """
+    if contact == "ligament":
+        return _ligament_model_from_geometry(
+            geometry,
+            load=load,
+            name=name,
+            femoral_cartilage_mm=femoral_cartilage_mm,
+            tibial_cartilage_mm=tibial_cartilage_mm,
+        )
+    if contact != "paper":
+        raise ValueError(f"contact must be 'paper' or 'ligament', got {contact!r}")
     conds = {}
     for n in ("medial", "lateral"):
         c = geometry.condyles[n]
@@ -365,4 +386,81 @@ def paper_model_from_ligament(
         lateral=model.lateral,
         horns=horns,
         reference_translation_mm=model.reference_translation_mm,
+    )
+
+
+def _ligament_model_from_geometry(
+    geometry, *, load, name, femoral_cartilage_mm, tibial_cartilage_mm
+) -> KneeModel:
+    from dataclasses import replace as _replace
+
+    if not geometry.plateaus or not geometry.ligaments:
+        raise ValueError(
+            "model_from_geometry(contact='ligament') needs plateaus and ligaments in the "
+            "geometry: extract it with ligaments='lenhart2015' "
+            "(condyle extract ... --ligaments lenhart2015)"
+        )
+    t = femoral_cartilage_mm
+    conds = {}
+    for n in ("medial", "lateral"):
+        c = geometry.condyles[n]
+        c_mm = c.c_mm if math.isfinite(c.c_mm) and c.c_mm > 0 else 20.0
+        conds[n] = Condyle(
+            a_mm=c.a_mm + t,
+            b_mm=c.b_mm + t,
+            xc_mm=c.xc_mm,
+            yc_mm=c.yc_mm,
+            theta_deg=c.theta_deg,
+            z_mm=c.plane_z_mm,
+            c_mm=c_mm + t,
+        )
+    lift = tibial_cartilage_mm if geometry.plateau_surface == "bone" else 0.0
+    plats = {}
+    for n in ("medial", "lateral"):
+        pl = Plateau(**geometry.plateaus[n])
+        plats[n] = _replace(pl, y0_mm=pl.y0_mm + lift)
+    # reference pose: zero angles, condyles touching the plateaus (mean of the two)
+    gaps = []
+    for n in ("medial", "lateral"):
+        c = conds[n]
+        th = math.radians(c.theta_deg)
+        s = np.linspace(0.0, 2.0 * np.pi, 7201)
+        ex = (
+            c.xc_mm
+            + c.a_mm * np.cos(s) * math.cos(th)
+            - c.b_mm * np.sin(s) * math.sin(th)
+        )
+        ey = (
+            c.yc_mm
+            + c.a_mm * np.cos(s) * math.sin(th)
+            + c.b_mm * np.sin(s) * math.cos(th)
+        )
+        i = int(np.argmin(ey))
+        gaps.append(float(ey[i] - plats[n].height(ex[i], c.z_mm)))
+    ref = (0.0, float(np.mean(gaps)), 0.0)
+    ligs = tuple(
+        Ligament(
+            name=d["name"],
+            femur_mm=tuple(d["femur_mm"]),
+            tibia_mm=tuple(d["tibia_mm"]),
+            via_mm=None if d.get("via_mm") is None else tuple(d["via_mm"]),
+            via_body=d.get("via_body", "tibia"),
+            stiffness_n=d["stiffness_n"],
+            linear_strain=d["linear_strain"],
+            reference_strain=d["reference_strain"],
+        )
+        for d in geometry.ligaments
+    )
+    return KneeModel(
+        name=name or "knee (ligament contact)",
+        side=geometry.side,
+        contact="ligament",
+        medial=conds["medial"],
+        lateral=conds["lateral"],
+        plateaus=plats,
+        cartilage=Cartilage(thickness_mm=femoral_cartilage_mm + tibial_cartilage_mm),
+        ligaments=ligs,
+        ml_restraint=MLRestraint(stiffness_n_per_mm=0.0),
+        load=load or JointLoad.compressive(20.0),
+        reference_translation_mm=ref,
     )

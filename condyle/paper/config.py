@@ -12,6 +12,9 @@
     [meniscus]                # flexion_deg (default 11.459, the paper's)
     [uncertainty]             # samples (default 200), seed (default 1)
     [calibration]             # parameters = {name = half-width}, outputs = [...]
+    [ligament]                # the ligament knee of the same knee: load_n (700),
+                              # calibration_slack = {group = half-width of its scale}
+    [[cohort.knees]]          # name, femur, tibia, side, frames; or template = true
 
 Every key, number, range, parameter name and file is checked by :func:`load_paper_config`
 and refused with :class:`PaperStudyError` naming it, before the first mesh is read.
@@ -29,6 +32,8 @@ __all__ = [
     "CALIBRATION_OUTPUTS",
     "TEN",
     "CalibrationConfig",
+    "CohortKnee",
+    "LigamentConfig",
     "OatConfig",
     "PaperConfig",
     "PaperStudyError",
@@ -90,6 +95,30 @@ class PaperConfig:
     uncertainty_samples: int = 200
     uncertainty_seed: int = 1
     calibration: CalibrationConfig | None = None
+    ligament: LigamentConfig | None = None
+    cohort: tuple[CohortKnee, ...] = ()
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LigamentConfig:
+    """The paper's questions asked of the ligament knee of the same knee: the load of
+    its stance, OAT and cohort solves, and the ligament groups whose slack lengths the
+    second calibration may move (half-widths of their scale factors)."""
+
+    load_n: float = 700.0
+    slack_half_widths: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CohortKnee:
+    """One knee of the cohort: meshes (or ``template = true`` for the Lenhart knee)."""
+
+    name: str
+    femur: Path | None = None
+    tibia: Path | None = None
+    side: str | None = None
+    frames: str = "detect"
+    template: bool = False
 
 
 _TABLES = {
@@ -99,6 +128,8 @@ _TABLES = {
     "meniscus": {"flexion_deg"},
     "uncertainty": {"samples", "seed"},
     "calibration": {"parameters", "outputs"},
+    "ligament": {"load_n", "calibration_slack"},
+    "cohort": {"knees"},
     "model": None,  # dotted parameter names, checked against the model's names
 }
 
@@ -284,4 +315,85 @@ def load_paper_config(path: str | Path) -> PaperConfig:
         calibration=_calibration(tabs["calibration"], src, names)
         if tabs["calibration"]
         else None,
+        ligament=_ligament(tabs["ligament"], src) if "ligament" in cfg else None,
+        cohort=_cohort(tabs["cohort"], src, p.parent),
     )
+
+
+def _ligament(d: dict, src: str) -> LigamentConfig:
+    from condyle.anatomy.lenhart import TIBIOFEMORAL_GROUPS
+    from condyle.config import suggest
+
+    w = f"{src}: [ligament]"
+    slack = table(d.get("calibration_slack", {}), f"{w} calibration_slack")
+    for g in slack:
+        if g not in TIBIOFEMORAL_GROUPS:
+            raise PaperStudyError(
+                f"{w} calibration_slack: {g!r} is not a ligament group"
+                f"{suggest(g, TIBIOFEMORAL_GROUPS)}"
+            )
+    return LigamentConfig(
+        load_n=number(d.get("load_n", 700.0), w, "load_n", low=0, error=PaperStudyError),
+        slack_half_widths={
+            g: number(
+                v,
+                w,
+                f"calibration_slack.{g}",
+                low=0,
+                low_open=True,
+                high=0.5,
+                error=PaperStudyError,
+            )
+            for g, v in slack.items()
+        },
+    )
+
+
+def _cohort(d: dict, src: str, base: Path) -> tuple[CohortKnee, ...]:
+    knees = d.get("knees", [])
+    w = f"{src}: [cohort]"
+    if not isinstance(knees, list):
+        raise PaperStudyError(f"{w} knees: expected an array of tables [[cohort.knees]]")
+    out = []
+    for i, k in enumerate(knees):
+        wi = f"{w} knees[{i}]"
+        if not isinstance(k, dict):
+            raise PaperStudyError(f"{wi}: expected a table")
+        check_keys(
+            k,
+            {"name", "femur", "tibia", "side", "frames", "template"},
+            wi,
+            required=("name",),
+            error=PaperStudyError,
+        )
+        template = bool(k.get("template", False))
+        if not template and not ("femur" in k and "tibia" in k):
+            raise PaperStudyError(f"{wi}: give femur and tibia, or template = true")
+        side = k.get("side")
+        if side is not None:
+            string(side, wi, "side", choices=("right", "left"), error=PaperStudyError)
+        frames = string(
+            k.get("frames", "detect"),
+            wi,
+            "frames",
+            choices=("detect", "given"),
+            error=PaperStudyError,
+        )
+        out.append(
+            CohortKnee(
+                name=string(k["name"], wi, "name", error=PaperStudyError),
+                femur=None
+                if template
+                else _existing(base, k["femur"], f"{wi} femur", "mesh file"),
+                tibia=None
+                if template
+                else _existing(base, k["tibia"], f"{wi} tibia", "mesh file"),
+                side=side,
+                frames=frames,
+                template=template,
+            )
+        )
+    names = [k.name for k in out]
+    if len(set(names)) != len(names):
+        raise PaperStudyError(f"{w}: duplicate knee names {names}")
+    return tuple(out)

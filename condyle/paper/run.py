@@ -10,6 +10,7 @@ from pathlib import Path
 
 from condyle.paper.cache import StageCache, jsonable
 from condyle.paper.config import PaperConfig, load_paper_config
+from condyle.paper.ligament import stage_cohort, stage_ligament
 from condyle.paper.report import PaperSummary, render_report
 from condyle.paper.stages import (
     GEOMETRY_FIELDS,
@@ -57,6 +58,16 @@ def _summary_json(s: PaperSummary, reused: dict) -> dict:
         },
         "horn_method": s.geometry.horn_method,
         "seconds": s.seconds,
+        "ligament": None
+        if s.ligament is None
+        else {
+            "stance": s.ligament.stance,
+            "oat_effects": s.ligament.effects.to_dict(orient="records"),
+            "calibration": s.ligament.calibration,
+            "calibration_slack": s.ligament.calibration_slack,
+            "registration": s.ligament.geometry.registration,
+        },
+        "cohort": None if s.cohort is None else s.cohort.table.to_dict(orient="records"),
         "oat_cases": s.oat_result.n_cases,
         "oat_batches_skipped": s.oat_result.batches_skipped,
         "reused": reused,
@@ -82,21 +93,28 @@ def run_paper_study(
     cache = StageCache(out)
     from condyle import _warmup
 
-    say("1/7 condyle profiles, ellipse fits and horn points from the meshes")
+    say("1/8 condyle profiles, ellipse fits and horn points from the meshes")
     warm = _warmup.start()  # the solver compiles in a child while we fit (cold start)
     geo = stage_geometry(cfg, out, cache)
     _warmup.finish(warm)
-    say("2/7 stance-phase kinematics vs in-vivo data")
+    say("2/8 stance-phase kinematics vs in-vivo data")
     stance = stage_stance(cfg, geo.model, out)
     _, reused_bands = stage_uncertainty(cfg, geo, stance, out, cache)
-    say("3/7 ten-parameter one-at-a-time study (figures 3-12)")
+    say("3/8 ten-parameter one-at-a-time study (figures 3-12)")
     oat = stage_oat(cfg, geo.model, out, progress)
-    say("4/7 meniscus displacement at the paper's flexion (figure 13)")
+    say("4/8 meniscus displacement at the paper's flexion (figure 13)")
     men = stage_meniscus(cfg, geo.model, out)
     if cfg.calibration is not None:
-        say("5/7 calibration of condyle parameters to the in-vivo rotation")
+        say("5/8 calibration of condyle parameters to the in-vivo rotation")
     cal, reused_cal = stage_calibration(cfg, geo, stance, out, cache)
-    say("6/7 report")
+    lig = cohort = None
+    if cfg.ligament is not None:
+        say("6/8 the ligament knee: stance, OAT and calibration in the second mode")
+        lig = stage_ligament(cfg, geo, stance, out, cache, progress)
+    if cfg.cohort:
+        say(f"6/8 cohort: {len(cfg.cohort)} knees in both contact modes")
+        cohort = stage_cohort(cfg, out, cache)
+    say("7/8 report")
     summary = PaperSummary(
         name=cfg.name,
         source=cfg.source,
@@ -108,6 +126,8 @@ def run_paper_study(
         oat_spec=oat.spec,
         oat_result=oat.result,
         seconds=say.seconds,
+        ligament=lig,
+        cohort=cohort,
     )
     reused = {
         "geometry": geo.reused,
@@ -118,5 +138,5 @@ def run_paper_study(
     data = _summary_json(summary, reused)
     (out / "summary.json").write_text(json.dumps(data, indent=2, default=jsonable))
     (out / "report.md").write_text(render_report(summary))
-    say(f"7/7 done: {out / 'report.md'}")
+    say(f"8/8 done: {out / 'report.md'}")
     return {"folder": out, "report": out / "report.md", "summary": data}

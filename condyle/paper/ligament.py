@@ -1,0 +1,274 @@
+"""The paper's questions asked of both contact modes, and the cohort of shipped knees.
+
+* :func:`stage_ligament` builds the ligament knee of the study's knee (plateaus fitted to
+  its tibia, the Lenhart 2015 bundles transferred by registration,
+  :func:`condyle.model.model_from_geometry` with ``contact="ligament"``), then repeats
+  on it what the paper study does on the four-horn model: the stance comparison with
+  Gray 2019, the one-at-a-time study of the ten ellipse parameters, and the calibration
+  of the condyle shape, plus a calibration that may also move ligament slack lengths.
+  The ligament knee carries ``[ligament] load_n`` of compression (700 N by default, the
+  paper mode's load) so the two modes are compared under the same load.
+* :func:`stage_cohort` builds every knee of ``[[cohort.knees]]`` in both modes and solves
+  0-120 deg: one table row per knee (ellipses, plateau shapes, registration residuals,
+  secondary motions at 30/60/90 deg in each mode) and one figure of all knees' rotation
+  curves per mode. A knee that cannot be built gets a row that says why.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from condyle.paper.cache import StageCache
+from condyle.paper.config import PaperConfig, PaperStudyError
+from condyle.plots.output import figure_session, save_figure
+
+__all__ = ["CohortStage", "LigamentStage", "stage_cohort", "stage_ligament"]
+
+log = logging.getLogger(__name__)
+COHORT_FLEXION = np.arange(0.0, 121.0, 2.0)
+COHORT_AT = (30.0, 60.0, 90.0)
+
+
+def _save(fig, out: Path, stem: str) -> str:
+    save_figure(fig, out / stem, formats=("png", "pdf"))
+    return f"{stem}.png"
+
+
+def _extract_cached(cache: StageCache, key_parts, **kw):
+    from condyle.anatomy import KneeGeometry, extract_knee
+
+    key = cache.key(*key_parts, "ligaments-v1")
+    cached = cache.load("ligament_geometry", key)
+    if cached is not None:
+        return KneeGeometry.from_dict(cached), key
+    geo = extract_knee(ligaments="lenhart2015", **kw)
+    cache.store("ligament_geometry", key, geo.to_dict())
+    return geo, key
+
+
+# ---------------------------------------------------------------- the study's knee
+@dataclass(frozen=True)
+class LigamentStage:
+    """The ligament knee of the study's knee and the paper's questions asked of it."""
+
+    geometry: object
+    model: object
+    stance: dict
+    effects: object  # DataFrame (condyle.paper.stages.oat_effects)
+    calibration: dict | None
+    calibration_slack: dict | None
+
+
+def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, progress):
+    """See the module docstring; writes ``model_ligament.toml``,
+    ``stance_kinematics_ligament.csv``, ``oat_effects_ligament.csv`` and
+    ``fig_ligament_*``."""
+    from condyle.anatomy import AnatomyError
+    from condyle.calibration import calibrate
+    from condyle.model import JointLoad, model_from_geometry, save_model
+    from condyle.paper.gait import stance_metrics
+    from condyle.paper.stages import _calibration_record, oat_effects
+    from condyle.plots.paper import plot_calibration, plot_stance_vs_in_vivo
+    from condyle.solver import solve
+    from condyle.study import load_results, run_study
+
+    lc = cfg.ligament
+    try:
+        lgeo, key = _extract_cached(
+            cache,
+            (cfg.femur, cfg.tibia, cfg.side),
+            femur=cfg.femur,
+            tibia=cfg.tibia,
+            side=cfg.side,
+        )
+    except (AnatomyError, ValueError) as exc:
+        raise PaperStudyError(f"ligament knee: {exc}") from None
+    lgeo.to_json(out / "geometry_ligament.json")
+    model = model_from_geometry(
+        lgeo,
+        contact="ligament",
+        name=f"{cfg.name} knee, ligament contact",
+        load=JointLoad.compressive(lc.load_n),
+    )
+    save_model(model, out / "model_ligament.toml")
+    # stance
+    kin = solve(model, stance.flexion_deg)
+    kin.to_dataframe().to_csv(out / "stance_kinematics_ligament.csv", index=False)
+    metrics = stance_metrics(stance.gait, kin)
+    with figure_session():
+        fig = plot_stance_vs_in_vivo(
+            stance.gait,
+            {
+                "internal_rotation_deg": kin.internal_rotation_deg,
+                "adduction_deg": kin.adduction_deg,
+            },
+            None,
+        )
+        fig.suptitle(
+            "Ligament knee: stance-phase kinematics vs in vivo (Gray et al. 2019)"
+        )
+        _save(fig, out, "fig_ligament_stance")
+    # OAT of the ten ellipse parameters
+    from condyle.paper.stages import _fresh_study_folder, _oat_spec
+
+    spec = _oat_spec(cfg, model)
+    folder = out / "oat_ligament"
+    _fresh_study_folder(folder, spec)
+    run_study(spec, output=folder, progress=progress)
+    params = list(cfg.oat.parameters)
+    cols = ["case_id", "varied_parameter", "level", "flexion_deg"]
+    cols += ["internal_rotation_deg", "adduction_deg", "converged", "status"]
+    df = load_results(folder, columns=cols + [f"param_{p}" for p in params])
+    effects = oat_effects(df, params)
+    effects.to_csv(out / "oat_effects_ligament.csv", index=False)
+    # calibrations
+    gait = stance.gait
+    target = {o: gait[o].to_numpy() for o in ("internal_rotation_deg", "adduction_deg")}
+    flex = stance.flexion_deg
+    cal = cal_slack = None
+    if cfg.calibration is not None:
+        flat = model.to_flat_dict()
+        outputs = cfg.calibration.outputs
+        bounds = {
+            p: (float(flat[p]) - dv, float(flat[p]) + dv)
+            for p, dv in cfg.calibration.half_widths.items()
+        }
+        slack = {
+            f"ligament_groups.{g}.slack_scale": (1.0 - h, 1.0 + h)
+            for g, h in lc.slack_half_widths.items()
+        }
+        runs = {"shape": bounds, "shape_slack": {**bounds, **slack}}
+        recs = {}
+        for tag, b in runs.items():
+            if tag == "shape_slack" and not slack:
+                continue
+            steps = {p: 0.002 for p in slack} if tag == "shape_slack" else None
+            k2 = cache.key(key, lc.load_n, flex.tolist(), b, outputs, tag, "v1")
+            recs[tag], _ = cache.get(
+                f"calibration_ligament_{tag}",
+                k2,
+                lambda b=b, steps=steps: _calibration_record(
+                    calibrate(model, flex, target, b, outputs=outputs, step=steps),
+                    b,
+                    outputs,
+                ),
+            )
+            with figure_session():
+                fig = plot_calibration(
+                    flex,
+                    target,
+                    recs[tag]["initial_curve"],
+                    recs[tag]["fitted_curve"],
+                    outputs,
+                )
+                _save(fig, out, f"fig_ligament_calibration_{tag}")
+        cal, cal_slack = recs.get("shape"), recs.get("shape_slack")
+    return LigamentStage(lgeo, model, metrics, effects, cal, cal_slack)
+
+
+# ---------------------------------------------------------------------- the cohort
+@dataclass(frozen=True)
+class CohortStage:
+    """One row per knee (DataFrame) and the curves per knee and mode."""
+
+    table: object
+    curves: dict
+
+
+def _cohort_models(k, cache: StageCache, load_n: float):
+    """(paper model, ligament model, geometry or None, registration dict)."""
+    from condyle.anatomy.lenhart import build_lenhart_model
+    from condyle.model import JointLoad, model_from_geometry, paper_model_from_ligament
+
+    load = JointLoad.compressive(load_n)
+    if k.template:
+        lig = build_lenhart_model(load=load)
+        return paper_model_from_ligament(lig), lig, None, {"template": "itself"}
+    geo, _ = _extract_cached(
+        cache,
+        (k.femur, k.tibia, k.side, k.frames),
+        femur=k.femur,
+        tibia=k.tibia,
+        side=k.side,
+        frames=k.frames,
+    )
+    paper = model_from_geometry(geo, name=f"{k.name} (paper)")
+    lig = model_from_geometry(
+        geo, contact="ligament", name=f"{k.name} (ligament)", load=load
+    )
+    return paper, lig, geo, geo.registration
+
+
+def stage_cohort(cfg: PaperConfig, out: Path, cache: StageCache) -> CohortStage | None:
+    """See the module docstring; writes ``cohort.csv`` and ``fig_cohort_rotation``."""
+    import pandas as pd
+
+    from condyle.anatomy import AnatomyError
+    from condyle.solver import solve
+
+    if not cfg.cohort:
+        return None
+    load_n = cfg.ligament.load_n if cfg.ligament else 700.0
+    rows, curves = [], {}
+    for k in cfg.cohort:
+        row: dict = {"knee": k.name}
+        try:
+            paper, lig, _, reg = _cohort_models(k, cache, load_n)
+        except (AnatomyError, ValueError, FileNotFoundError) as exc:
+            row["error"] = str(exc).split("\n")[0]
+            rows.append(row)
+            log.warning("cohort %s: %s", k.name, row["error"])
+            continue
+        row["side"] = lig.side
+        for c in ("medial", "lateral"):
+            cm = getattr(paper, c)
+            row[f"{c}_a_mm"], row[f"{c}_b_mm"] = cm.a_mm, cm.b_mm
+            row[f"{c}_theta_deg"] = cm.theta_deg
+            pl = lig.plateaus[c]
+            row[f"{c}_plateau_sagittal_per_mm"] = pl.curvature_sagittal_per_mm
+            row[f"{c}_plateau_frontal_per_mm"] = pl.curvature_frontal_per_mm
+            row[f"{c}_plateau_rms_mm"] = pl.rms_mm
+        for bone in ("femur", "tibia"):
+            r = reg.get(bone) or {}
+            row[f"{bone}_registration_rms_mm"] = r.get(
+                "rms_mm", 0.0 if k.template else math.nan
+            )
+            row[f"{bone}_registration_p95_mm"] = r.get(
+                "p95_mm", 0.0 if k.template else math.nan
+            )
+            row[f"{bone}_scale"] = r.get("scale", 1.0 if k.template else math.nan)
+        for mode, m in (("paper", paper), ("ligament", lig)):
+            kin = solve(m, COHORT_FLEXION)
+            curves[(k.name, mode)] = kin
+            row[f"{mode}_frames_ok"] = int(kin.stable.sum())
+            for f in COHORT_AT:
+                i = int(np.argmin(np.abs(COHORT_FLEXION - f)))
+                row[f"{mode}_ir_{f:.0f}_deg"] = float(kin.internal_rotation_deg[i])
+                row[f"{mode}_add_{f:.0f}_deg"] = float(kin.adduction_deg[i])
+        row["error"] = ""
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    table.to_csv(out / "cohort.csv", index=False)
+    with figure_session():
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(
+            1, 2, figsize=(11, 4), sharey=True, constrained_layout=True
+        )
+        for j, mode in enumerate(("paper", "ligament")):
+            for (name, md), kin in curves.items():
+                if md == mode:
+                    ax[j].plot(kin.flexion_deg, kin.internal_rotation_deg, label=name)
+            ax[j].set_title(f"{mode} mode ({load_n:.0f} N)")
+            ax[j].set_xlabel("flexion (deg)")
+            ax[j].grid(alpha=0.3)
+        ax[0].set_ylabel("tibial internal rotation (deg)")
+        ax[1].legend(fontsize=8)
+        fig.suptitle("Cohort: every shipped knee in both contact modes")
+        _save(fig, out, "fig_cohort_rotation")
+    return CohortStage(table, curves)
