@@ -114,3 +114,40 @@ def test_extract_with_given_frames(tmp_path, capsys):
     # the shipped model's condyles are these plus the 2 mm of femoral cartilage
     m = load_model(LENHART)
     assert m.medial.a_mm == pytest.approx(g.condyles["medial"].a_mm + 2.0, rel=1e-12)
+
+
+def test_calibration_recovers_known_condyle_and_ligament_perturbations():
+    """Lenhart knee: a condyle centre moved by 0.8 mm and the MCLs and PCLal slack
+    lengths scaled by 1.02 and 0.97; calibrated back from the rotation and adduction
+    curves, every parameter is recovered within three of its standard errors."""
+    from condyle.calibration import calibrate
+    from condyle.solver import solve
+
+    base = load_model(LENHART)
+    flex = np.arange(0.0, 121.0, 4.0)
+    truth = {
+        "lateral.xc_mm": base.lateral.xc_mm + 0.8,
+        "ligament_groups.MCLs.slack_scale": 1.02,
+        "ligament_groups.PCLal.slack_scale": 0.97,
+    }
+    kin = solve(base.with_params(**truth), flex)
+    target = {
+        "internal_rotation_deg": kin.internal_rotation_deg,
+        "adduction_deg": kin.adduction_deg,
+    }
+    start = base.to_flat_dict()
+    bounds = {
+        "lateral.xc_mm": (start["lateral.xc_mm"] - 2.0, start["lateral.xc_mm"] + 2.0),
+        "ligament_groups.MCLs.slack_scale": (0.95, 1.05),
+        "ligament_groups.PCLal.slack_scale": (0.95, 1.05),
+    }
+    res = calibrate(
+        base,
+        flex,
+        target,
+        bounds,
+        outputs=("internal_rotation_deg", "adduction_deg"),
+        step={"lateral.xc_mm": 0.05, **dict.fromkeys(list(bounds)[1:], 0.002)},
+    )
+    for n, got, se in zip(res.names, res.fitted, res.stderr, strict=True):
+        assert abs(got - truth[n]) <= max(3 * se, 1e-4), (n, got, truth[n], se)
