@@ -74,7 +74,7 @@ def test_known_similarity_is_recovered_and_insertions_land_within_half_a_mm():
 def test_a_registration_that_does_not_converge_is_refused():
     tpl = _template()
     tb = load_mesh(MESHES / "jam_lenhart2015_R_tibia_bone.ply")
-    surf = _surface_sample(tb.vertices_mm, tb.faces) + [4.0, -3.0, 2.0]
+    surf = _surface_sample(tb.vertices_mm, tb.faces) + np.array([4.0, -3.0, 2.0])
     with pytest.raises(RegistrationError, match="did not converge in 2 iterations"):
         register_points(tpl["tibia_points"][::10], surf, max_iter=2, name="tibia")
 
