@@ -172,6 +172,17 @@ def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, 
 
 
 # ---------------------------------------------------------------------- the cohort
+def _pictures(model, kin, bones, out: Path, stem: str) -> list[str]:
+    """The solved-pose figure and the interactive view of one knee in one mode."""
+    from condyle.plots.knee3d import plot_solved_knee, write_knee_html
+
+    with figure_session():
+        fig = plot_solved_knee(model, kin, *bones)
+        save_figure(fig, out / "knees" / stem, formats=("png",))
+    write_knee_html(model, kin, *bones, out / "knees" / f"{stem}.html")
+    return [f"knees/{stem}.png", f"knees/{stem}.html"]
+
+
 @dataclass(frozen=True)
 class CohortStage:
     """One row per knee (DataFrame) and the curves per knee and mode."""
@@ -181,14 +192,23 @@ class CohortStage:
 
 
 def _cohort_models(k, cache: StageCache, load_n: float):
-    """(paper model, ligament model, geometry or None, registration dict)."""
+    """(paper model, ligament model, bones ((v, f) femur, (v, f) tibia) in their
+    frames, registration dict)."""
     from condyle.anatomy.lenhart import build_lenhart_model
+    from condyle.anatomy.mesh import load_mesh
+    from condyle.geometry.frames import RigidTransform
     from condyle.model import JointLoad, model_from_geometry, paper_model_from_ligament
 
     load = JointLoad.compressive(load_n)
     if k.template:
+        from condyle._paths import repo_root
+
         lig = build_lenhart_model(load=load)
-        return paper_model_from_ligament(lig), lig, None, {"template": "itself"}
+        d = repo_root() / "meshes"
+        fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply")
+        tm = load_mesh(d / "jam_lenhart2015_R_tibia_bone.ply")
+        bones = ((fm.vertices_mm, fm.faces), (tm.vertices_mm, tm.faces))
+        return paper_model_from_ligament(lig), lig, bones, {"template": "itself"}
     geo, _ = _extract_cached(
         cache,
         (k.femur, k.tibia, k.side, k.frames),
@@ -201,7 +221,12 @@ def _cohort_models(k, cache: StageCache, load_n: float):
     lig = model_from_geometry(
         geo, contact="ligament", name=f"{k.name} (ligament)", load=load
     )
-    return paper, lig, geo, geo.registration
+    fm, tm = load_mesh(k.femur), load_mesh(k.tibia)
+    bones = (
+        (RigidTransform.from_matrix(geo.femur_frame).apply(fm.vertices_mm), fm.faces),
+        (RigidTransform.from_matrix(geo.tibia_frame).apply(tm.vertices_mm), tm.faces),
+    )
+    return paper, lig, bones, geo.registration
 
 
 def stage_cohort(cfg: PaperConfig, out: Path, cache: StageCache) -> CohortStage | None:
@@ -218,7 +243,7 @@ def stage_cohort(cfg: PaperConfig, out: Path, cache: StageCache) -> CohortStage 
     for k in cfg.cohort:
         row: dict = {"knee": k.name}
         try:
-            paper, lig, _, reg = _cohort_models(k, cache, load_n)
+            paper, lig, bones, reg = _cohort_models(k, cache, load_n)
         except (AnatomyError, ValueError, FileNotFoundError) as exc:
             row["error"] = str(exc).split("\n")[0]
             rows.append(row)
@@ -242,9 +267,12 @@ def stage_cohort(cfg: PaperConfig, out: Path, cache: StageCache) -> CohortStage 
                 "p95_mm", 0.0 if k.template else math.nan
             )
             row[f"{bone}_scale"] = r.get("scale", 1.0 if k.template else math.nan)
+        slug = "".join(ch if ch.isalnum() else "_" for ch in k.name.lower()).strip("_")
+        row["pictures"] = []
         for mode, m in (("paper", paper), ("ligament", lig)):
             kin = solve(m, COHORT_FLEXION)
             curves[(k.name, mode)] = kin
+            row["pictures"] += _pictures(m, kin, bones, out, f"knee_{slug}_{mode}")
             row[f"{mode}_frames_ok"] = int(kin.stable.sum())
             for f in COHORT_AT:
                 i = int(np.argmin(np.abs(COHORT_FLEXION - f)))
@@ -253,7 +281,9 @@ def stage_cohort(cfg: PaperConfig, out: Path, cache: StageCache) -> CohortStage 
         row["error"] = ""
         rows.append(row)
     table = pd.DataFrame(rows)
-    table.to_csv(out / "cohort.csv", index=False)
+    table.drop(columns=["pictures"], errors="ignore").to_csv(
+        out / "cohort.csv", index=False
+    )
     with figure_session():
         import matplotlib.pyplot as plt
 

@@ -449,6 +449,21 @@ def section_cohort(s: PaperSummary) -> list[str]:
             f"{trio('ligament_add')} |"
         )
     L.append("\n![cohort](fig_cohort_rotation.png)\n")
+    pics = [
+        (r["knee"], r.get("pictures"))
+        for _, r in t.iterrows()
+        if isinstance(r.get("pictures"), list) and r.get("pictures")
+    ]
+    if pics:
+        L.append(
+            "Each knee in its solved poses at 0/30/60/90/120 deg (front and side, "
+            "femoral frame; condyle ellipses red, contacts black, ligaments coloured by "
+            "force), and an interactive 3-D view with a flexion slider:\n"
+        )
+        for name, files in pics:
+            links = ", ".join(f"[{Path(f).name}]({f})" for f in files)
+            L.append(f"- {name}: {links}")
+        L.append("")
     return L
 
 

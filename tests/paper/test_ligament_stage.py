@@ -1,0 +1,109 @@
+"""The paper study's second contact mode and cohort, on the reduced study file."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from condyle.paper import run_paper_study
+from condyle.paper.config import PaperStudyError, load_paper_config
+from tests.paper._paper_study import write_study
+
+EXTRA = """
+[ligament]
+load_n = 700.0
+calibration_slack = { "MCLs" = 0.05 }
+[[cohort.knees]]
+name = "Lenhart"
+template = true
+[[cohort.knees]]
+name = "coarse"
+femur = "../meshes/myosim_r_femur.ply"
+tibia = "../meshes/myosim_r_tibia.ply"
+"""
+
+
+@pytest.fixture(scope="module")
+def lig_run(tmp_path_factory):
+    from condyle._paths import repo_root
+
+    tmp = tmp_path_factory.mktemp("lig")
+    extra = EXTRA.replace("../meshes", str(repo_root() / "meshes"))
+    study = write_study(tmp, extra=extra)
+    res = run_paper_study(study, output=tmp / "out", progress=False)
+    return res
+
+
+def test_ligament_section_and_files(lig_run):
+    out = lig_run["folder"]
+    rep = lig_run["report"].read_text()
+    assert "## 6. The same questions asked of the ligament knee" in rep
+    assert "Paper 001's claim" in rep
+    for f in (
+        "model_ligament.toml",
+        "stance_kinematics_ligament.csv",
+        "oat_effects_ligament.csv",
+        "fig_ligament_stance.png",
+        "fig_ligament_calibration_shape.png",
+        "fig_ligament_calibration_shape_slack.png",
+    ):
+        assert (out / f).is_file(), f
+    s = lig_run["summary"]["ligament"]
+    # the registration of the Lenhart bones onto knee A, and its residuals in the report
+    reg = s["registration"]
+    assert 0.5 < reg["femur"]["rms_mm"] < 2.0 and 1.0 < reg["tibia"]["scale"] < 1.2
+    assert f"{reg['femur']['rms_mm']:.2f} mm RMS" in rep
+    # the slack calibration has one more parameter than the shape calibration
+    assert len(s["calibration_slack"]["names"]) == len(s["calibration"]["names"]) + 1
+    k = pd.read_csv(out / "stance_kinematics_ligament.csv")
+    assert (k["status"] == "ok").all()
+
+
+def test_cohort_table_figure_and_pictures(lig_run):
+    out = lig_run["folder"]
+    t = pd.read_csv(out / "cohort.csv")
+    assert list(t["knee"]) == ["Lenhart", "coarse"]
+    assert "cannot separate two condyles" in t.loc[1, "error"]
+    row = t.iloc[0]
+    assert row["paper_frames_ok"] == row["ligament_frames_ok"] == 61
+    assert row["femur_registration_rms_mm"] == 0.0
+    assert (out / "fig_cohort_rotation.png").is_file()
+    rep = lig_run["report"].read_text()
+    assert "## 7. Cohort" in rep and "| coarse | | not built:" in rep
+    png = out / "knees" / "knee_lenhart_ligament.png"
+    html = out / "knees" / "knee_lenhart_ligament.html"
+    assert png.stat().st_size > 10_000
+    text = html.read_text()
+    data = json.loads(
+        re.search(
+            r'<script type="application/json" id="knee">(.*?)</script>', text, re.S
+        ).group(1)
+    )
+    assert [p["flexion_deg"] for p in data["poses"]] == [0.0, 30.0, 60.0, 90.0, 120.0]
+    assert len(data["poses"][0]["lines"]) == 55
+    # the colours follow the forces: the most loaded bundle at 120 deg is the reddest
+    p = data["poses"][-1]
+    i = int(np.argmax(p["forces_n"]))
+    assert (p["lines"][i][2] >> 16) == 255
+
+
+@pytest.mark.parametrize(
+    "extra, match",
+    [
+        ('[ligament]\ncalibration_slack = { "MCX" = 0.05 }', "not a ligament group"),
+        ("[ligament]\nload_n = -1", "load_n"),
+        ('[[cohort.knees]]\nname = "x"', "give femur and tibia, or template = true"),
+        (
+            '[[cohort.knees]]\nname = "x"\ntemplate = true\n[[cohort.knees]]\n'
+            'name = "x"\ntemplate = true',
+            "duplicate knee names",
+        ),
+    ],
+)
+def test_ligament_and_cohort_tables_are_checked(tmp_path, extra, match):
+    with pytest.raises(PaperStudyError, match=match):
+        load_paper_config(write_study(tmp_path, extra=extra))
