@@ -336,9 +336,18 @@ def transfer_ligaments(
         )
         surf = surf[keep]
         s0 = float(w_s / w_t)
-        src_n = _thin(src, 3000)
+        src_n = _thin(src, 1500)
 
-        def run(mirror, src_n=src_n, surf=surf, s0=s0, c_t=c_t, c_s=c_s, name=name):
+        def run(
+            mirror,
+            quick=False,
+            src_n=src_n,
+            surf=surf,
+            s0=s0,
+            c_t=c_t,
+            c_s=c_s,
+            name=name,
+        ):
             c = np.asarray(c_t) * (np.array([1, 1, -1]) if mirror else 1.0)
             return register_points(
                 src_n,
@@ -347,11 +356,13 @@ def transfer_ligaments(
                 initial_translation_mm=np.asarray(c_s) - s0 * c,
                 mirrored=mirror,
                 name=name,
+                max_iter=40 if quick else 200,
+                require_convergence=not quick,
             )
 
         reg = run(left)
         check_registration(reg, f"{name} (Lenhart 2015 template)")
-        other = run(not left)
+        other = run(not left, quick=True)
         if other.rms_mm < MIRROR_GAIN * reg.rms_mm:
             raise RegistrationError(
                 f"{name}: the mirrored template fits better ({other.rms_mm:.2f} vs "

@@ -125,10 +125,12 @@ def register_points(
     tol_mm: float = 1e-5,
     trim: float = TRIM,
     name: str = "bone",
+    require_convergence: bool = True,
 ) -> Registration:
     """Trimmed similarity ICP of template points onto a dense subject surface sample.
 
-    Raises ``RegistrationError`` when it does not converge in ``max_iter`` iterations.
+    Raises ``RegistrationError`` when it does not converge in ``max_iter`` iterations
+    (unless ``require_convergence`` is false: a quick look, as the mirror check takes).
     The residual limits are checked by the callers (:func:`check_registration`), which
     know what the bone is.
     """
@@ -164,10 +166,11 @@ def register_points(
             break
         prev = rms
     else:
-        raise RegistrationError(
-            f"{name}: the registration did not converge in {max_iter} iterations "
-            f"(trimmed RMS still changing by {abs(prev - rms):.2g} mm per iteration)"
-        )
+        if require_convergence:
+            raise RegistrationError(
+                f"{name}: the registration did not converge in {max_iter} iterations "
+                f"(trimmed RMS still changing by {abs(prev - rms):.2g} mm per iteration)"
+            )
     moved = s * src @ r.T + t
     dist, _ = tree.query(moved)
     core = np.sort(dist)[:keep_n]

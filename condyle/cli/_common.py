@@ -14,6 +14,7 @@ __all__ = [
     "EXIT_USAGE",
     "CliError",
     "inputs",
+    "kernels",
     "strict_code",
     "verbose_parent",
     "write_json",
@@ -64,3 +65,14 @@ def write_json(path: Path, data: object) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(data, indent=2, allow_nan=False))
     tmp.replace(path)
+
+
+@contextmanager
+def kernels(what: str, families, *, small: bool):
+    """Run the block with the kernels of ``families`` compiled, or, on a fresh
+    installation with ``small`` work, interpreted while they compile in the background
+    (:func:`condyle._numba.first_use`; one line on stderr says which)."""
+    from condyle._numba import first_use, interpreted
+
+    with interpreted(first_use(what, families, small=small)):
+        yield

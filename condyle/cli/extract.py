@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from condyle.cli._common import inputs
+from condyle.cli._common import inputs, kernels
 
 
 def add_parsers(sub, parent) -> None:
@@ -84,7 +84,10 @@ def extract(args: argparse.Namespace) -> int:
     planes = None
     if args.planes:
         planes = {"medial": args.planes[0], "lateral": args.planes[1]}
-    with inputs(FileNotFoundError, AnatomyError, ValueError):
+    with (
+        inputs(FileNotFoundError, AnatomyError, ValueError),
+        kernels("extract", "fitting", small=True),
+    ):
         record, extras = extract_knee(
             args.femur,
             args.tibia,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from condyle.cli._common import inputs, strict_code, write_json
+from condyle.cli._common import inputs, kernels, strict_code, write_json
 
 
 def add_parsers(sub, parent) -> None:
@@ -50,7 +50,10 @@ def fit(args: argparse.Namespace) -> int:
 
     with inputs():
         points = read_points_csv(args.points)
-    with inputs(ValueError, prefix=f"{args.points}: "):
+    with (
+        inputs(ValueError, prefix=f"{args.points}: "),
+        kernels("fit", "fitting", small=True),
+    ):
         result = fit_ellipse(
             points,
             method=args.method,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from condyle.cli._common import inputs
+from condyle.cli._common import inputs, kernels
 
 
 def add_parsers(sub, parent) -> None:
@@ -44,7 +44,9 @@ def run_paper_study(args: argparse.Namespace) -> int:
     from condyle.paper import run_paper_study
 
     with inputs():
-        res = run_paper_study(args.study, output=args.out, progress=not args.quiet)
+        res = run_paper_study(
+            args.study, output=args.out, progress=not args.quiet, cold_start="background"
+        )
     st = res["summary"]["stance"]
     print(
         f"stance: rotation excursion model {st['ir_excursion_model_deg']:.2f} deg vs in "
@@ -66,7 +68,8 @@ def calibrate(args: argparse.Namespace) -> int:
         flex, target = read_target(args.target)
         bounds = parse_bounds(args.parameters)
     outputs = ("internal_rotation_deg",) + (("adduction_deg",) if args.adduction else ())
-    with inputs(ValueError):
+    fam = "sliding" if model.contact == "ligament" else "solver"
+    with inputs(ValueError), kernels("calibrate", fam, small=False):
         res = calibrate(model, flex, target, bounds, outputs=outputs)
     print(res.table().to_string(index=False))
     print(f"rms {res.rms_initial_deg:.3f} -> {res.rms_deg:.3f} deg ({res.message})")

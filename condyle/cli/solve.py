@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from condyle.cli._common import CliError, inputs, strict_code
+from condyle.cli._common import CliError, inputs, kernels, strict_code
 
 
 def add_parsers(sub, parent) -> None:
@@ -113,7 +113,8 @@ def solve(args: argparse.Namespace) -> int:
     with inputs():
         model = _load_override(args, load_model(args.model))
     flex = parse_flexion(args.flexion)
-    with inputs(ValueError):
+    fam = "sliding" if model.contact == "ligament" else "solver"
+    with inputs(ValueError), kernels("solve", fam, small=True):
         kin = solve_model(model, flex)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from condyle.cli._common import inputs, strict_code
+from condyle.cli._common import inputs, kernels, strict_code
 
 
 def add_parsers(sub, parent) -> None:
@@ -57,7 +57,8 @@ def run_study(args: argparse.Namespace) -> int:
 
     with inputs(StudyError):
         spec = load_study(args.study, output=args.out)
-    with inputs(StudyError):
+    fam = "sliding" if spec.base_model.contact == "ligament" else "solver"
+    with inputs(StudyError), kernels("study run", fam, small=False):
         res = run_study(
             spec,
             progress=not args.quiet,

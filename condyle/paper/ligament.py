@@ -81,7 +81,7 @@ def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, 
     try:
         lgeo, key = _extract_cached(
             cache,
-            (cfg.femur, cfg.tibia, cfg.side),
+            (cfg.femur, cfg.tibia, cfg.side, "detect"),
             femur=cfg.femur,
             tibia=cfg.tibia,
             side=cfg.side,
@@ -178,7 +178,7 @@ def _pictures(model, kin, bones, out: Path, stem: str) -> list[str]:
 
     with figure_session():
         fig = plot_solved_knee(model, kin, *bones)
-        save_figure(fig, out / "knees" / stem, formats=("png",))
+        save_figure(fig, out / "knees" / stem, formats=("png",), dpi=110)
     write_knee_html(model, kin, *bones, out / "knees" / f"{stem}.html")
     return [f"knees/{stem}.png", f"knees/{stem}.html"]
 
@@ -302,3 +302,36 @@ def stage_cohort(cfg: PaperConfig, out: Path, cache: StageCache) -> CohortStage 
         fig.suptitle("Cohort: every shipped knee in both contact modes")
         _save(fig, out, "fig_cohort_rotation")
     return CohortStage(table, curves)
+
+
+def prefetch_geometries(cfg: PaperConfig, cache: StageCache) -> None:
+    """Extract (and cache) the ligament geometries the later stages need: the study's
+    knee and every cohort knee. Registration and fits only (no solver kernels), so a
+    cold run does this while the solver kernels compile; failures are left for the
+    stages to report."""
+    from condyle.anatomy import AnatomyError
+
+    jobs = []
+    if cfg.ligament is not None:
+        jobs.append(
+            (
+                (cfg.femur, cfg.tibia, cfg.side, "detect"),
+                cfg.femur,
+                cfg.tibia,
+                cfg.side,
+                "detect",
+            )
+        )
+    for k in cfg.cohort:
+        if not k.template:
+            jobs.append(
+                ((k.femur, k.tibia, k.side, k.frames), k.femur, k.tibia, k.side, k.frames)
+            )
+    for parts, femur, tibia, side, frames in jobs:
+        kw = {"femur": femur, "tibia": tibia, "side": side}
+        if frames != "detect":
+            kw["frames"] = frames
+        try:
+            _extract_cached(cache, parts, **kw)
+        except (AnatomyError, ValueError, FileNotFoundError):
+            continue

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from condyle.paper.cache import StageCache, jsonable
 from condyle.paper.config import PaperConfig, load_paper_config
-from condyle.paper.ligament import stage_cohort, stage_ligament
+from condyle.paper.ligament import prefetch_geometries, stage_cohort, stage_ligament
 from condyle.paper.report import PaperSummary, render_report
 from condyle.paper.stages import (
     GEOMETRY_FIELDS,
@@ -79,41 +79,73 @@ def run_paper_study(
     *,
     output: str | Path | None = None,
     progress: bool = True,
+    cold_start: str = "compile",
 ) -> dict:
     """Run the paper's study end to end (see :mod:`condyle.paper`).
 
     The study file is validated completely first (``PaperStudyError`` names the problem
     before any work). Returns ``{"folder", "report", "summary"}``: the results folder,
     the report path and the summary written to ``summary.json``.
+
+    ``cold_start="background"`` (the command line's choice): kernels that are not
+    compiled yet compile in background processes while the first stages (the fits and
+    the stance solve: small work) run interpreted; the batch stages wait for them.
+    ``"compile"``: kernels compile in this process on first use.
     """
     say = _Progress(progress)
     cfg = study if isinstance(study, PaperConfig) else load_paper_config(study)
     out = Path(output) if output else Path("results") / cfg.name
     out.mkdir(parents=True, exist_ok=True)
     cache = StageCache(out)
-    from condyle import _warmup
+    from condyle import _numba
 
+    if cold_start not in ("compile", "background"):
+        raise ValueError(
+            f"cold_start must be 'compile' or 'background', got {cold_start!r}"
+        )
+    cold = ()
+    if cold_start == "background":
+        fams = ("solver", "sliding") if cfg.ligament or cfg.cohort else ("solver",)
+        cold = tuple(f for f in ("fitting", *fams) if not _numba.kernels_ready(f))
+        started = _numba.start_background([f for f in fams if f in cold])
+        if started:
+            names = " and ".join(_numba.FAMILIES[f][1] for f in started)
+            say(
+                f"compiling the {names} kernels in the background (once per "
+                "installation); fits and the stance solve run interpreted meanwhile"
+            )
     say("1/8 condyle profiles, ellipse fits and horn points from the meshes")
-    warm = _warmup.start()  # the solver compiles in a child while we fit (cold start)
-    geo = stage_geometry(cfg, out, cache)
-    _warmup.finish(warm)
-    say("2/8 stance-phase kinematics vs in-vivo data")
-    stance = stage_stance(cfg, geo.model, out)
-    _, reused_bands = stage_uncertainty(cfg, geo, stance, out, cache)
-    say("3/8 ten-parameter one-at-a-time study (figures 3-12)")
-    oat = stage_oat(cfg, geo.model, out, progress)
-    say("4/8 meniscus displacement at the paper's flexion (figure 13)")
-    men = stage_meniscus(cfg, geo.model, out)
-    if cfg.calibration is not None:
-        say("5/8 calibration of condyle parameters to the in-vivo rotation")
-    cal, reused_cal = stage_calibration(cfg, geo, stance, out, cache)
+    interp_fit = [
+        f for f in cold if f == "fitting"
+    ]  # fits stay interpreted until compiled
+    with _numba.interpreted(cold):
+        geo = stage_geometry(cfg, out, cache)
+        say("2/8 stance-phase kinematics vs in-vivo data")
+        stance = stage_stance(cfg, geo.model, out)
+        if any(f != "fitting" for f in cold):
+            # work that needs no solver kernels, while they compile
+            prefetch_geometries(cfg, cache)
     lig = cohort = None
     if cfg.ligament is not None:
-        say("6/8 the ligament knee: stance, OAT and calibration in the second mode")
-        lig = stage_ligament(cfg, geo, stance, out, cache, progress)
-    if cfg.cohort:
-        say(f"6/8 cohort: {len(cfg.cohort)} knees in both contact modes")
-        cohort = stage_cohort(cfg, out, cache)
+        # the ligament knee's kernels compile faster than the paper mode's: use them first
+        _numba.wait_background([f for f in cold if f == "sliding"])
+        say("3/8 the ligament knee: stance, OAT and calibration in the second mode")
+        with _numba.interpreted(interp_fit + [f for f in cold if f == "solver"]):
+            lig = stage_ligament(cfg, geo, stance, out, cache, progress)
+    _numba.wait_background([f for f in cold if f != "fitting"])
+    with _numba.interpreted(interp_fit):
+        say("3/8 stance bands from the condyle fits' covariances")
+        _, reused_bands = stage_uncertainty(cfg, geo, stance, out, cache)
+        say("4/8 ten-parameter one-at-a-time study (figures 3-12)")
+        oat = stage_oat(cfg, geo.model, out, progress)
+        say("5/8 meniscus displacement at the paper's flexion (figure 13)")
+        men = stage_meniscus(cfg, geo.model, out)
+        if cfg.calibration is not None:
+            say("6/8 calibration of condyle parameters to the in-vivo rotation")
+        cal, reused_cal = stage_calibration(cfg, geo, stance, out, cache)
+        if cfg.cohort:
+            say(f"6/8 cohort: {len(cfg.cohort)} knees in both contact modes")
+            cohort = stage_cohort(cfg, out, cache)
     say("7/8 report")
     summary = PaperSummary(
         name=cfg.name,

@@ -95,8 +95,8 @@ def plot_solved_knee(model, kin, femur, tibia, *, angles_deg=ANGLES_DEG, title=N
     from matplotlib.collections import LineCollection
 
     poses = knee_poses(model, kin, angles_deg)
-    fv, _ = cluster_mesh(*femur, cell_mm=1.5)
-    tv, _ = cluster_mesh(*tibia, cell_mm=1.5)
+    fv, _ = cluster_mesh(*femur, cell_mm=2.5)
+    tv, _ = cluster_mesh(*tibia, cell_mm=2.5)
     fmax = max(
         (float(p["ligaments"][2].max()) for p in poses if "ligaments" in p), default=0.0
     )
@@ -104,15 +104,18 @@ def plot_solved_knee(model, kin, femur, tibia, *, angles_deg=ANGLES_DEG, title=N
     cmap = plt.get_cmap("plasma")
     n = max(len(poses), 1)
     fig, axes = plt.subplots(
-        2, n, figsize=(2.8 * n, 6.2), squeeze=False, layout="constrained"
+        2, n, figsize=(2.6 * n + 1.2, 6.0), squeeze=False, sharex="row", sharey=True
+    )
+    fig.subplots_adjust(
+        left=0.06, right=0.88, bottom=0.08, top=0.9, wspace=0.08, hspace=0.25
     )
     views = (("front", 2, 1, "z (mm)"), ("side", 0, 1, "x anterior (mm)"))
     for j, p in enumerate(poses):
         tib = tv @ p["rotation"].T + p["translation_mm"]
         for i, (name, h, v, xl) in enumerate(views):
             ax = axes[i, j]
-            ax.scatter(fv[:, h], fv[:, v], s=0.2, c="0.55", alpha=0.35, lw=0)
-            ax.scatter(tib[:, h], tib[:, v], s=0.2, c="#6b8fb3", alpha=0.35, lw=0)
+            ax.scatter(fv[:, h], fv[:, v], s=0.5, c="0.55", alpha=0.4, lw=0)
+            ax.scatter(tib[:, h], tib[:, v], s=0.5, c="#6b8fb3", alpha=0.4, lw=0)
             for c in (model.medial, model.lateral):
                 e = _ellipse_points(c)
                 ax.plot(e[:, h], e[:, v], "-", color="#c0392b", lw=1.0)
@@ -129,6 +132,8 @@ def plot_solved_knee(model, kin, femur, tibia, *, angles_deg=ANGLES_DEG, title=N
             ax.set_aspect("equal")
             ax.set_xlim(-60, 60)
             ax.set_ylim(-80, 40)
+            ax.set_xticks([-40, 0, 40])
+            ax.set_yticks([-60, -20, 20])
             ax.tick_params(labelsize=6)
             if j == 0:
                 ax.set_ylabel(f"{name}: y proximal (mm)", fontsize=7)
@@ -137,7 +142,8 @@ def plot_solved_knee(model, kin, femur, tibia, *, angles_deg=ANGLES_DEG, title=N
                 ax.set_title(f"{p['flexion_deg']:g} deg", fontsize=9)
     if fmax > 0:
         sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
-        fig.colorbar(sm, ax=axes[:, -1], shrink=0.6, label="ligament force (N)")
+        cax = fig.add_axes([0.9, 0.25, 0.015, 0.5])
+        fig.colorbar(sm, cax=cax, label="ligament force (N)")
     fig.suptitle(title or f"{model.name}: solved poses (femoral frame)", fontsize=10)
     return fig
 

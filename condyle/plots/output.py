@@ -20,7 +20,7 @@ def figure_session() -> Iterator[None]:
 
 
 def save_figure(
-    fig, path: str | Path, *, formats: Iterable[str] | None = None
+    fig, path: str | Path, *, formats: Iterable[str] | None = None, dpi=None
 ) -> list[Path]:
     """Save ``fig`` to ``path`` (or to ``path`` with each suffix of ``formats``), making
     the folder, then close the figure. Returns the files written."""
@@ -31,7 +31,10 @@ def save_figure(
     targets = [path] if formats is None else [path.with_suffix(f".{e}") for e in formats]
     try:
         for t in targets:
-            fig.savefig(t)
+            if dpi:
+                fig.savefig(t, dpi=dpi)
+            else:
+                fig.savefig(t)
     finally:
         plt.close(fig)
     return targets

@@ -100,7 +100,7 @@ def _as_pointer(typingctx, addr):
     return types.voidptr(types.uintp), codegen
 
 
-@jit
+@jit(py_func=lambda a: a)
 def _borrow(a):
     """A float64 view of ``a`` without a reference count (``a`` must outlive it and be
     C-contiguous: the view is rebuilt from the data pointer and the shape)."""
@@ -109,14 +109,14 @@ def _borrow(a):
     return numba.carray(_as_pointer(a.ctypes.data), a.shape, np.float64)
 
 
-@jit
+@jit(py_func=lambda a: a)
 def _borrow_bool(a):
     if not a.flags.c_contiguous:
         raise ValueError("solver arrays must be C-contiguous")
     return numba.carray(_as_pointer(a.ctypes.data), a.shape, np.bool_)
 
 
-@jit
+@jit(py_func=lambda a: a)
 def _borrow_int(a):
     if not a.flags.c_contiguous:
         raise ValueError("solver arrays must be C-contiguous")
