@@ -15,6 +15,9 @@ plain Python function, and runs one or the other according to :func:`mode`:
 Inside compiled code a :class:`Kernel` global is typed as its dispatcher, so the
 compiled kernels call each other directly, as before.
 
+``CONDYLE_KERNELS=compiled`` makes the commands always compile in-process (the test
+suite sets it), ``CONDYLE_KERNELS=interpreted`` always interpret.
+
 Whether the cache already holds every kernel of this source is recorded by a marker
 file (:func:`kernels_ready`), written by ``condyle warmup`` (:mod:`condyle._warmup`)
 once it has compiled them all. :func:`first_use` is what a command calls: when the
@@ -225,6 +228,11 @@ def first_use(what: str, families, *, small: bool) -> tuple[str, ...]:
     meanwhile, for the next run); with large work, none (they compile in this process
     on first use). Prints one line on stderr when anything compiles."""
     fams = (families,) if isinstance(families, str) else tuple(families)
+    policy = os.environ.get("CONDYLE_KERNELS", "auto")
+    if policy == "compiled":
+        return ()
+    if policy == "interpreted":
+        return fams
     cold = [f for f in fams if not kernels_ready(f)]
     if not cold:
         return ()

@@ -7,6 +7,10 @@ import pytest
 
 matplotlib.use("Agg")
 
+# commands compile their kernels in-process during the tests (no background compiles,
+# no interpreted first runs); tests/test_coldstart.py tests the cold-start policy itself
+os.environ.setdefault("CONDYLE_KERNELS", "compiled")
+
 try:
     from hypothesis import HealthCheck, settings
 

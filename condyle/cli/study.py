@@ -7,6 +7,8 @@ import argparse
 
 from condyle.cli._common import inputs, kernels, strict_code
 
+SMALL_STUDY_FRAMES = 2000  # interpreted: about 2 ms a frame
+
 
 def add_parsers(sub, parent) -> None:
     ps = sub.add_parser(
@@ -57,8 +59,13 @@ def run_study(args: argparse.Namespace) -> int:
 
     with inputs(StudyError):
         spec = load_study(args.study, output=args.out)
+    from condyle.study.designs import make_design
+
     fam = "sliding" if spec.base_model.contact == "ligament" else "solver"
-    with inputs(StudyError), kernels("study run", fam, small=False):
+    # a small study in this process runs interpreted on a fresh installation
+    frames = make_design(spec).n_cases * len(spec.flexion_deg)
+    small = frames <= SMALL_STUDY_FRAMES and not args.workers and not args.scheduler
+    with inputs(StudyError), kernels("study run", fam, small=small):
         res = run_study(
             spec,
             progress=not args.quiet,

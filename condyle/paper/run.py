@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -104,7 +105,7 @@ def run_paper_study(
             f"cold_start must be 'compile' or 'background', got {cold_start!r}"
         )
     cold = ()
-    if cold_start == "background":
+    if cold_start == "background" and os.environ.get("CONDYLE_KERNELS") != "compiled":
         fams = ("solver", "sliding") if cfg.ligament or cfg.cohort else ("solver",)
         cold = tuple(f for f in ("fitting", *fams) if not _numba.kernels_ready(f))
         started = _numba.start_background([f for f in fams if f in cold])
