@@ -1,29 +1,26 @@
 """One place that decides how the numerical kernels run: compiled, or interpreted.
 
-Every kernel is compiled with ``cache=True`` (machine code is reused from the cache on
-the next run), ``error_model="numpy"`` (a division by zero gives inf/nan, which the
-kernels check for) and ``nogil``. Compiling them all takes about a minute on a fresh
-installation, so a kernel is a :class:`Kernel`: it holds the numba dispatcher *and* the
-plain Python function, and runs one or the other according to :func:`mode`:
-
-* ``"compiled"``: the dispatcher (compiles on first use, then from the cache);
-* ``"interpreted"``: the same source executed by Python, calling the other kernels
-  interpreted too. The answers are the same (the same operations in the same order;
-  ``tests/test_coldstart.py`` checks fits and solves against the compiled kernels), at
-  a fraction of the speed: right for one fit or one model's path, wrong for batches.
-
-Inside compiled code a :class:`Kernel` global is typed as its dispatcher, so the
-compiled kernels call each other directly, as before.
+Every kernel is a numba dispatcher compiled with ``cache=True`` (machine code is reused
+from the cache on the next run), ``error_model="numpy"`` (a division by zero gives
+inf/nan, which the kernels check for) and ``nogil``. Compiling them all takes about a
+minute on a fresh installation, so every kernel is also registered with its plain
+Python function, and :func:`interpreted` runs a family of kernels as Python for a block:
+it swaps, in every condyle module, each of the family's dispatchers for its Python
+function and swaps them back after. The answers are the same (the same operations in
+the same order; ``tests/test_coldstart.py`` checks fits and solves against the compiled
+kernels), at a fraction of the speed: right for one fit or one model's path, wrong for
+batches. Compiled code is not touched by any of this (a wrapper object in its place
+would stop numba from inlining the ``inline="always"`` kernels).
 
 ``CONDYLE_KERNELS=compiled`` makes the commands always compile in-process (the test
 suite sets it), ``CONDYLE_KERNELS=interpreted`` always interpret.
 
-Whether the cache already holds every kernel of this source is recorded by a marker
-file (:func:`kernels_ready`), written by ``condyle warmup`` (:mod:`condyle._warmup`)
-once it has compiled them all. :func:`first_use` is what a command calls: when the
-kernels are not ready it starts that compile in a background process, prints one line
-saying so on stderr, and lets the command run interpreted (``small=True``) or wait for
-the compile (``small=False``).
+Whether the cache already holds every kernel of a family is recorded by a marker file
+(:func:`kernels_ready`), written by the warm-up (:mod:`condyle._warmup`, ``condyle
+warmup``) once it has compiled them all. :func:`first_use` is what a command calls: when
+the kernels are not ready it starts that compile in a background process, prints one
+line saying so on stderr, and lets the command run interpreted (small work) or compile
+in-process (large work).
 """
 
 from __future__ import annotations
@@ -35,9 +32,8 @@ import sys
 from pathlib import Path
 
 import numba
-from numba.extending import typeof_impl
 
-__all__ = ["Kernel", "first_use", "interpreted", "jit", "kernels_ready", "mode"]
+__all__ = ["first_use", "interpreted", "jit", "kernels_ready", "mode"]
 
 FAMILIES = {
     # family: (kernel source files, what it is, for the messages)
@@ -59,42 +55,20 @@ def _family(module: str) -> str:
     return "fitting"
 
 
-class Kernel:
-    """A kernel: the numba dispatcher and the Python function of the same source."""
-
-    def __init__(self, dispatcher, py_func, family: str):
-        self.dispatcher = dispatcher
-        self.py_func = py_func
-        self.family = family
-        self.__name__ = py_func.__name__
-        self.__doc__ = py_func.__doc__
-        self.__wrapped__ = py_func
-
-    def __call__(self, *args, **kwargs):
-        if _MODE[self.family] == "interpreted":
-            return self.py_func(*args, **kwargs)
-        return self.dispatcher(*args, **kwargs)
-
-    def __repr__(self) -> str:
-        return f"<condyle kernel {self.__name__}>"
-
-
-@typeof_impl.register(Kernel)
-def _typeof_kernel(val, c):
-    """In compiled code a kernel is its dispatcher."""
-    from numba.core import types
-
-    return types.Dispatcher(val.dispatcher)
+_REGISTRY: dict[int, tuple[object, object, str]] = {}  # id(dispatcher) -> (d, py, family)
 
 
 def jit(func=None, *, py_func=None, **kwargs):
-    """A :class:`Kernel` with the project's settings; ``py_func`` replaces the source in
-    interpreted mode (for kernels built on numba intrinsics)."""
+    """A numba dispatcher with the project's settings, registered with its Python
+    function (``py_func`` replaces the source in interpreted mode, for kernels built on
+    numba intrinsics)."""
     options = {"cache": True, "nogil": True, "error_model": "numpy"}
     options.update(kwargs)
 
     def make(f):
-        return Kernel(numba.njit(**options)(f), py_func or f, _family(f.__module__))
+        d = numba.njit(**options)(f)
+        _REGISTRY[id(d)] = (d, py_func or f, _family(f.__module__))
+        return d
 
     if func is None:
         return make
@@ -108,15 +82,33 @@ def mode(family: str = "fitting") -> str:
 
 @contextlib.contextmanager
 def interpreted(families=tuple(FAMILIES), on: bool = True):
-    """Run the kernels of ``families`` interpreted (``on``) inside the block."""
+    """Run the kernels of ``families`` interpreted (``on``) inside the block: every
+    condyle module's global that is one of their dispatchers is replaced by its Python
+    function for the block (so the interpreted kernels call each other interpreted),
+    and restored after. Compiled code is untouched."""
     fams = (families,) if isinstance(families, str) else tuple(families)
+    fams = tuple(f for f in fams if on and _MODE[f] != "interpreted")
+    if not fams:
+        yield
+        return
+    swapped = []
+    for name, mod in list(sys.modules.items()):
+        if not name.startswith("condyle") or mod is None:
+            continue
+        g = vars(mod)
+        for key, val in list(g.items()):
+            entry = _REGISTRY.get(id(val))
+            if entry is not None and entry[0] is val and entry[2] in fams:
+                g[key] = entry[1]
+                swapped.append((g, key, val))
     old = dict(_MODE)
-    if on:
-        for f in fams:
-            _MODE[f] = "interpreted"
+    for f in fams:
+        _MODE[f] = "interpreted"
     try:
         yield
     finally:
+        for g, key, val in swapped:
+            g[key] = val
         _MODE.update(old)
 
 

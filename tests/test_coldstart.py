@@ -19,8 +19,12 @@ def _arc(seed, n=80, span=2.4, noise=0.1):
 
 @pytest.mark.parametrize("kw", [{}, {"loss": "soft_l1"}, {"method": "direct"}])
 def test_interpreted_fits_equal_compiled(kw):
+    from condyle.fitting import _kernels as K
     from condyle.fitting import fit_ellipse
 
+    with _numba.interpreted("fitting"):  # the dispatchers are swapped for Python
+        assert not hasattr(K.fit_batch, "py_func") and not hasattr(K.fit_one, "py_func")
+    assert hasattr(K.fit_batch, "py_func")
     for seed in range(4):
         pts = _arc(seed)
         pts[::17] += 3.0  # a few outliers: the automatic robust switch runs too
@@ -40,8 +44,13 @@ def test_interpreted_solves_equal_compiled(name):
     flex = np.arange(0.0, 61.0, 5.0)
     a = solve(m, flex)
     fam = "sliding" if m.contact == "ligament" else "solver"
+    from condyle.solver import _kernels, _sliding
+
+    mod = _sliding if fam == "sliding" else _kernels
     with _numba.interpreted(fam):
+        assert not hasattr(mod.solve_batch, "py_func")
         b = solve(m, flex)
+    assert hasattr(mod.solve_batch, "py_func")
     np.testing.assert_array_equal(a.status, b.status)
     np.testing.assert_allclose(
         b.internal_rotation_deg, a.internal_rotation_deg, atol=1e-9
