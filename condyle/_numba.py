@@ -45,6 +45,13 @@ FAMILIES = {
     "sliding": (("solver/_kernels.py", "solver/_sliding.py"), "ligament-knee solver"),
 }
 _MODE = {f: "compiled" for f in FAMILIES}
+KERNEL_MODULES = (
+    "condyle.geometry._ellipse_kernels",
+    "condyle.geometry.ellipse",
+    "condyle.fitting._kernels",
+    "condyle.solver._kernels",
+    "condyle.solver._sliding",
+)
 
 
 def _family(module: str) -> str:
@@ -58,16 +65,16 @@ def _family(module: str) -> str:
 _REGISTRY: dict[int, tuple[object, object, str]] = {}  # id(dispatcher) -> (d, py, family)
 
 
-def jit(func=None, *, py_func=None, **kwargs):
+def jit(func=None, *, py_func=None, family=None, **kwargs):
     """A numba dispatcher with the project's settings, registered with its Python
     function (``py_func`` replaces the source in interpreted mode, for kernels built on
-    numba intrinsics)."""
+    numba intrinsics) and its family (by default from its module)."""
     options = {"cache": True, "nogil": True, "error_model": "numpy"}
     options.update(kwargs)
 
     def make(f):
         d = numba.njit(**options)(f)
-        _REGISTRY[id(d)] = (d, py_func or f, _family(f.__module__))
+        _REGISTRY[id(d)] = (d, py_func or f, family or _family(f.__module__))
         return d
 
     if func is None:
@@ -91,6 +98,12 @@ def interpreted(families=tuple(FAMILIES), on: bool = True):
     if not fams:
         yield
         return
+    # every module that holds kernels is imported before the swap: one imported first
+    # inside the block would copy a swapped function and keep it
+    import importlib
+
+    for mod_name in KERNEL_MODULES:
+        importlib.import_module(mod_name)
     swapped = []
     for name, mod in list(sys.modules.items()):
         if not name.startswith("condyle") or mod is None:

@@ -46,7 +46,7 @@ import math
 import numpy as np
 
 from condyle._numba import jit
-from condyle.solver._kernels import _point_derivs, rotations
+from condyle.solver import _kernels
 from condyle.solver.outputs import (
     ST_AFTER_FOLD,
     ST_BAD_START,
@@ -54,6 +54,18 @@ from condyle.solver.outputs import (
     ST_NO_CONVERGENCE,
     ST_OK,
     ST_UNSTABLE,
+)
+
+# The paper solver's rotations, called rather than inlined here: inlined into every
+# caller of this module they double its compile time; its point derivatives stay
+# inlined (55 calls per evaluation, where a call costs).
+rotations = jit(
+    getattr(_kernels.rotations, "py_func", _kernels.rotations), family="sliding"
+)
+_point_derivs = jit(
+    getattr(_kernels._point_derivs, "py_func", _kernels._point_derivs),
+    family="sliding",
+    inline="always",
 )
 
 # ---- packed model layout (right-knee convention) -----------------------------------
