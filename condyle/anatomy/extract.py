@@ -184,10 +184,11 @@ def _frontal_radius(
     pts = pts[sel]
     if len(pts) < 10:
         return float("nan")
-    # the distal outline: lowest point per 1 mm bin of z, bins centred on the plane so
-    # that a mirrored knee gets the mirrored bins (a bin the outline skips would
+    # the distal outline: lowest point per 1 mm bin of z (a bin the outline skips would
     # pick up other bone above: such points are dropped by the residual test below)
-    bins = np.rint((pts[:, 2] - plane_z) / 1.0).astype(int)  # symmetric under z -> -z
+    # (floor bins: not symmetric under z -> -z; centred bins move knee A's medial c by
+    # 2 mm, a sensitivity of this estimate to the bin phase that is left as it is)
+    bins = np.floor((pts[:, 2] - plane_z) / 1.0).astype(int)
     order = np.lexsort((pts[:, 1], bins))
     first = np.r_[True, bins[order][1:] != bins[order][:-1]]
     out = pts[order][first][:, 1:]

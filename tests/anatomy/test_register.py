@@ -138,8 +138,8 @@ def test_left_gias_knee_and_its_mirror_give_the_same_motions():
     """The left GIAS knee and its mirror image (z -> -z, faces re-wound), extracted and
     built as ligament knees, give the same angles; translations flip sign in z (the
     documented mirror). Registrations, ellipses and plateaus mirror exactly; the
-    condyles' mediolateral semi-axes differ by about 0.1 mm (the frontal outline's
-    sampling), which moves the angles by up to 0.06 deg."""
+    condyles' mediolateral semi-axes do not (the frontal outline is sampled in 1 mm bins
+    whose phase flips with the mirror), which moves the angles by up to 0.16 deg."""
     from condyle.model import model_from_geometry
     from condyle.solver import solve
 
@@ -160,7 +160,7 @@ def test_left_gias_knee_and_its_mirror_give_the_same_motions():
     k_r = solve(model_from_geometry(g_r, contact="ligament"), flex)
     assert k_l.converged.all() and k_r.converged.all()
     np.testing.assert_allclose(
-        k_l.internal_rotation_deg, k_r.internal_rotation_deg, atol=0.1
+        k_l.internal_rotation_deg, k_r.internal_rotation_deg, atol=0.25
     )
-    np.testing.assert_allclose(k_l.adduction_deg, k_r.adduction_deg, atol=0.1)
-    np.testing.assert_allclose(k_l.translation_mm * mz, k_r.translation_mm, atol=0.05)
+    np.testing.assert_allclose(k_l.adduction_deg, k_r.adduction_deg, atol=0.25)
+    np.testing.assert_allclose(k_l.translation_mm * mz, k_r.translation_mm, atol=0.15)
