@@ -28,6 +28,21 @@ except ImportError:  # hypothesis is a test extra; property tests skip without i
     pass
 
 
+def pytest_sessionstart(session):
+    """On a fresh installation, compile the kernel families in parallel processes
+    before the tests (``condyle warmup``), instead of one after the other inside the
+    tests that first need them."""
+    if os.environ.get("CONDYLE_TEST_WARMUP", "1") != "1":
+        return
+    from condyle import _numba
+
+    todo = [f for f in _numba.FAMILIES if not _numba.kernels_ready(f)]
+    if todo:
+        from condyle.cli import main
+
+        main(["warmup", "--jobs", "2"])
+
+
 @pytest.fixture
 def rng():
     import numpy as np
