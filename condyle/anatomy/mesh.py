@@ -22,7 +22,7 @@ __all__ = ["BoneMesh", "UnitsWarning", "detect_units", "load_mesh", "mesh_from_a
 
 log = logging.getLogger(__name__)
 
-SUPPORTED = (".stl", ".ply", ".obj")
+SUPPORTED = (".stl", ".ply", ".obj", ".vtp")
 UNIT_SCALE = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 _WIDTH_MM = (35.0, 160.0)
 
@@ -144,7 +144,7 @@ def mesh_from_arrays(
 
 
 def load_mesh(path: str | Path, *, units: str = "auto") -> BoneMesh:
-    """Read an STL, PLY or OBJ bone mesh and return it in millimetres.
+    """Read an STL, PLY, OBJ or VTP (OpenSim) bone mesh and return it in millimetres.
 
     Raises
     ------
@@ -163,6 +163,11 @@ def load_mesh(path: str | Path, *, units: str = "auto") -> BoneMesh:
             f"{p}: unsupported mesh format {p.suffix!r} "
             f"(supported: {', '.join(SUPPORTED)})"
         )
+    if p.suffix.lower() == ".vtp":  # OpenSim's geometry files (condyle.io.vtp)
+        from condyle.io.vtp import read_vtp
+
+        v, f = read_vtp(p)
+        return mesh_from_arrays(v, f, units=units, source=str(p))
     try:
         m = trimesh.load(p, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types on corrupt files

@@ -29,7 +29,18 @@ EPILOG = """exit codes:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command (imports no numerical library)."""
     from condyle import __version__
-    from condyle.cli import demo, extract, fit, limb, model, paper, solve, study, warmup
+    from condyle.cli import (
+        demo,
+        export,
+        extract,
+        fit,
+        limb,
+        model,
+        paper,
+        solve,
+        study,
+        warmup,
+    )
 
     parser = argparse.ArgumentParser(
         prog="condyle",
@@ -41,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log each stage")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     parent = verbose_parent()
-    for module in (fit, extract, model, solve, study, paper, limb, demo, warmup):
+    for module in (fit, extract, model, solve, study, paper, limb, export, demo, warmup):
         module.add_parsers(sub, parent)
     return parser
 

@@ -13,7 +13,20 @@ def add_parsers(sub, parent) -> None:
         "solve", parents=[parent], help="secondary motions along a flexion path"
     )
     p.add_argument("model", help="model file (.toml or .json; a KneeGeometry JSON works)")
-    p.add_argument("--flexion", default="0:120:1", help="START:STOP:STEP or a,b,c (deg)")
+    p.add_argument(
+        "--flexion",
+        default="0:120:1",
+        help="START:STOP:STEP, a,b,c (deg), or an OpenSim .mot/.sto file (with --column)",
+    )
+    p.add_argument("--column", help="the flexion column of a .mot/.sto --flexion file")
+    p.add_argument(
+        "--flexion-sign",
+        type=float,
+        default=1.0,
+        choices=[1.0, -1.0],
+        help="-1 when the file's coordinate is positive in extension",
+    )
+    p.add_argument("--mot", metavar="OUT.mot", help="also write the kinematics as .mot")
     p.add_argument(
         "--out", required=True, help="CSV of the kinematics (one row per frame)"
     )
@@ -50,6 +63,21 @@ def _load_override(args, model):
             internal_rotation_moment_nmm=r,
         )
     )
+
+
+def _flexion_arg(args):
+    """The --flexion argument: a range, a list, or a column of a .mot/.sto file."""
+    from pathlib import Path
+
+    spec = args.flexion
+    if Path(spec).suffix.lower() in (".mot", ".sto"):
+        from condyle.io.opensim import OpenSimError, read_flexion_column
+
+        if not args.column:
+            raise CliError(f"--flexion {spec}: name its flexion column with --column")
+        with inputs(OpenSimError, FileNotFoundError):
+            return read_flexion_column(spec, args.column, sign=args.flexion_sign)
+    return parse_flexion(spec)
 
 
 def parse_flexion(spec: str):
@@ -112,13 +140,18 @@ def solve(args: argparse.Namespace) -> int:
 
     with inputs():
         model = _load_override(args, load_model(args.model))
-    flex = parse_flexion(args.flexion)
+    flex = _flexion_arg(args)
     fam = "sliding" if model.contact == "ligament" else "solver"
     with inputs(ValueError), kernels("solve", fam, small=True):
         kin = solve_model(model, flex)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     kin.to_dataframe().to_csv(out, index=False)
+    if args.mot:
+        from condyle.io.opensim import kinematics_table, write_storage
+
+        write_storage(args.mot, kinematics_table(kin))
+        print(f"wrote {args.mot}")
     _print_summary(model, flex, kin)
     print(f"wrote {out}")
     if args.plot:
