@@ -372,3 +372,53 @@ def test_vtp_as_opensim_writes_it_and_bad_encodings(tmp_path):
         VtpError, match=r"unsupported \.vtp compressor 'vtkLZ4DataCompressor'"
     ):
         read_vtp(lz)
+
+
+def test_limb_drive_reads_a_mot(tmp_path, capsys):
+    from condyle.cli import main
+
+    t = np.linspace(0.0, 0.5, 11)
+    mot = write_storage(
+        tmp_path / "gait.mot",
+        pd.DataFrame({"time": t, "knee_angle_r": -60.0 * t, "knee_load": 600 + 200 * t}),
+    )
+    out = tmp_path / "drive.csv"
+    base = [
+        "limb",
+        "drive",
+        str(mot),
+        "--model",
+        str(ROOT / "studies/models/knee_a.toml"),
+        "--out",
+        str(out),
+        "--column",
+        "knee_angle_r",
+        "--flexion-sign",
+        "-1",
+    ]
+    assert main([*base, "--force-column", "knee_load"]) == 0
+    df = pd.read_csv(out)
+    assert np.allclose(df["flexion_deg"], 60.0 * t)
+    assert main(base) == 1
+    assert "--force-column or --load-n" in capsys.readouterr().err
+    assert main([*base, "--load-n", "700"]) == 0
+
+
+def test_study_case_as_mot(tmp_path, capsys):
+    from condyle.cli import main
+
+    out = tmp_path / "study"
+    study = ROOT / "studies/examples/oat_small.toml"
+    assert (
+        main(["study", "run", str(study), "--out", str(out), "--no-plot", "--quiet"]) == 0
+    )
+    mot = tmp_path / "case3.mot"
+    assert main(["study", "mot", str(out), "--case", "3", "--out", str(mot)]) == 0
+    df, deg = read_storage(mot)
+    from condyle.study import load_results
+
+    res = load_results(out)
+    want = res[res["case_id"] == 3].sort_values("flexion_deg")
+    assert deg and np.allclose(df["knee_rotation"], want["internal_rotation_deg"])
+    assert main(["study", "mot", str(out), "--case", "999", "--out", str(mot)]) == 1
+    assert "no case 999" in capsys.readouterr().err

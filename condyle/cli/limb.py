@@ -38,7 +38,20 @@ def add_parsers(sub, parent) -> None:
     p.add_argument("--plot", metavar="OUT.png", help="force and stress vs squat angle")
     p.set_defaults(func=squat)
     p = lsub.add_parser("drive", parents=[parent], help="drive a knee with a limb result")
-    p.add_argument("limb_csv", help="output of 'limb simulate' or 'limb squat'")
+    p.add_argument(
+        "limb_csv",
+        help="output of 'limb simulate' or 'limb squat', or an OpenSim .mot/.sto",
+    )
+    p.add_argument("--column", help="a .mot/.sto file's knee flexion column")
+    p.add_argument(
+        "--flexion-sign",
+        type=float,
+        default=1.0,
+        choices=[1.0, -1.0],
+        help="-1 when that coordinate is positive in extension",
+    )
+    p.add_argument("--force-column", help="a .mot/.sto file's knee load column (N)")
+    p.add_argument("--load-n", type=float, help="a constant knee load instead (N)")
     p.add_argument("--model", required=True, help="knee model file (.toml/.json)")
     p.add_argument("--out", required=True, help="output CSV")
     p.add_argument("--plot", metavar="OUT.png")
@@ -187,6 +200,32 @@ def squat(args: argparse.Namespace) -> int:
     return 0
 
 
+def _limb_table(path, args):
+    """A limb-like table (time, flexion, load) from an OpenSim storage file."""
+    import numpy as np
+    import pandas as pd
+
+    from condyle.io.opensim import read_flexion_column, read_storage
+
+    if not args.column:
+        raise CliError(f"{path}: name its knee flexion column with --column")
+    if (args.force_column is None) == (args.load_n is None):
+        raise CliError(f"{path}: give the knee load as --force-column or --load-n")
+    df, _ = read_storage(path)
+    if "time" not in df.columns:
+        raise CliError(f"{path}: no time column")
+    flex = read_flexion_column(path, args.column, sign=args.flexion_sign)
+    if args.force_column is not None:
+        if args.force_column not in df.columns:
+            raise CliError(f"{args.force_column!r} is not a column of {path}")
+        load = df[args.force_column].to_numpy(float)
+    else:
+        load = np.full(len(df), float(args.load_n))
+    return pd.DataFrame(
+        {"time_s": df["time"].to_numpy(float), "flexion_deg": flex, "compression_n": load}
+    )
+
+
 def drive(args: argparse.Namespace) -> int:
     import numpy as np
     import pandas as pd
@@ -199,9 +238,10 @@ def drive(args: argparse.Namespace) -> int:
         raise CliError(f"limb result not found: {p}")
     with inputs():
         model = load_model(args.model)
+        table = _limb_table(p, args) if p.suffix.lower() in (".mot", ".sto") else None
         df = drive_from_limb(
             model,
-            pd.read_csv(p),
+            pd.read_csv(p) if table is None else table,
             levels=args.levels,
             min_load_n=args.min_load,
             stiffening=args.stiffening,

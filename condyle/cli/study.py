@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from condyle.cli._common import inputs, kernels, strict_code
+from condyle.cli._common import CliError, inputs, kernels, strict_code
 
 SMALL_STUDY_FRAMES = 2000  # interpreted: about 2 ms a frame
 
@@ -52,6 +52,13 @@ def add_parsers(sub, parent) -> None:
         help="flexion (deg) of the meniscus diagram (default 11.459)",
     )
     p.set_defaults(func=plot_study)
+    p = ssub.add_parser(
+        "mot", parents=[parent], help="one case's solved curves as an OpenSim .mot"
+    )
+    p.add_argument("folder")
+    p.add_argument("--case", type=int, required=True, help="the case_id")
+    p.add_argument("--out", required=True, help=".mot or .sto file to write")
+    p.set_defaults(func=case_mot)
 
 
 def run_study(args: argparse.Namespace) -> int:
@@ -105,4 +112,38 @@ def plot_study(args: argparse.Namespace) -> int:
         written = plot_study(args.folder, meniscus_flexion_deg=args.meniscus_flexion)
     for k, paths in written.items():
         print(f"  {k}: {', '.join(str(p) for p in paths)}")
+    return 0
+
+
+def case_mot(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from condyle.io.opensim import write_storage
+    from condyle.study import load_results
+
+    with inputs(FileNotFoundError, ValueError):
+        df = load_results(args.folder)
+    d = df[df["case_id"] == args.case].sort_values("flexion_deg")
+    if d.empty:
+        raise CliError(
+            f"{args.folder}: no case {args.case} (cases {int(df['case_id'].min())}.."
+            f"{int(df['case_id'].max())})"
+        )
+    if not d["converged"].all():
+        bad = d.loc[~d["converged"], "flexion_deg"].tolist()[:5]
+        raise CliError(f"case {args.case}: frames at {bad} deg did not converge")
+    t = d["time_s"] if "time_s" in d else range(len(d))
+    table = pd.DataFrame(
+        {
+            "time": list(t),
+            "knee_flexion": d["flexion_deg"].to_numpy(),
+            "knee_adduction": d["adduction_deg"].to_numpy(),
+            "knee_rotation": d["internal_rotation_deg"].to_numpy(),
+            "knee_tx": d["tx_mm"].to_numpy() / 1000.0,
+            "knee_ty": d["ty_mm"].to_numpy() / 1000.0,
+            "knee_tz": d["tz_mm"].to_numpy() / 1000.0,
+        }
+    )
+    write_storage(args.out, table, name=f"case_{args.case}")
+    print(f"wrote {args.out} ({len(table)} frames of case {args.case})")
     return 0
