@@ -79,23 +79,9 @@ def export_opensim(args: argparse.Namespace) -> int:
     for note in info.get("notes", []):
         print(f"  note: {note}")
     if args.mot:
-        if kin is None:
-            import pandas as pd
+        import pandas as pd
 
-            df = pd.read_csv(src)
-            table = pd.DataFrame(
-                {
-                    "time": range(len(df)),
-                    "knee_flexion": df["flexion_deg"],
-                    "knee_adduction": df["adduction_deg"],
-                    "knee_rotation": df["internal_rotation_deg"],
-                    "knee_tx": df["tx_mm"] / 1000.0,
-                    "knee_ty": df["ty_mm"] / 1000.0,
-                    "knee_tz": df["tz_mm"] / 1000.0,
-                }
-            )
-        else:
-            table = kinematics_table(kin)
+        table = kinematics_table(kin if kin is not None else pd.read_csv(src))
         write_storage(args.mot, table)
         print(f"wrote {args.mot}")
     return 0

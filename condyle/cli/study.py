@@ -116,9 +116,7 @@ def plot_study(args: argparse.Namespace) -> int:
 
 
 def case_mot(args: argparse.Namespace) -> int:
-    import pandas as pd
-
-    from condyle.io.opensim import write_storage
+    from condyle.io.opensim import kinematics_table, write_storage
     from condyle.study import load_results
 
     with inputs(FileNotFoundError, ValueError):
@@ -132,18 +130,7 @@ def case_mot(args: argparse.Namespace) -> int:
     if not d["converged"].all():
         bad = d.loc[~d["converged"], "flexion_deg"].tolist()[:5]
         raise CliError(f"case {args.case}: frames at {bad} deg did not converge")
-    t = d["time_s"] if "time_s" in d else range(len(d))
-    table = pd.DataFrame(
-        {
-            "time": list(t),
-            "knee_flexion": d["flexion_deg"].to_numpy(),
-            "knee_adduction": d["adduction_deg"].to_numpy(),
-            "knee_rotation": d["internal_rotation_deg"].to_numpy(),
-            "knee_tx": d["tx_mm"].to_numpy() / 1000.0,
-            "knee_ty": d["ty_mm"].to_numpy() / 1000.0,
-            "knee_tz": d["tz_mm"].to_numpy() / 1000.0,
-        }
-    )
+    table = kinematics_table(d, time_s=d["time_s"] if "time_s" in d else None)
     write_storage(args.out, table, name=f"case_{args.case}")
     print(f"wrote {args.out} ({len(table)} frames of case {args.case})")
     return 0

@@ -123,19 +123,32 @@ def read_flexion_column(path, column: str, *, sign: float = 1.0):
 
 
 def kinematics_table(kin, time_s=None):
-    """The solved kinematics as a storage table: time (frame number unless given), the
-    knee flexion and the five secondary coordinates (degrees, metres)."""
+    """Solved kinematics (:class:`condyle.solver.Kinematics`, or a frame table with
+    ``flexion_deg``, ``adduction_deg``, ``internal_rotation_deg`` and ``t[xyz]_mm``
+    columns: a ``condyle solve`` CSV or one study case) as a storage table: time (frame
+    number unless given), the knee flexion and the five secondary coordinates (degrees,
+    metres)."""
     import pandas as pd
 
-    n = len(kin.flexion_deg)
+    if hasattr(kin, "to_dataframe"):
+        flex, add, rot = kin.flexion_deg, kin.adduction_deg, kin.internal_rotation_deg
+        tr = np.asarray(kin.translation_mm, float)
+    else:
+        df = pd.DataFrame(kin)
+        flex, add, rot = (
+            df[c].to_numpy(float)
+            for c in ("flexion_deg", "adduction_deg", "internal_rotation_deg")
+        )
+        tr = df[["tx_mm", "ty_mm", "tz_mm"]].to_numpy(float)
+    n = len(flex)
     t = np.arange(n, dtype=float) if time_s is None else np.asarray(time_s, float)
-    tr = np.asarray(kin.translation_mm, float) / 1000.0
+    tr = tr / 1000.0
     return pd.DataFrame(
         {
             "time": t,
-            "knee_flexion": kin.flexion_deg,
-            "knee_adduction": kin.adduction_deg,
-            "knee_rotation": kin.internal_rotation_deg,
+            "knee_flexion": np.asarray(flex, float),
+            "knee_adduction": np.asarray(add, float),
+            "knee_rotation": np.asarray(rot, float),
             "knee_tx": tr[:, 0],
             "knee_ty": tr[:, 1],
             "knee_tz": tr[:, 2],

@@ -143,6 +143,42 @@ def gs_translations(
     return shift, drawer, compression
 
 
+def _pose_columns(flexion_deg, q, zs, conv) -> dict[str, np.ndarray]:
+    """Angles, tibial origin and Grood & Suntay translations of ``n`` frames (NaN where
+    a frame did not converge); ``q`` in the kernels' right-knee convention."""
+    q = np.array(q, float).reshape(-1, 5)
+    q[~conv] = np.nan
+    flex = np.asarray(flexion_deg, float).reshape(-1)
+    t = q[:, 2:5]
+    shift, drawer, comp = gs_translations(t, np.radians(flex), q[:, 0])
+    return {
+        "adduction_deg": np.degrees(q[:, 0]),
+        "internal_rotation_deg": np.degrees(q[:, 1]),
+        "tx_mm": t[:, 0],
+        "ty_mm": t[:, 1],
+        "tz_mm": t[:, 2] * zs,
+        "lateral_shift_mm": shift,
+        "anterior_drawer_mm": drawer,
+        "compression_mm": comp,
+    }
+
+
+def _status_columns(
+    status, conv, stable, kmin, n_iter, residual
+) -> dict[str, np.ndarray]:
+    """Convergence, stability, status name, iterations and residual of ``n`` frames."""
+    km = np.array(kmin, float).reshape(-1)
+    km[~conv] = np.nan
+    return {
+        "converged": conv,
+        "stable": np.asarray(stable, bool).reshape(-1) & conv,
+        "stiffness_min_n_per_mm": km,
+        "status": status_names(status),
+        "n_iter": np.asarray(n_iter).reshape(-1).astype(np.int64),
+        "residual_norm": np.asarray(residual, float).reshape(-1),
+    }
+
+
 # The float output columns of a frame table, in order (study runner and Kinematics).
 FLOAT_COLUMNS: tuple[str, ...] = (
     "adduction_deg",
@@ -184,22 +220,8 @@ def frame_columns(
     """
     status = np.asarray(status).reshape(-1)
     conv = is_converged(status)
-    q = np.array(q, float).reshape(-1, 5)
-    q[~conv] = np.nan
     zs = np.asarray(side_sign, float).reshape(-1)
-    flex = np.asarray(flexion_deg, float).reshape(-1)
-    t = q[:, 2:5]
-    shift, drawer, comp = gs_translations(t, np.radians(flex), q[:, 0])
-    cols: dict[str, np.ndarray] = {
-        "adduction_deg": np.degrees(q[:, 0]),
-        "internal_rotation_deg": np.degrees(q[:, 1]),
-        "tx_mm": t[:, 0],
-        "ty_mm": t[:, 1],
-        "tz_mm": t[:, 2] * zs,
-        "lateral_shift_mm": shift,
-        "anterior_drawer_mm": drawer,
-        "compression_mm": comp,
-    }
+    cols = _pose_columns(flexion_deg, q, zs, conv)
     lam = np.array(forces_n, float).reshape(-1, 4)
     lam[~conv] = np.nan
     delta = np.array(delta_mm, float).reshape(-1, 4, 3)
@@ -221,14 +243,7 @@ def frame_columns(
         act = np.asarray(active, bool).reshape(-1, 4) & conv[:, None]
         for k, h in enumerate(HORN_NAMES):
             cols[f"active_{h}"] = act[:, k]
-    km = np.array(kmin, float).reshape(-1)
-    km[~conv] = np.nan
-    cols["converged"] = conv
-    cols["stable"] = np.asarray(stable, bool).reshape(-1) & conv
-    cols["stiffness_min_n_per_mm"] = km
-    cols["status"] = status_names(status)
-    cols["n_iter"] = np.asarray(n_iter).reshape(-1).astype(np.int64)
-    cols["residual_norm"] = np.asarray(residual, float).reshape(-1)
+    cols.update(_status_columns(status, conv, stable, kmin, n_iter, residual))
     return cols
 
 
@@ -284,22 +299,8 @@ def sliding_columns(
     summed per group (``ligament_ACLam_n``)."""
     status = np.asarray(status).reshape(-1)
     conv = is_converged(status)
-    q = np.array(q, float).reshape(-1, 5)
-    q[~conv] = np.nan
     zs = np.asarray(side_sign, float).reshape(-1)
-    flex = np.asarray(flexion_deg, float).reshape(-1)
-    t = q[:, 2:5]
-    shift, drawer, comp = gs_translations(t, np.radians(flex), q[:, 0])
-    cols: dict[str, np.ndarray] = {
-        "adduction_deg": np.degrees(q[:, 0]),
-        "internal_rotation_deg": np.degrees(q[:, 1]),
-        "tx_mm": t[:, 0],
-        "ty_mm": t[:, 1],
-        "tz_mm": t[:, 2] * zs,
-        "lateral_shift_mm": shift,
-        "anterior_drawer_mm": drawer,
-        "compression_mm": comp,
-    }
+    cols = _pose_columns(flexion_deg, q, zs, conv)
     x = np.array(contact_points_mm, float).reshape(-1, 2, 3)
     x[~conv] = np.nan
     x[:, :, 2] *= zs[:, None]
@@ -323,12 +324,5 @@ def sliding_columns(
     for grp in ligament_group_names(names):
         idx = [i for i, n in enumerate(names) if (n.rstrip("0123456789") or n) == grp]
         cols[f"ligament_{grp}_n"] = lig[:, idx].sum(axis=1)
-    km = np.array(kmin, float).reshape(-1)
-    km[~conv] = np.nan
-    cols["converged"] = conv
-    cols["stable"] = np.asarray(stable, bool).reshape(-1) & conv
-    cols["stiffness_min_n_per_mm"] = km
-    cols["status"] = status_names(status)
-    cols["n_iter"] = np.asarray(n_iter).reshape(-1).astype(np.int64)
-    cols["residual_norm"] = np.asarray(residual, float).reshape(-1)
+    cols.update(_status_columns(status, conv, stable, kmin, n_iter, residual))
     return cols

@@ -100,6 +100,7 @@ def ligament_layout(model: KneeModel) -> dict[str, np.ndarray]:
 def pack_sliding(model: KneeModel) -> FloatArray:
     """The packed parameter vector of :mod:`condyle.solver._sliding`."""
     from condyle.solver import _sliding as S
+    from condyle.solver.solve import condyle_row, load_rows
 
     if model.contact != "ligament":
         raise ValueError(f"model {model.name!r} has contact = {model.contact!r}")
@@ -110,15 +111,7 @@ def pack_sliding(model: KneeModel) -> FloatArray:
     for k, n in enumerate(COMPARTMENTS):
         c = getattr(model, n)
         o = S.S_COND + S.COND_SIZE * k
-        p[o : o + S.COND_SIZE] = (
-            c.xc_mm,
-            c.yc_mm,
-            zs * c.z_mm,
-            c.a_mm,
-            c.b_mm,
-            c.c_mm,
-            math.radians(c.theta_deg),
-        )
+        p[o : o + S.COND_SIZE] = condyle_row(c, zs)
         pl = model.plateaus[n]
         o = S.S_PLAT + S.PLAT_SIZE * k
         p[o : o + S.PLAT_SIZE] = (
@@ -136,21 +129,10 @@ def pack_sliding(model: KneeModel) -> FloatArray:
         if men is not None:
             o = S.S_MEN + S.MEN_SIZE * k
             p[o : o + S.MEN_SIZE] = (men.x_mm, zs * men.z_mm, men.stiffness_n_per_mm)
-    f = model.load.force_n
-    a = model.load.point_mm
-    p[S.S_LOAD : S.S_LOAD + 8] = (
-        f[0],
-        f[1],
-        zs * f[2],
-        a[0],
-        a[1],
-        zs * a[2],
-        model.load.adduction_moment_nmm,
-        model.load.internal_rotation_moment_nmm,
-    )
-    p[S.S_ML] = model.ml_restraint.stiffness_n_per_mm
-    p[S.S_ML + 1] = zs * model.ml_restraint.neutral_mm
-    p[S.S_REF : S.S_REF + 3] = np.array(model.reference_translation_mm) * [1, 1, zs]
+    load, ml, t0 = load_rows(model, zs)
+    p[S.S_LOAD : S.S_LOAD + 8] = load
+    p[S.S_ML : S.S_ML + 2] = ml
+    p[S.S_REF : S.S_REF + 3] = t0
     n = len(ligs["names"])
     p[S.S_NLIG] = n
     if n:

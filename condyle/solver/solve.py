@@ -42,6 +42,40 @@ __all__ = [
 _M = np.diag([1.0, 1.0, -1.0])
 
 
+def condyle_row(c, zs: float) -> tuple[float, ...]:
+    """A condyle as the kernels pack it: (xc, yc, z, a, b, c, theta rad), z mirrored by
+    ``zs`` (-1 for a left knee). Both contact modes use this layout."""
+    return (
+        c.xc_mm,
+        c.yc_mm,
+        zs * c.z_mm,
+        c.a_mm,
+        c.b_mm,
+        c.c_mm,
+        math.radians(c.theta_deg),
+    )
+
+
+def load_rows(model: KneeModel, zs: float):
+    """The packed load (force, point, moments: 8), mediolateral spring (2) and
+    reference translation (3) of either contact mode, z mirrored by ``zs``."""
+    f = model.load.force_n
+    a = model.load.point_mm
+    load = (
+        f[0],
+        f[1],
+        zs * f[2],
+        a[0],
+        a[1],
+        zs * a[2],
+        model.load.adduction_moment_nmm,
+        model.load.internal_rotation_moment_nmm,
+    )
+    ml = (model.ml_restraint.stiffness_n_per_mm, zs * model.ml_restraint.neutral_mm)
+    t0 = np.array(model.reference_translation_mm) * np.array([1.0, 1.0, zs])
+    return load, ml, t0
+
+
 def pack_model(model: KneeModel) -> FloatArray:
     """The packed parameter vector of the compiled solver (right-knee convention)."""
     left = model.side == "left"
@@ -50,15 +84,7 @@ def pack_model(model: KneeModel) -> FloatArray:
     p = np.zeros(K.P_LIG + K.LIG_SIZE * n_lig)
     for k, c in enumerate((model.medial, model.lateral)):
         o = K.P_COND + K.COND_SIZE * k
-        p[o : o + K.COND_SIZE] = (
-            c.xc_mm,
-            c.yc_mm,
-            zs * c.z_mm,
-            c.a_mm,
-            c.b_mm,
-            c.c_mm,
-            math.radians(c.theta_deg),
-        )
+        p[o : o + K.COND_SIZE] = condyle_row(c, zs)
     for k, h in enumerate(HORN_NAMES):
         cp = model.horns[h]
         comp = cp.compliance
@@ -69,21 +95,9 @@ def pack_model(model: KneeModel) -> FloatArray:
             )
         o = K.P_HORN + K.HORN_SIZE * k
         p[o : o + K.HORN_SIZE] = (cp.x_mm, cp.y_mm, zs * cp.z_mm, *comp)
-    f = model.load.force_n
-    a = model.load.point_mm
-    p[K.P_LOAD : K.P_LOAD + 8] = (
-        f[0],
-        f[1],
-        zs * f[2],
-        a[0],
-        a[1],
-        zs * a[2],
-        model.load.adduction_moment_nmm,
-        model.load.internal_rotation_moment_nmm,
-    )
-    p[K.P_ML] = model.ml_restraint.stiffness_n_per_mm
-    p[K.P_ML + 1] = zs * model.ml_restraint.neutral_mm
-    t0 = np.array(model.reference_translation_mm) * np.array([1.0, 1.0, zs])
+    load, ml, t0 = load_rows(model, zs)
+    p[K.P_LOAD : K.P_LOAD + 8] = load
+    p[K.P_ML : K.P_ML + 2] = ml
     p[K.P_REF : K.P_REF + 3] = t0
     p[K.P_NLIG] = n_lig
     for i, lg in enumerate(model.ligaments):
@@ -261,6 +275,13 @@ class Kinematics:
         return pd.DataFrame({"flexion_deg": self.flexion_deg, **cols})
 
 
+def _masked(a, bad) -> FloatArray:
+    """A float copy of ``a`` with NaN in the rows of frames that failed."""
+    a = np.array(a, float)
+    a[bad] = np.nan
+    return a
+
+
 def _sliding_kinematics(model, flexion_deg: FloatArray, o: dict, m: int) -> Kinematics:
     left = model.side == "left"
     mz = np.array([1.0, 1.0, -1.0]) if left else np.ones(3)
@@ -272,9 +293,7 @@ def _sliding_kinematics(model, flexion_deg: FloatArray, o: dict, m: int) -> Kine
     n_lig = len(model.ligaments)
 
     def mask(a):
-        a = np.array(a, float)
-        a[bad] = np.nan
-        return a
+        return _masked(a, bad)
 
     return Kinematics(
         side=model.side,
@@ -326,9 +345,7 @@ def _kinematics(
     bad = ~conv
 
     def mask(a):
-        a = a.copy()
-        a[bad] = np.nan
-        return a
+        return _masked(a, bad)
 
     return Kinematics(
         side=side,
