@@ -14,8 +14,21 @@ The geometric fit runs in stages, each cheap and each started from the previous 
 4. Levenberg-Marquardt on the *exact* orthogonal distances in (xc, yc, a, b, theta), with
    the analytic Jacobian ``d(dist)/dp = -n . dX/dp`` at the foot points (the foot point
    itself is stationary); priors and bounds on the semi-axes act here;
-5. with a robust loss: a trimmed refit (plain least squares on the points within three
-   robust standard deviations), which restores full efficiency on the inliers.
+5. with a robust loss: the scale re-estimated from the robust fit's own residuals
+   (at most four times), then the inliers' fit (:func:`_inlier_fit`): plain least
+   squares on the points within three robust standard deviations, concentration
+   steps at 2.5 and a reweighting step at 3 (full efficiency on the inliers); where
+   the robust conic is a hyperbola, inliers' fits from the circle and direct starts
+   compete on the median absolute residual of every point (least median of squares);
+6. where the least-squares ellipse runs off to infinite size: the best ellipse within
+   the size bound, from three starts (an interior minimum preferred to one on the
+   bound), flagged ``BOUNDED``.
+
+``LOSS_AUTO`` (the default loss) fits by plain least squares and hands the set to the
+robust stages when the least-squares fit is a needle or hyperbola or its residuals
+show outliers; the robust stages hand it back (``_PLAIN``) when the residuals of every
+point from the inliers' fit show none, so that clean data get exactly the plain fit
+(:func:`fit_one`, :func:`fit_batch`).
 
 Robust losses are applied by iteratively reweighted least squares: weights
 ``rho'(r^2 / s^2)`` with soft-L1 ``rho(z) = 2 (sqrt(1 + z) - 1)`` or Huber, and the scale
@@ -41,12 +54,16 @@ NOT_ELLIPSE = -3
 DIVERGED = -4
 NUMERICAL = -5
 CIRCLE = 3  # set by condyle.fitting.ellipse_fit: no ellipse fit converged, best circle
-_SWITCH = 9  # internal (fit_one -> fit_batch): outliers seen early, fit robustly instead
+_ROBUST = 9  # internal (fit_one -> fit_batch): suspect residuals, fit robustly instead
+_PLAIN = 10  # internal (fit_one -> fit_batch): no outliers after all, fit plainly
+_ROBUST_SHAPE = 11  # internal (fit_one -> fit_batch): a needle or hyperbola, ditto
 
 LOSS_LINEAR = 0
 LOSS_SOFT_L1 = 1
 LOSS_HUBER = 2
 LOSS_AUTO = 3  # linear, switching to soft-L1 when the residuals show outliers
+_LOSS_AUTO_ROBUST = 4  # internal: LOSS_AUTO's robust stages (fit_one's docstring)
+_LOSS_AUTO_SHAPE = 5  # internal: the same, after a least-squares needle or hyperbola
 
 # the outlier test of LOSS_AUTO: a residual beyond OUTLIER_Z robust standard deviations
 # (1.4826 x the median absolute residual); for 200 Gaussian residuals the chance of a
@@ -64,6 +81,10 @@ RES_ORTHOGONAL = 0
 RES_ALGEBRAIC = 1
 
 _DIVERGE = 1.0e3  # semi-axis in units of the data's RMS radius
+# LOSS_AUTO hands a least-squares conic thinner than this (b/a), or not an ellipse, to
+# the robust stages: a least-squares ellipse that bends to meet outliers on a short
+# noisy arc turns into a needle whose residuals look clean
+_THIN = 0.35
 
 # The passes over the points accumulate normal matrices: letting LLVM reassociate those
 # sums lets it vectorise them. Results stay deterministic (same code, same order) but
@@ -93,6 +114,37 @@ def _rho(loss: int, z: float):
         return z, 1.0
     q = math.sqrt(z)
     return 2.0 * q - 1.0, 1.0 / q
+
+
+@jit(fastmath=_FAST_SUMS)
+def _irls_weights(loss, s2, res, w, wt):
+    """IRLS weights ``w * rho'(r^2 / s2)`` into ``wt`` and the cost
+    ``sum w s2 rho(r^2 / s2)`` (:func:`_rho`), one loop per loss (no branch inside:
+    the loops vectorise)."""
+    n = res.shape[0]
+    cost = 0.0
+    if loss == LOSS_LINEAR:
+        for i in range(n):
+            r = res[i]
+            cost += w[i] * (r * r)
+            wt[i] = w[i]
+    elif loss == LOSS_SOFT_L1:
+        inv = 1.0 / s2
+        for i in range(n):
+            r = res[i]
+            q = math.sqrt(1.0 + r * r * inv)
+            cost += w[i] * (2.0 * s2) * (q - 1.0)
+            wt[i] = w[i] / q
+    else:
+        inv = 1.0 / s2
+        for i in range(n):
+            r = res[i]
+            z = r * r * inv
+            q = math.sqrt(max(z, 1.0))
+            rho = z if z <= 1.0 else 2.0 * q - 1.0
+            cost += w[i] * s2 * rho
+            wt[i] = w[i] / q
+    return cost
 
 
 @jit
@@ -126,20 +178,53 @@ def _cholesky_solve(a, b, n):
 
 
 @jit
+def _kth_smallest(a, m, k):
+    """The k-th smallest of a[:m] (0-based), by Hoare's selection in place (a[:m] is
+    left partitioned about it: a[:k] <= a[k] <= a[k+1:m])."""
+    lo = 0
+    hi = m - 1
+    while lo < hi:
+        pivot = a[(lo + hi) // 2]
+        i = lo
+        j = hi
+        while i <= j:
+            while a[i] < pivot:
+                i += 1
+            while pivot < a[j]:
+                j -= 1
+            if i <= j:
+                t = a[i]
+                a[i] = a[j]
+                a[j] = t
+                i += 1
+                j -= 1
+        if j < k:
+            lo = i
+        if k < i:
+            hi = j
+    return a[k]
+
+
+@jit
 def _median_abs(r, mask):
+    """Median of |r| over the masked entries (the mean of the two middle values for
+    an even count, as numpy's median)."""
     m = 0
+    tmp = np.empty(r.shape[0])
     for i in range(r.shape[0]):
         if mask[i]:
+            tmp[m] = abs(r[i])
             m += 1
     if m == 0:
         return 0.0
-    tmp = np.empty(m)
-    j = 0
-    for i in range(r.shape[0]):
-        if mask[i]:
-            tmp[j] = abs(r[i])
-            j += 1
-    return np.median(tmp)
+    h = m // 2
+    upper = _kth_smallest(tmp, m, h)
+    if m % 2 == 1:
+        return upper
+    lower = tmp[0]
+    for i in range(1, h):
+        lower = max(lower, tmp[i])
+    return 0.5 * (lower + upper)
 
 
 @jit
@@ -270,26 +355,30 @@ def _circle_kasa(x, y):
     return cx, cy, math.sqrt(r2), True
 
 
-@jit
+@jit(fastmath=_FAST_SUMS)
 def _circle_pass(x, y, w, cx, cy, r, loss, s2, jtj, g):
     """Cost, J^T W J (full) and J^T W r of the orthogonal circle residuals."""
     cost = 0.0
     h00 = h01 = h02 = h11 = h12 = h22 = 0.0
     g0 = g1 = g2 = 0.0
-    for i in range(x.shape[0]):
-        wi = w[i]
-        if wi == 0.0:
-            continue
+    n = x.shape[0]
+    ds = np.empty(n)
+    ws = np.empty(n)
+    for i in range(n):
         dx = x[i] - cx
         dy = y[i] - cy
         rr = math.sqrt(dx * dx + dy * dy)
-        if rr == 0.0:
-            continue
-        d = rr - r
-        rho, wt = _rho(loss, d * d / s2)
-        cost += wi * s2 * rho
-        wt *= wi
-        irr = 1.0 / rr
+        ds[i] = rr - r
+        # a point at the centre has no direction: weight 0
+        ws[i] = w[i] if rr > 0.0 else 0.0
+    wts = np.empty(n)
+    cost = _irls_weights(loss, s2, ds, ws, wts)
+    for i in range(n):
+        dx = x[i] - cx
+        dy = y[i] - cy
+        d = ds[i]
+        wt = wts[i]
+        irr = 1.0 / max(d + r, 1e-300)
         j0 = -dx * irr
         j1 = -dy * irr
         h00 += wt * j0 * j0
@@ -554,11 +643,26 @@ def direct_fit(x, y, w, out):
 def _sampson_pass(c, x, y, w, loss, s2, res, jtj, g, want_jac):
     """Residuals into res; cost; and (want_jac) J^T W J (upper) and J^T W r.
 
-    The normal-matrix sums are written out as scalars (hot loop: keeps them in
-    registers instead of a heap array).
+    Three loops without branches (they vectorise): residuals, IRLS weights
+    (:func:`_irls_weights`), and the normal-matrix sums, written out as scalars (kept
+    in registers instead of a heap array).
     """
     c0, c1, c2, c3, c4, c5 = c[0], c[1], c[2], c[3], c[4], c[5]
-    cost = 0.0
+    n = x.shape[0]
+    igs = np.empty(n)
+    for i in range(n):
+        xi = x[i]
+        yi = y[i]
+        f = c0 * xi * xi + c1 * xi * yi + c2 * yi * yi + c3 * xi + c4 * yi + c5
+        fx = 2.0 * c0 * xi + c1 * yi + c3
+        fy = c1 * xi + 2.0 * c2 * yi + c4
+        ig = 1.0 / max(math.sqrt(fx * fx + fy * fy), 1e-12)
+        igs[i] = ig
+        res[i] = f * ig
+    wts = np.empty(n)
+    cost = _irls_weights(loss, s2, res, w, wts)
+    if not want_jac:
+        return cost
     g0 = 0.0
     g1 = 0.0
     g2 = 0.0
@@ -586,93 +690,81 @@ def _sampson_pass(c, x, y, w, loss, s2, res, jtj, g, want_jac):
     h44 = 0.0
     h45 = 0.0
     h55 = 0.0
-    for i in range(x.shape[0]):
+    for i in range(n):
         xi = x[i]
         yi = y[i]
-        f = c0 * xi * xi + c1 * xi * yi + c2 * yi * yi + c3 * xi + c4 * yi + c5
         fx = 2.0 * c0 * xi + c1 * yi + c3
         fy = c1 * xi + 2.0 * c2 * yi + c4
-        gg = math.sqrt(fx * fx + fy * fy)
-        if gg < 1e-12:
-            gg = 1e-12
-        ig = 1.0 / gg
-        r = f * ig
-        res[i] = r
-        wi = w[i]
-        if wi == 0.0:
-            continue
-        rho, wt = _rho(loss, r * r / s2)
-        cost += wi * s2 * rho
-        if want_jac:
-            q = r * ig * ig
-            j0 = xi * xi * ig - q * (fx * 2.0 * xi)
-            j1 = xi * yi * ig - q * (fx * yi + fy * xi)
-            j2 = yi * yi * ig - q * (fy * 2.0 * yi)
-            j3 = xi * ig - q * fx
-            j4 = yi * ig - q * fy
-            j5 = ig
-            wt *= wi
-            wk = wt * j0
-            g0 += wk * r
-            h00 += wk * j0
-            h01 += wk * j1
-            h02 += wk * j2
-            h03 += wk * j3
-            h04 += wk * j4
-            h05 += wk * j5
-            wk = wt * j1
-            g1 += wk * r
-            h11 += wk * j1
-            h12 += wk * j2
-            h13 += wk * j3
-            h14 += wk * j4
-            h15 += wk * j5
-            wk = wt * j2
-            g2 += wk * r
-            h22 += wk * j2
-            h23 += wk * j3
-            h24 += wk * j4
-            h25 += wk * j5
-            wk = wt * j3
-            g3 += wk * r
-            h33 += wk * j3
-            h34 += wk * j4
-            h35 += wk * j5
-            wk = wt * j4
-            g4 += wk * r
-            h44 += wk * j4
-            h45 += wk * j5
-            wk = wt * j5
-            g5 += wk * r
-            h55 += wk * j5
-    if want_jac:
-        g[0] = g0
-        jtj[0, 0] = h00
-        jtj[0, 1] = h01
-        jtj[0, 2] = h02
-        jtj[0, 3] = h03
-        jtj[0, 4] = h04
-        jtj[0, 5] = h05
-        g[1] = g1
-        jtj[1, 1] = h11
-        jtj[1, 2] = h12
-        jtj[1, 3] = h13
-        jtj[1, 4] = h14
-        jtj[1, 5] = h15
-        g[2] = g2
-        jtj[2, 2] = h22
-        jtj[2, 3] = h23
-        jtj[2, 4] = h24
-        jtj[2, 5] = h25
-        g[3] = g3
-        jtj[3, 3] = h33
-        jtj[3, 4] = h34
-        jtj[3, 5] = h35
-        g[4] = g4
-        jtj[4, 4] = h44
-        jtj[4, 5] = h45
-        g[5] = g5
-        jtj[5, 5] = h55
+        ig = igs[i]
+        r = res[i]
+        wt = wts[i]
+        q = r * ig * ig
+        j0 = xi * xi * ig - q * (fx * 2.0 * xi)
+        j1 = xi * yi * ig - q * (fx * yi + fy * xi)
+        j2 = yi * yi * ig - q * (fy * 2.0 * yi)
+        j3 = xi * ig - q * fx
+        j4 = yi * ig - q * fy
+        j5 = ig
+        wk = wt * j0
+        g0 += wk * r
+        h00 += wk * j0
+        h01 += wk * j1
+        h02 += wk * j2
+        h03 += wk * j3
+        h04 += wk * j4
+        h05 += wk * j5
+        wk = wt * j1
+        g1 += wk * r
+        h11 += wk * j1
+        h12 += wk * j2
+        h13 += wk * j3
+        h14 += wk * j4
+        h15 += wk * j5
+        wk = wt * j2
+        g2 += wk * r
+        h22 += wk * j2
+        h23 += wk * j3
+        h24 += wk * j4
+        h25 += wk * j5
+        wk = wt * j3
+        g3 += wk * r
+        h33 += wk * j3
+        h34 += wk * j4
+        h35 += wk * j5
+        wk = wt * j4
+        g4 += wk * r
+        h44 += wk * j4
+        h45 += wk * j5
+        wk = wt * j5
+        g5 += wk * r
+        h55 += wk * j5
+    g[0] = g0
+    jtj[0, 0] = h00
+    jtj[0, 1] = h01
+    jtj[0, 2] = h02
+    jtj[0, 3] = h03
+    jtj[0, 4] = h04
+    jtj[0, 5] = h05
+    g[1] = g1
+    jtj[1, 1] = h11
+    jtj[1, 2] = h12
+    jtj[1, 3] = h13
+    jtj[1, 4] = h14
+    jtj[1, 5] = h15
+    g[2] = g2
+    jtj[2, 2] = h22
+    jtj[2, 3] = h23
+    jtj[2, 4] = h24
+    jtj[2, 5] = h25
+    g[3] = g3
+    jtj[3, 3] = h33
+    jtj[3, 4] = h34
+    jtj[3, 5] = h35
+    g[4] = g4
+    jtj[4, 4] = h44
+    jtj[4, 5] = h45
+    g[5] = g5
+    jtj[5, 5] = h55
     return cost
 
 
@@ -727,14 +819,11 @@ def _conic_exact_pass(c, x, y, w, loss, s2, res, jtj, g):
     h44 = 0.0
     h45 = 0.0
     h55 = 0.0
+    wts = np.empty(n)
+    cost = _irls_weights(loss, s2, res, w, wts)
     for i in range(n):
         r = res[i]
-        wi = w[i]
-        if wi == 0.0:
-            continue
-        rho, wt = _rho(loss, r * r / s2)
-        cost += wi * s2 * rho
-        wt *= wi
+        wt = wts[i]
         fu = fus[i]
         fv = fvs[i]
         xf = xc + cth * fu - sth * fv
@@ -1197,6 +1286,54 @@ def _params_near(c, ref, out):
 
 
 @jit
+def _spd_inverse_6(nmat):
+    """Inverse of a symmetric positive definite 6x6 matrix by Cholesky (no LAPACK
+    call: this runs once per fit); where Cholesky fails (a numerically singular
+    matrix), the pseudo-inverse over the eigenvalues above 1e-14 of the largest."""
+    n = 6
+    lo = nmat.copy()
+    ok = True
+    for j in range(n):
+        d = lo[j, j]
+        for k in range(j):
+            d -= lo[j, k] * lo[j, k]
+        if not d > 1e-14 * nmat[j, j]:
+            ok = False
+            break
+        d = math.sqrt(d)
+        lo[j, j] = d
+        for i in range(j + 1, n):
+            v = lo[i, j]
+            for k in range(j):
+                v -= lo[i, k] * lo[j, k]
+            lo[i, j] = v / d
+    inv = np.zeros((n, n))
+    if ok:
+        # columns of L^-T L^-1: solve L z = e_k, then L^T x = z
+        for col in range(n):
+            z = np.zeros(n)
+            for i in range(n):
+                v = 1.0 if i == col else 0.0
+                for k in range(i):
+                    v -= lo[i, k] * z[k]
+                z[i] = v / lo[i, i]
+            for i in range(n - 1, -1, -1):
+                v = z[i]
+                for k in range(i + 1, n):
+                    v -= lo[k, i] * inv[k, col]
+                inv[i, col] = v / lo[i, i]
+        return inv
+    evals, evecs = np.linalg.eigh(nmat)
+    emax = evals[n - 1]
+    for e in range(n):
+        if evals[e] > 1e-14 * emax:
+            for k in range(n):
+                for l in range(n):
+                    inv[k, l] += evecs[k, e] * evecs[l, e] / evals[e]
+    return inv
+
+
+@jit
 def covariance_conic(c, jtj6, s2, p, cov):
     """Covariance of (xc, yc, a, b, theta) from a fit in conic coefficients.
 
@@ -1214,14 +1351,7 @@ def covariance_conic(c, jtj6, s2, p, cov):
             v = jtj6[k, l] + tr * c[k] * c[l]
             nmat[k, l] = v
             nmat[l, k] = v
-    evals, evecs = np.linalg.eigh(nmat)
-    inv = np.zeros((6, 6))
-    emax = evals[5]
-    for e in range(6):
-        if evals[e] > 1e-14 * emax:
-            for k in range(6):
-                for l in range(6):
-                    inv[k, l] += evecs[k, e] * evecs[l, e] / evals[e]
+    inv = _spd_inverse_6(nmat)
     gmat = np.empty((5, 6))
     cp = np.empty(6)
     pp = np.empty(5)
@@ -1380,6 +1510,48 @@ def _has_outliers(res, mask):
 
 
 @jit
+def _suspect(res, mask):
+    """Residuals of a least-squares fit that may hide outliers: a looser test than
+    :func:`_has_outliers` (its false alarms cost time only: the robust stages confirm
+    or clear them). One beyond max(4.5, sqrt(2 ln n) + 1.3) robust SDs; more beyond 3
+    robust SDs than max(5, e + 4 sqrt(e)), e = 0.0027 n the Gaussian expectation (0.54
+    at 200 points); or an RMS above 1.25 robust SDs. About 1% of clean Gaussian sets
+    of 200 points are false alarms."""
+    m = 0
+    for i in range(res.shape[0]):
+        if mask[i]:
+            m += 1
+    sd = 1.4826 * _median_abs(res, mask)
+    thr_far = max(max(4.5, math.sqrt(2.0 * math.log(max(m, 2))) + 1.3) * sd, _EXACT)
+    thr = max(3.0 * sd, _EXACT)
+    e = 0.0027 * m
+    need = max(5.0, e + 4.0 * math.sqrt(e))
+    m = 0
+    beyond = 0
+    ss = 0.0
+    for i in range(res.shape[0]):
+        if mask[i]:
+            m += 1
+            r = abs(res[i])
+            ss += r * r
+            if r > thr_far:
+                return True
+            if r > thr:
+                beyond += 1
+    if beyond >= need:
+        return True
+    return math.sqrt(ss / max(m, 1)) > max(1.25 * sd, _EXACT)
+
+
+@jit
+def _outliers_seen(res, mask, loose):
+    """:func:`_suspect` if ``loose``, else :func:`_has_outliers`."""
+    if loose:
+        return _suspect(res, mask)
+    return _has_outliers(res, mask)
+
+
+@jit
 def _trim(res, w, allmask):
     """Keep points within 3 robust SD (w = 1), drop the rest (w = 0); returns count."""
     thr = 3.0 * _robust_scale(res, allmask)
@@ -1398,6 +1570,91 @@ def _trim(res, w, allmask):
 
 
 @jit
+def _retrim(res, w, inmask):
+    """A concentration step: keep every point within 2.5 robust SD of the current
+    inliers' residuals. Returns whether the inlier set changed (it is left as it was
+    when fewer than 6 points would remain)."""
+    for i in range(res.shape[0]):
+        inmask[i] = w[i] > 0.0
+    thr = 2.5 * _robust_scale(res, inmask)
+    m_in = 0
+    for i in range(res.shape[0]):
+        if abs(res[i]) <= thr:
+            m_in += 1
+    if m_in < 6:
+        return False
+    changed = False
+    for i in range(res.shape[0]):
+        keep = abs(res[i]) <= thr
+        if keep != inmask[i]:
+            changed = True
+        w[i] = 1.0 if keep else 0.0
+    return changed
+
+
+@jit
+def _readmit(res, w, inmask):
+    """Keep every point within 3 robust SD of the inliers' residuals; returns whether
+    the inlier set changed."""
+    for i in range(res.shape[0]):
+        inmask[i] = w[i] > 0.0
+    thr = 3.0 * _robust_scale(res, inmask)
+    changed = False
+    for i in range(res.shape[0]):
+        keep = abs(res[i]) <= thr
+        if keep != inmask[i]:
+            changed = True
+        w[i] = 1.0 if keep else 0.0
+    return changed
+
+
+@jit
+def _inlier_fit(c, x, y, w, res, allmask, inmask, max_iter, jtj6, dummy6, dummyg):
+    """From conic ``c`` (``res``: every point's Sampson residual from it): drop the
+    points beyond 3 robust SD, fit the rest by plain least squares (Sampson, ellipses
+    only: on flat arcs the inliers' best conic may be a hyperbola, and the polish that
+    follows is over ellipses), then concentration steps (the inlier set from the
+    inliers' own fit, at most three). ``c``, ``w`` and ``res`` (every point's residual
+    from the returned conic) are updated in place. Returns the iteration count."""
+    n_iter = 0
+    c0 = c.copy()
+    if _trim(res, w, allmask) == res.shape[0]:
+        return 0  # no point beyond: the fit stands
+    c, it, _, _ = conic_lm(
+        c, x, y, w, LOSS_LINEAR, 1.0, max_iter, True, res, 1e-2, False, jtj6
+    )
+    n_iter += it
+    if not _is_ellipse(c):
+        c[:] = c0
+        _sampson_pass(c, x, y, w, LOSS_LINEAR, 1.0, res, dummy6, dummyg, False)
+        return n_iter
+    for _ in range(3):
+        if not _retrim(res, w, inmask):
+            break
+        c0[:] = c
+        c, it, _, _ = conic_lm(
+            c, x, y, w, LOSS_LINEAR, 1.0, max_iter, True, res, 1e-2, False, jtj6
+        )
+        n_iter += it
+        if not _is_ellipse(c):
+            c[:] = c0
+            _sampson_pass(c, x, y, w, LOSS_LINEAR, 1.0, res, dummy6, dummyg, False)
+            return n_iter
+    # the reweighting step: the concentration steps' tighter cut (2.5 SD) drops a few
+    # inliers (the ends of an arc among them); take back every point within 3 SD
+    if _readmit(res, w, inmask):
+        c0[:] = c
+        c, it, _, _ = conic_lm(
+            c, x, y, w, LOSS_LINEAR, 1.0, max_iter, True, res, 1e-2, False, jtj6
+        )
+        n_iter += it
+        if not _is_ellipse(c):
+            c[:] = c0
+            _sampson_pass(c, x, y, w, LOSS_LINEAR, 1.0, res, dummy6, dummyg, False)
+    return n_iter
+
+
+@jit
 def fit_one(
     x_in,
     y_in,
@@ -1412,14 +1669,21 @@ def fit_one(
     params_out,
     cov_out,
     inlier_out,
-    auto_check=False,
+    switched_out,
 ):
     """Fit one point set. Returns (status, n_iter, rms, span, n_inliers, rms_all).
 
-    With ``auto_check`` (a plain least-squares fit for ``LOSS_AUTO``), residuals that
-    show outliers (:func:`_has_outliers`) end the fit with ``_SWITCH``: tested on the
-    Sampson stage (cheap: most contaminated sets stop there) and on the exact
-    orthogonal residuals of the finished fit, and the caller fits robustly instead.
+    ``LOSS_AUTO`` (geometric method; the others fit by plain least squares): a plain
+    least-squares fit that ends with ``_ROBUST_SHAPE`` where the Sampson stage's conic
+    or the finished ellipse is a hyperbola or a needle (b < ``_THIN`` a), and with
+    ``_ROBUST`` where the Sampson residuals (cheap: most contaminated sets stop there)
+    or the exact orthogonal residuals of the finished fit show outliers
+    (:func:`_has_outliers`); the caller then fits again with ``_LOSS_AUTO_SHAPE`` or
+    ``_LOSS_AUTO_ROBUST``: the robust stages, which end with ``_PLAIN`` (the caller
+    fits by plain least squares) where the residuals of every point from the inliers'
+    fit show no outliers (:func:`_suspect` after a needle or hyperbola, the stricter
+    :func:`_has_outliers` otherwise), and otherwise go on robustly and set
+    ``switched_out[0] = 1``.
 
     ``size_bound``: where the
     least-squares ellipse runs off to infinite size, the semi-axes are held below
@@ -1481,6 +1745,23 @@ def fit_one(
     bounds = np.empty(2)
     bounds[0] = bounds_in[0] / scale
     bounds[1] = bounds_in[1] / scale
+    # LOSS_AUTO: plain least squares, handed to the robust stages (_ROBUST: the caller
+    # fits again with _LOSS_AUTO_ROBUST) where its residuals or its conic look at all
+    # suspect (_suspect). _LOSS_AUTO_ROBUST: the robust stages (soft-L1, the inliers'
+    # own fit), which go on robustly if the residuals of every point from the
+    # inliers' fit show outliers (switched_out[0] = 1), and otherwise hand back
+    # (_PLAIN: the caller fits by plain least squares). The direct and algebraic
+    # methods fit by plain least squares under LOSS_AUTO.
+    auto = loss == LOSS_AUTO and method == METHOD_GEOMETRIC
+    auto_robust = loss == _LOSS_AUTO_ROBUST or loss == _LOSS_AUTO_SHAPE
+    # after suspect residuals the inliers' fit must show outliers to go on robustly;
+    # after a needle or hyperbola it must look clean to go back to least squares
+    loose = loss == _LOSS_AUTO_SHAPE
+    switched_out[0] = 0
+    if auto_robust:
+        loss = LOSS_SOFT_L1
+    elif loss == LOSS_AUTO:
+        loss = LOSS_LINEAR
     robust = loss != LOSS_LINEAR
     fixed_s2 = (f_scale / scale) ** 2 if f_scale > 0.0 else -1.0
     n_iter = 0
@@ -1536,8 +1817,38 @@ def fit_one(
         cu, x, y, w, loss, s2, max_iter, False, res, 1e-1 if robust else 1e-4, False, jtj6
     )
     n_iter += it1
-    if auto_check and _has_outliers(res, allmask):
-        return _SWITCH, n_iter, np.nan, np.nan, 0, np.nan
+    if auto:
+        pu = conic_to_params(cu)
+        if not pu[5] or pu[3] < _THIN * pu[2]:
+            return _ROBUST_SHAPE, n_iter, np.nan, np.nan, 0, np.nan
+        if _has_outliers(res, allmask):
+            return _ROBUST, n_iter, np.nan, np.nan, 0, np.nan
+    if robust and fixed_s2 <= 0.0:
+        # the scale of the start's residuals counts the outliers' pull: while the fit's
+        # own robust scale is much smaller, fit again with it (at most four times)
+        # (an ellipse is not given up for a hyperbola on the way)
+        c_prev = np.empty(6)
+        for _ in range(4):
+            s2n = _robust_scale(res, allmask) ** 2
+            if not s2n < 0.25 * s2:
+                break
+            c_prev[:] = cu
+            cu, it1, _, _ = conic_lm(
+                cu, x, y, w, loss, s2n, max_iter, False, res, 1e-1, False, jtj6
+            )
+            n_iter += it1
+            if _is_ellipse(c_prev) and not _is_ellipse(cu):
+                cu[:] = c_prev
+                _sampson_pass(cu, x, y, w, loss, s2, res, dummy6, dummyg, False)
+                break
+            s2 = s2n
+    # with a robust loss and the trimmed refit, candidates from the other starts
+    # compete with this one on the median absolute residual of all points (least
+    # median of squares): the robust stage can settle on a wrong curve (a hyperbola
+    # through most of the points, a flat curve on short noisy arcs)
+    consensus = robust and trim
+    valid_a = True
+    typ_u = 0.0
     if not _is_ellipse(cu):
         # the best conic is a hyperbola or parabola: is the best ellipse much worse?
         typ_u = _median_abs(res, allmask)
@@ -1548,18 +1859,68 @@ def fit_one(
         n_iter += it2
         typ_e = _median_abs(res, allmask)
         if not _is_ellipse(ce) or typ_e > 2.0 * typ_u + _EXACT:
-            return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
-        cu = ce
+            if not (consensus and method == METHOD_GEOMETRIC):
+                return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
+            valid_a = False  # the other candidates may still find an ellipse
+        else:
+            cu = ce
     if method == METHOD_GEOMETRIC:
         c[:] = cu
-        if robust and trim:
-            _trim(res, w, allmask)
-            c, it2, _, _ = conic_lm(
-                c, x, y, w, LOSS_LINEAR, 1.0, max_iter, False, res, 1e-2, False, jtj6
-            )
-            n_iter += it2
-            if not _is_ellipse(c):
-                c[:] = cu
+        if consensus:
+            inmask = np.empty(n, dtype=np.bool_)
+            best = np.inf
+            if valid_a:
+                n_iter += _inlier_fit(
+                    c, x, y, w, res, allmask, inmask, max_iter, jtj6, dummy6, dummyg
+                )
+                best = _median_abs(res, allmask)
+            # auto: every point's residual from the inliers' fit (neither pulled
+            # towards the outliers, as least-squares residuals are, nor loosened by
+            # the robust loss); without outliers the fit goes on as plain least
+            # squares on every point
+            if auto_robust and valid_a and not _outliers_seen(res, allmask, loose):
+                return _PLAIN, n_iter, np.nan, np.nan, 0, np.nan
+            if auto_robust:
+                switched_out[0] = 1
+            if not valid_a:
+                w_k = np.empty(n)
+                res_k = np.empty(n)
+                for k_start in range(2):
+                    if (k_start == 0 and not ok_circ) or (k_start == 1 and not ok_dir):
+                        continue
+                    ck = c_circ.copy() if k_start == 0 else c_dir.copy()
+                    for i in range(n):
+                        w_k[i] = 1.0
+                    _sampson_pass(
+                        ck, x, y, w_k, LOSS_LINEAR, 1.0, res_k, dummy6, dummyg, False
+                    )
+                    n_iter += _inlier_fit(
+                        ck,
+                        x,
+                        y,
+                        w_k,
+                        res_k,
+                        allmask,
+                        inmask,
+                        max_iter,
+                        jtj6,
+                        dummy6,
+                        dummyg,
+                    )
+                    if not _is_ellipse(ck):
+                        continue
+                    crit = _median_abs(res_k, allmask)
+                    if crit < best:
+                        best = crit
+                        c[:] = ck
+                        w[:] = w_k
+                        res[:] = res_k
+                if best == np.inf or best > 2.0 * typ_u + _EXACT:
+                    return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
+        elif auto_robust:
+            if not _outliers_seen(res, allmask, loose):
+                return _PLAIN, n_iter, np.nan, np.nan, 0, np.nan
+            switched_out[0] = 1
     else:
         if not ok_dir:
             return st_dir, n_iter, np.nan, np.nan, 0, np.nan
@@ -1602,6 +1963,7 @@ def fit_one(
                 # parabola (its infimum lies at infinite size) while a finite local
                 # minimum exists near the data: look for it from the other starts.
                 best = np.inf
+                best_interior = False
                 c_best = c.copy()
                 for k_start in range(3):
                     if k_start == 0:
@@ -1614,6 +1976,9 @@ def fit_one(
                             continue
                     else:
                         cs = c_pre.copy()
+                        pk = conic_to_params(cs)
+                        if not pk[5] or pk[2] > cap:
+                            continue
                     cs, itk, costk, convk = conic_lm(
                         cs,
                         x,
@@ -1631,8 +1996,14 @@ def fit_one(
                     )
                     n_iter += itk
                     pk = conic_to_params(cs)
-                    if pk[5] and costk < best:
+                    # a finite local minimum near the data is preferred to the bound
+                    interior = pk[5] and pk[2] < 0.9 * cap and convk
+                    if pk[5] and (
+                        (interior and not best_interior)
+                        or (interior == best_interior and costk < best)
+                    ):
                         best = costk
+                        best_interior = interior
                         c_best[:] = cs
                         converged = convk
                 if best == np.inf:
@@ -1708,9 +2079,10 @@ def fit_one(
         for k in range(5):
             for l in range(k):
                 jtj[k, l] = jtj[l, k]
-    if auto_check and _has_outliers(res, allmask):
-        # the exact residuals of the finished plain fit show outliers
-        return _SWITCH, n_iter, np.nan, np.nan, 0, np.nan
+    if auto and (p[3] < _THIN * p[2] or p[2] < _THIN * p[3]):
+        return _ROBUST_SHAPE, n_iter, np.nan, np.nan, 0, np.nan  # a needle
+    if auto and _has_outliers(res, allmask):
+        return _ROBUST, n_iter, np.nan, np.nan, 0, np.nan  # exact residuals: outliers
     ss = 0.0
     ss_all = 0.0
     for i in range(n):
@@ -1778,21 +2150,21 @@ def fit_batch(
 ):
     """Fit every set ``xs[offsets[k]:offsets[k+1]]`` (one core, sequential).
 
-    ``LOSS_AUTO``: a plain least-squares fit, then, if its residuals show outliers
-    (:func:`fit_one`'s ``auto_check``), the soft-L1 fit with the trimmed refit
-    (``switched[k] = 1``).
+    ``LOSS_AUTO``: a plain least-squares fit; where it ends with ``_ROBUST`` or
+    ``_ROBUST_SHAPE``, the robust stages, and where those end with ``_PLAIN``, the
+    plain least-squares fit on every point (:func:`fit_one`); ``switched[k] = 1`` where
+    the returned fit is the robust one.
     """
     for k in range(offsets.shape[0] - 1):
         lo = offsets[k]
         hi = offsets[k + 1]
         x = xs[lo:hi]
         y = ys[lo:hi]
-        first = LOSS_LINEAR if loss == LOSS_AUTO else loss
         st, it, r, sp, m, ra = fit_one(
             x,
             y,
             method,
-            first,
+            loss,
             f_scale,
             trim,
             max_iter,
@@ -1802,15 +2174,14 @@ def fit_batch(
             params[k],
             covs[k],
             inliers[lo:hi],
-            loss == LOSS_AUTO,
+            switched[k : k + 1],
         )
-        switched[k] = 0
-        if st == _SWITCH:
+        if st == _ROBUST or st == _ROBUST_SHAPE:
             st, it2, r, sp, m, ra = fit_one(
                 x,
                 y,
                 method,
-                LOSS_SOFT_L1,
+                _LOSS_AUTO_ROBUST if st == _ROBUST else _LOSS_AUTO_SHAPE,
                 f_scale,
                 trim,
                 max_iter,
@@ -1820,9 +2191,27 @@ def fit_batch(
                 params[k],
                 covs[k],
                 inliers[lo:hi],
+                switched[k : k + 1],
             )
             it += it2
-            switched[k] = 1
+        if st == _PLAIN:
+            st, it2, r, sp, m, ra = fit_one(
+                x,
+                y,
+                method,
+                LOSS_LINEAR,
+                f_scale,
+                trim,
+                max_iter,
+                prior,
+                bounds,
+                size_bound,
+                params[k],
+                covs[k],
+                inliers[lo:hi],
+                switched[k : k + 1],
+            )
+            it += it2
         status[k] = st
         n_iter[k] = it
         rms[k] = r

@@ -18,9 +18,9 @@ Three methods:
     Orthogonal-distance (maximum-likelihood for isotropic Gaussian noise) fit, started
     from the better of the direct fit and a circle fit, with optional bounds or a
     Gaussian prior on the semi-axes. See :mod:`condyle.fitting._kernels` for the stages.
-    Its default loss, ``"auto"``, keeps the plain least-squares fit unless the exact
-    residuals of that fit show outliers, and then fits with the soft-L1 loss and a
-    trimmed refit. Where no finite least-squares ellipse exists (short noisy arcs), the
+    Its default loss, ``"auto"``, keeps the plain least-squares fit unless that fit
+    shows outliers or comes out a needle or a hyperbola, and the soft-L1 fit with the
+    inliers' refit confirms outliers; it then returns the robust fit. Where no finite least-squares ellipse exists (short noisy arcs), the
     result is the best ellipse within a size bound, flagged ``capped``; where no
     ellipse fit converges at all, the best circle, flagged the same way.
 
@@ -155,11 +155,15 @@ def fit_ellipse(
         Loss on the residuals. A robust loss down-weights outliers; with ``trim`` the
         fit is then repeated by plain least squares on the points within three robust
         standard deviations. ``"auto"`` (default) fits by plain least squares (the
-        maximum-likelihood fit for Gaussian noise) unless a residual lies beyond five
-        robust standard deviations (1.4826 x the median absolute residual) of that fit,
-        in which case it fits again with ``"soft_l1"`` and the trimmed refit
-        (``EllipseFit.loss`` says which was used). A false alarm on 200 Gaussian
-        residuals has a chance of about 1e-4.
+        maximum-likelihood fit for Gaussian noise) unless the residuals of that fit
+        show outliers (one beyond five robust standard deviations, 1.4826 x the
+        median absolute residual; 3% and at least 6 beyond three; or an RMS above 1.5
+        robust standard deviations) or the fit is a needle (b < 0.35 a) or a
+        hyperbola. Then it fits with ``"soft_l1"`` and the trimmed refit, and keeps
+        that fit where the residuals of every point from the inliers' fit confirm
+        outliers; otherwise it returns the plain least-squares fit, bit for bit.
+        ``EllipseFit.loss`` says which was used. About 1% of clean sets of 200
+        Gaussian points take the robust fit.
     f_scale : float, optional
         Residual scale of the robust loss (data units). Default: estimated from the data
         (1.4826 x median absolute residual, re-estimated between stages).

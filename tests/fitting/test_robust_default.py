@@ -45,8 +45,12 @@ def test_outliers_switch_to_the_robust_fit(fraction):
     assert np.array_equal(fit.params, robust.params)
     assert not np.any(fit.inliers[out])  # every outlier was left out
     assert _shape_error(fit, 140, 190) < 0.1
+    # about as good as least squares told which points are outliers, and well clear of
+    # plain least squares on every point
+    oracle = fit_ellipse(p[~out], loss="linear")
+    assert _shape_error(fit, 140, 190) < 2 * _shape_error(oracle, 140, 190)
     plain = fit_ellipse(p, loss="linear")
-    assert _shape_error(plain, 140, 190) > 3 * _shape_error(fit, 140, 190)
+    assert _shape_error(plain, 140, 190) > 2 * _shape_error(fit, 140, 190)
 
 
 def test_batch_and_single_agree_on_the_switch():
