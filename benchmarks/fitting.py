@@ -12,7 +12,8 @@ by scipy's least_squares on the inliers only (the outliers are known to the orac
 started from the true ellipse.
 
 Compared, side by side: condyle's batch geometric fit with its default loss ("auto":
-plain least squares, soft-L1 with a trimmed refit when the residuals show outliers; the
+plain least squares; soft-L1 with the inliers' refit when the residuals show outliers or
+the fit is a needle or a hyperbola, kept where the inliers' fit confirms outliers; the
 headline numbers), the same with soft-L1 always, condyle's direct fit, a plain per-fit scipy least_squares geometric fit (soft-L1,
 analytic Jacobian, started from the direct fit; residuals by a plain numpy Newton foot
 point, and again with condyle's compiled foot points) and scikit-image's EllipseModel.
@@ -20,12 +21,18 @@ Speeds are on one core; the batch time is the best of three runs.
 
 Then the widened grid (benchmarks/_arcs.py): arcs of 45-360 degrees, noise 0-1 mm,
 0/10/20% outliers, uniform and uneven sampling, b/a 0.5-1, fitted with the default
-(``loss="auto"``: least squares, robust when the residuals show outliers; a bounded,
-flagged ellipse where no finite least-squares one exists), with the previous default
-(plain least squares) and scikit-image's EllipseModel on the same sets, per span x noise
+(``loss="auto"``; a bounded, flagged ellipse where no finite least-squares one exists),
+with the default at the issue's filing (plain least squares) and scikit-image's EllipseModel on the same sets, per span x noise
 cell: gross rate per outlier level, median and 95th percentile of the shape error,
 covariance coverage; and the batch speed of each on the grid, as a ratio to
-EllipseModel's in the same run.
+EllipseModel's in the same run (benchmarks/fitting_ab.py times this checkout against an
+earlier commit on the same sets).
+
+Coverage is that of the full 5-D 95% ellipsoid over the cell's outlier-free sets whose
+fit determines all five parameters (``n_det`` of them). It falls short of 0.95 where
+the linearisation does: near-circular truths (b/a > 0.95), where the canonical (a >= b,
+theta mod pi) parameters fold the fits' distribution, and 120-degree arcs, where the
+per-fit covariance varies along the weakly determined direction (reported, not tuned).
 
 Run:  python benchmarks/fitting.py [--sets 10000] [--subset 300] [--grid-sets 40]
 Last line: ``batch_fits_per_s=<N> speedup_vs_scipy=<R> gross_rate=<G>``.
@@ -450,6 +457,7 @@ def grid_benchmark(per_level: int, seed: int) -> None:
         print(
             f"{'span':>5s} {'noise':>5s} {'g0':>5s} {'g10':>5s} {'g20':>5s} "
             f"{'med0':>7s} {'p95_0':>7s} {'med20':>7s} {'p95_20':>7s} {'cover':>6s}"
+            f" {'n_det':>5s}"
         )
         for r in tab:
             cov = r.get("coverage", float("nan"))
@@ -460,6 +468,7 @@ def grid_benchmark(per_level: int, seed: int) -> None:
                 f"{r['span_deg']:5d} {r['noise_mm']:5.1f} {r['gross_0']:5.2f} "
                 f"{r['gross_10']:5.2f} {r['gross_20']:5.2f} {r['median_0']:7.3f} "
                 f"{r['p95_0']:7.3f} {r['median_20']:7.3f} {r['p95_20']:7.3f} {cov_s}"
+                f" {r.get('n_determined', 0):5d}"
             )
     d = rows["default (auto)"]
     long_ = [r for r in d if r["span_deg"] >= 90]

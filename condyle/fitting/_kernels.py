@@ -1511,12 +1511,12 @@ def _has_outliers(res, mask):
 
 @jit
 def _suspect(res, mask):
-    """Residuals of a least-squares fit that may hide outliers: a looser test than
-    :func:`_has_outliers` (its false alarms cost time only: the robust stages confirm
-    or clear them). One beyond max(4.5, sqrt(2 ln n) + 1.3) robust SDs; more beyond 3
+    """Residuals that may hide outliers: a looser test than :func:`_has_outliers`. One beyond max(4.5, sqrt(2 ln n) + 1.3) robust SDs; more beyond 3
     robust SDs than max(5, e + 4 sqrt(e)), e = 0.0027 n the Gaussian expectation (0.54
     at 200 points); or an RMS above 1.25 robust SDs. About 1% of clean Gaussian sets
-    of 200 points are false alarms."""
+    of 200 to 2000 points are false alarms (5% at 50 points, where the RMS test is
+    noisy). Used after a least-squares needle or hyperbola, where a false alarm keeps
+    the robust fit."""
     m = 0
     for i in range(res.shape[0]):
         if mask[i]:

@@ -142,3 +142,26 @@ def test_shipped_condyle_profiles_keep_the_plain_fit(femur):
         auto, plain = fit_ellipse(pts), fit_ellipse(pts, loss="linear")
         assert auto.loss == "linear" and not auto.capped
         assert np.array_equal(auto.params, plain.params)
+
+
+@pytest.mark.parametrize("span_deg", [90, 120, 180])
+def test_exact_points_among_outliers_give_the_exact_ellipse(span_deg):
+    """Noise-free arcs with a fifth of their points pushed 1-5 mm off: the default finds
+    every outlier and returns the true ellipse to rounding, where least squares on every
+    point misses by a tenth of a millimetre or more."""
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        p, _, out = noisy_arc(
+            TRUTH,
+            span_deg=span_deg,
+            sigma=0.0,
+            start_deg=190,
+            outlier_fraction=0.2,
+            rng=rng,
+        )
+        fit = fit_ellipse(p)
+        assert fit.loss == "soft_l1"
+        assert np.array_equal(fit.inliers, ~out)
+        assert _shape_error(fit, span_deg, 190) < 1e-9
+        assert np.allclose(fit.params, [3.0, -8.0, 26.0, 21.0, 0.35], atol=1e-9)
+        assert _shape_error(fit_ellipse(p, loss="linear"), span_deg, 190) > 0.1

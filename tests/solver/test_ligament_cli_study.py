@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import tomllib
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -19,7 +21,26 @@ def test_model_command_rebuilds_the_shipped_file(tmp_path, capsys):
     out = tmp_path / "l.toml"
     assert main(["model", "lenhart2015", "--out", str(out)]) == 0
     assert "55 ligament bundles" in capsys.readouterr().out
-    assert out.read_text() == LENHART.read_text()
+    # the same file, numbers to rounding (the compiled fits sum in a vectorised order)
+    _assert_same_toml(tomllib.loads(out.read_text()), tomllib.loads(LENHART.read_text()))
+    lines = [ln for ln in out.read_text().splitlines() if "=" not in ln]
+    assert lines == [ln for ln in LENHART.read_text().splitlines() if "=" not in ln]
+
+
+def _assert_same_toml(a, b, path="") -> None:
+    assert type(a) is type(b), path
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), path
+        for k in a:
+            _assert_same_toml(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_same_toml(x, y, f"{path}[{i}]")
+    elif isinstance(a, float):
+        assert a == pytest.approx(b, rel=1e-10, abs=1e-12), path
+    else:
+        assert a == b, path
 
 
 def test_solve_passive_and_loaded(tmp_path, capsys):
