@@ -11,8 +11,10 @@ and with 10% outliers) and the widened grid (benchmarks/_arcs.py), all with the
 default loss of each version.
 
 Run:  python benchmarks/fitting_ab.py [--ref f5268de] [--sets 4000] [--rounds 3]
-Last line: ``ab_ratio_clean=<R> ab_ratio_outliers=<R> ab_ratio_grid=<R>`` (this
-checkout's fits/s over the reference's, best round of each).
+Last line: ``ab_ratio_clean=<R> ab_ratio_outliers=<R> ab_ratio_grid=<R>``: this
+checkout's fits/s over the reference's, the median over rounds of the ratio within a
+round (a shared machine's speed drifts between rounds; the paired ratio is steadier than
+either side's best). The table also gives each side's best round and the spread.
 """
 
 from __future__ import annotations
@@ -64,11 +66,12 @@ def _scenarios(n_sets: int, seed: int, grid_sets: int) -> dict[str, list[np.ndar
 
 
 def _skimage_rate(sets) -> float:
-    from skimage.measure import EllipseModel
+    sys.path.insert(0, str(HERE))
+    from fitting import skimage_fit
 
     t = time.perf_counter()
     for p in sets:
-        EllipseModel().estimate(p)
+        skimage_fit(p)
     return len(sets) / (time.perf_counter() - t)
 
 
@@ -131,19 +134,23 @@ def main() -> None:
             )
     print(
         f"\n{'scenario':10s} {'sets':>6s} {'new fits/s':>11s} {'ref fits/s':>11s} "
-        f"{'new/ref':>8s} {'new/skimage':>12s} {'ref/skimage':>12s}"
+        f"{'new/ref':>8s} {'range':>13s} {'new/skimage':>12s} {'ref/skimage':>12s}"
     )
     ratio = {}
     for n, sets in scen.items():
         new = max(r[n] for r in rates["new"])
         ref = max(r[n] for r in rates["ref"])
         sk = max(r[n] for r in rates["skimage"])
-        ratio[n] = new / ref
+        paired = [a[n] / b[n] for a, b in zip(rates["new"], rates["ref"], strict=True)]
+        ratio[n] = float(np.median(paired))
         print(
-            f"{n:10s} {len(sets):6d} {new:11,.0f} {ref:11,.0f} {new / ref:8.3f} "
-            f"{new / sk:12.2f} {ref / sk:12.2f}"
+            f"{n:10s} {len(sets):6d} {new:11,.0f} {ref:11,.0f} {ratio[n]:8.3f} "
+            f"{min(paired):6.3f}-{max(paired):6.3f} {new / sk:12.2f} {ref / sk:12.2f}"
         )
-    print(f"(best of {args.rounds} rounds each; reference {args.ref})")
+    print(
+        f"(fits/s: best of {args.rounds} rounds; new/ref: median of the rounds' "
+        f"paired ratios, range over rounds; reference {args.ref})"
+    )
     print(
         f"\nab_ratio_clean={ratio['clean']:.3f} ab_ratio_outliers="
         f"{ratio['outliers']:.3f} ab_ratio_grid={ratio['grid']:.3f}"

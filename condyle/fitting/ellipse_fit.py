@@ -434,11 +434,13 @@ def _conic_rms(points: FloatArray) -> float:
 
 
 def _rescue(arrays, o: dict, codes, opts: _FitOptions) -> None:
-    """Geometric fits that found no ellipse: the other loss (plain least squares after
-    a robust fit, soft-L1 after a plain one) gets a chance, then, for a fit that
-    diverges (not for points on a hyperbola), the best circle is the bounded answer."""
+    """Geometric fits that found no ellipse (and, under the default loss, fits that
+    reached the iteration limit): the other loss (plain least squares after a robust
+    fit, soft-L1 after a plain one) gets a chance, then, for a fit that diverges (not
+    for points on a hyperbola), the best circle is the bounded answer."""
     mcode, lcode, fs, mi, prior, bounds = codes
-    failed = np.flatnonzero(np.isin(o["status"], (_k.NOT_ELLIPSE, _k.DIVERGED)))
+    bad = [_k.NOT_ELLIPSE, _k.DIVERGED] + ([_k.MAX_ITER] if lcode == _k.LOSS_AUTO else [])
+    failed = np.flatnonzero(np.isin(o["status"], bad))
     robust_first = (lcode not in (_k.LOSS_LINEAR, _k.LOSS_AUTO)) | (o["switched"] > 0)
     for alt in (_k.LOSS_LINEAR, _k.LOSS_SOFT_L1):
         sel = [i for i in failed if robust_first[i] == (alt == _k.LOSS_LINEAR)]
@@ -456,7 +458,10 @@ def _rescue(arrays, o: dict, codes, opts: _FitOptions) -> None:
             opts.size_bound,
         )
         for j, i in enumerate(sel):
-            if r["status"][j] in (_k.OK, _k.MAX_ITER, _k.BOUNDED):
+            done = (_k.OK, _k.BOUNDED)
+            if r["status"][j] in done or (
+                r["status"][j] == _k.MAX_ITER and o["status"][i] != _k.MAX_ITER
+            ):
                 _copy_set(o, i, r, j)
                 o["switched"][i] = int(alt != _k.LOSS_LINEAR)
             elif o["status"][i] == _k.DIVERGED and r["status"][j] == _k.DIVERGED:

@@ -165,3 +165,17 @@ def test_exact_points_among_outliers_give_the_exact_ellipse(span_deg):
         assert _shape_error(fit, span_deg, 190) < 1e-9
         assert np.allclose(fit.params, [3.0, -8.0, 26.0, 21.0, 0.35], atol=1e-9)
         assert _shape_error(fit_ellipse(p, loss="linear"), span_deg, 190) > 0.1
+
+
+def test_a_robust_fit_at_the_iteration_limit_falls_back_to_least_squares():
+    """A short noisy arc of the benchmark grid (60 deg, 1 mm noise, 10% outliers) on
+    which the robust stages reach the iteration limit: the default returns the
+    bounded least-squares answer instead of no result."""
+    from _arcs import make_grid, shape_error
+
+    case = make_grid(40, 1)[886]
+    assert (case["span_deg"], case["sigma"], case["outliers"]) == (60, 1.0, 0.1)
+    assert not fit_ellipse(case["points"], loss="soft_l1")  # the iteration limit
+    fit = fit_ellipse(case["points"])
+    assert fit and fit.loss == "linear" and fit.capped and "bound" in fit.message
+    assert shape_error(case, fit.params) < case["sigma"] + 0.25
