@@ -54,7 +54,7 @@ NOT_ELLIPSE = -3
 DIVERGED = -4
 NUMERICAL = -5
 CIRCLE = 3  # set by condyle.fitting.ellipse_fit: no ellipse fit converged, best circle
-_ROBUST = 9  # internal (fit_one -> fit_batch): suspect residuals, fit robustly instead
+_ROBUST = 9  # internal (fit_one -> fit_batch): outliers in the residuals, fit robustly
 _PLAIN = 10  # internal (fit_one -> fit_batch): no outliers after all, fit plainly
 _ROBUST_SHAPE = 11  # internal (fit_one -> fit_batch): a needle or hyperbola, ditto
 
@@ -1613,8 +1613,9 @@ def _inlier_fit(c, x, y, w, res, allmask, inmask, max_iter, jtj6, dummy6, dummyg
     """From conic ``c`` (``res``: every point's Sampson residual from it): drop the
     points beyond 3 robust SD, fit the rest by plain least squares (Sampson, ellipses
     only: on flat arcs the inliers' best conic may be a hyperbola, and the polish that
-    follows is over ellipses), then concentration steps (the inlier set from the
-    inliers' own fit, at most three). ``c``, ``w`` and ``res`` (every point's residual
+    follows is over ellipses), then concentration steps (the inlier set within 2.5
+    robust SD of the inliers' own fit, at most three) and a reweighting step (every
+    point within 3 robust SD). ``c``, ``w`` and ``res`` (every point's residual
     from the returned conic) are updated in place. Returns the iteration count."""
     n_iter = 0
     c0 = c.copy()
@@ -1745,13 +1746,8 @@ def fit_one(
     bounds = np.empty(2)
     bounds[0] = bounds_in[0] / scale
     bounds[1] = bounds_in[1] / scale
-    # LOSS_AUTO: plain least squares, handed to the robust stages (_ROBUST: the caller
-    # fits again with _LOSS_AUTO_ROBUST) where its residuals or its conic look at all
-    # suspect (_suspect). _LOSS_AUTO_ROBUST: the robust stages (soft-L1, the inliers'
-    # own fit), which go on robustly if the residuals of every point from the
-    # inliers' fit show outliers (switched_out[0] = 1), and otherwise hand back
-    # (_PLAIN: the caller fits by plain least squares). The direct and algebraic
-    # methods fit by plain least squares under LOSS_AUTO.
+    # LOSS_AUTO and its two robust continuations: see the docstring. The direct and
+    # algebraic methods fit by plain least squares under LOSS_AUTO.
     auto = loss == LOSS_AUTO and method == METHOD_GEOMETRIC
     auto_robust = loss == _LOSS_AUTO_ROBUST or loss == _LOSS_AUTO_SHAPE
     # after suspect residuals the inliers' fit must show outliers to go on robustly;
