@@ -148,15 +148,15 @@ def _irls_weights(loss, s2, res, w, wt):
 
 
 @jit
-def _cholesky_solve(a, b, n):
-    """Solve a x = b for SPD a (n x n, overwritten); returns (x, ok)."""
-    x = b.copy()
+def _cholesky_factor(a, n, rel_tol):
+    """Cholesky factor L of SPD a (n x n) into its lower triangle, in place; False
+    where a pivot is not above ``rel_tol`` times its diagonal entry."""
     for j in range(n):
         s = a[j, j]
         for k in range(j):
             s -= a[j, k] * a[j, k]
-        if not s > 0.0:
-            return x, False
+        if not s > rel_tol * a[j, j]:
+            return False
         d = math.sqrt(s)
         a[j, j] = d
         for i in range(j + 1, n):
@@ -164,6 +164,13 @@ def _cholesky_solve(a, b, n):
             for k in range(j):
                 s2 -= a[i, k] * a[j, k]
             a[i, j] = s2 / d
+    return True
+
+
+@jit
+def _cholesky_subst(a, b, n):
+    """x with L L^T x = b, L the lower triangle of ``a`` (:func:`_cholesky_factor`)."""
+    x = b.copy()
     for i in range(n):
         s = x[i]
         for k in range(i):
@@ -174,7 +181,15 @@ def _cholesky_solve(a, b, n):
         for k in range(i + 1, n):
             s -= a[k, i] * x[k]
         x[i] = s / a[i, i]
-    return x, True
+    return x
+
+
+@jit
+def _cholesky_solve(a, b, n):
+    """Solve a x = b for SPD a (n x n, overwritten); returns (x, ok)."""
+    if not _cholesky_factor(a, n, 0.0):
+        return b.copy(), False
+    return _cholesky_subst(a, b, n), True
 
 
 @jit
@@ -1292,36 +1307,13 @@ def _spd_inverse_6(nmat):
     matrix), the pseudo-inverse over the eigenvalues above 1e-14 of the largest."""
     n = 6
     lo = nmat.copy()
-    ok = True
-    for j in range(n):
-        d = lo[j, j]
-        for k in range(j):
-            d -= lo[j, k] * lo[j, k]
-        if not d > 1e-14 * nmat[j, j]:
-            ok = False
-            break
-        d = math.sqrt(d)
-        lo[j, j] = d
-        for i in range(j + 1, n):
-            v = lo[i, j]
-            for k in range(j):
-                v -= lo[i, k] * lo[j, k]
-            lo[i, j] = v / d
     inv = np.zeros((n, n))
-    if ok:
-        # columns of L^-T L^-1: solve L z = e_k, then L^T x = z
-        for col in range(n):
-            z = np.zeros(n)
-            for i in range(n):
-                v = 1.0 if i == col else 0.0
-                for k in range(i):
-                    v -= lo[i, k] * z[k]
-                z[i] = v / lo[i, i]
-            for i in range(n - 1, -1, -1):
-                v = z[i]
-                for k in range(i + 1, n):
-                    v -= lo[k, i] * inv[k, col]
-                inv[i, col] = v / lo[i, i]
+    if _cholesky_factor(lo, n, 1e-14):
+        e = np.zeros(n)
+        for col in range(n):  # columns of L^-T L^-1
+            e[col] = 1.0
+            inv[:, col] = _cholesky_subst(lo, e, n)
+            e[col] = 0.0
         return inv
     evals, evecs = np.linalg.eigh(nmat)
     emax = evals[n - 1]
