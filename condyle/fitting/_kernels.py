@@ -1546,7 +1546,7 @@ def _outliers_seen(res, mask, loose):
 @jit
 def _trim(res, w, allmask):
     """Keep points within 3 robust SD (w = 1), drop the rest (w = 0); returns count."""
-    thr = 3.0 * _robust_scale(res, allmask)
+    thr = max(3.0 * _robust_scale(res, allmask), _EXACT)
     m_in = 0
     for i in range(res.shape[0]):
         if abs(res[i]) <= thr:
@@ -1568,7 +1568,7 @@ def _retrim(res, w, inmask):
     when fewer than 6 points would remain)."""
     for i in range(res.shape[0]):
         inmask[i] = w[i] > 0.0
-    thr = 2.5 * _robust_scale(res, inmask)
+    thr = max(2.5 * _robust_scale(res, inmask), _EXACT)
     m_in = 0
     for i in range(res.shape[0]):
         if abs(res[i]) <= thr:
@@ -1590,7 +1590,7 @@ def _readmit(res, w, inmask):
     the inlier set changed."""
     for i in range(res.shape[0]):
         inmask[i] = w[i] > 0.0
-    thr = 3.0 * _robust_scale(res, inmask)
+    thr = max(3.0 * _robust_scale(res, inmask), _EXACT)
     changed = False
     for i in range(res.shape[0]):
         keep = abs(res[i]) <= thr
@@ -1644,6 +1644,280 @@ def _inlier_fit(c, x, y, w, res, allmask, inmask, max_iter, jtj6, dummy6, dummyg
         if not _is_ellipse(c):
             c[:] = c0
             _sampson_pass(c, x, y, w, LOSS_LINEAR, 1.0, res, dummy6, dummyg, False)
+    return n_iter
+
+
+_N_SUBSETS = 48  # minimal subsets drawn by _subset_compete
+_N_STRATA = 5  # one point per stratum of the arc
+_N_SCORE = 64  # at most this many points score each subset's conic
+
+
+@jit
+def _conic_through_5(px, py, out):
+    """The conic through five points: the null vector of their 5 x 6 design matrix,
+    by Gaussian elimination with full pivoting (unit norm into ``out``). Returns False
+    where the points do not fix one conic (four of them collinear, repeated points)."""
+    m = np.empty((5, 6))
+    for i in range(5):
+        xi = px[i]
+        yi = py[i]
+        m[i, 0] = xi * xi
+        m[i, 1] = xi * yi
+        m[i, 2] = yi * yi
+        m[i, 3] = xi
+        m[i, 4] = yi
+        m[i, 5] = 1.0
+    col = np.arange(6)
+    top = 0.0
+    for k in range(5):
+        bi = k
+        bj = k
+        big = 0.0
+        for i in range(k, 5):
+            for j in range(k, 6):
+                v = abs(m[i, col[j]])
+                if v > big:
+                    big = v
+                    bi = i
+                    bj = j
+        if k == 0:
+            top = big
+        if not big > 1e-10 * top:
+            return False
+        if bi != k:
+            for j in range(6):
+                t = m[k, j]
+                m[k, j] = m[bi, j]
+                m[bi, j] = t
+        if bj != k:
+            t = col[k]
+            col[k] = col[bj]
+            col[bj] = t
+        piv = m[k, col[k]]
+        for i in range(k + 1, 5):
+            f = m[i, col[k]] / piv
+            if f != 0.0:
+                for j in range(k, 6):
+                    m[i, col[j]] -= f * m[k, col[j]]
+    # the free unknown (col[5]) = 1, the others by back-substitution
+    v = np.zeros(6)
+    v[col[5]] = 1.0
+    for k in range(4, -1, -1):
+        acc = m[k, col[5]]
+        for j in range(k + 1, 5):
+            acc += m[k, col[j]] * v[col[j]]
+        v[col[k]] = -acc / m[k, col[k]]
+    nrm = 0.0
+    for j in range(6):
+        nrm += v[j] * v[j]
+    nrm = math.sqrt(nrm)
+    if not (nrm > 0.0 and math.isfinite(nrm)):
+        return False
+    for j in range(6):
+        out[j] = v[j] / nrm
+    return True
+
+
+@jit
+def _sampson_abs(c, x, y, idx, m, out):
+    """|Sampson distance| of points idx[:m] from conic c into out[:m]."""
+    c0, c1, c2, c3, c4, c5 = c[0], c[1], c[2], c[3], c[4], c[5]
+    for k in range(m):
+        i = idx[k]
+        xi = x[i]
+        yi = y[i]
+        f = c0 * xi * xi + c1 * xi * yi + c2 * yi * yi + c3 * xi + c4 * yi + c5
+        fx = 2.0 * c0 * xi + c1 * yi + c3
+        fy = c1 * xi + 2.0 * c2 * yi + c4
+        out[k] = abs(f) / max(math.sqrt(fx * fx + fy * fy), 1e-12)
+
+
+@jit
+def _msac(res, thr):
+    """Truncated quadratic cost: sum of min(r^2, thr^2) over every point."""
+    t2 = thr * thr
+    acc = 0.0
+    for i in range(res.shape[0]):
+        acc += min(res[i] * res[i], t2)
+    return acc
+
+
+@jit
+def _arc_order(x, y, cx, cy, idx, u):
+    """The points in order along their arc: by angle about (cx, cy), starting after
+    the widest angular gap (the arc's open side). ``idx`` receives the order, ``u``
+    the angles from the first point (ascending, in [0, span]); returns the span."""
+    n = x.shape[0]
+    ang = np.empty(n)
+    for i in range(n):
+        ang[i] = math.atan2(y[i] - cy, x[i] - cx)
+    order = np.argsort(ang)
+    gap = ang[order[0]] + 2.0 * math.pi - ang[order[n - 1]]
+    start = 0
+    for k in range(1, n):
+        g = ang[order[k]] - ang[order[k - 1]]
+        if g > gap:
+            gap = g
+            start = k
+    a0 = ang[order[start]]
+    for k in range(n):
+        i = order[(start + k) % n]
+        idx[k] = i
+        d = ang[i] - a0
+        if d < 0.0:
+            d += 2.0 * math.pi
+        u[k] = d
+    return 2.0 * math.pi - gap
+
+
+_N_FOLD_CHUNKS = 8
+
+
+@jit
+def _folds(c, x, y, w, idx):
+    """Whether ellipse ``c`` folds the arc: taken in order along the arc (``idx``,
+    :func:`_arc_order`) in eight runs of equal count, the points' mean eccentric
+    anomalies on the ellipse do not advance one way. A genuine fit maps the arc onto
+    its curve in order; a needle whose two long sides straddle a noisy arc (the
+    least-squares optimum of some contaminated sets: the band between the sides takes
+    points, outliers among them, on both) maps runs of the arc to alternate sides.
+    Only points with ``w > 0`` count; a run without such points is skipped."""
+    xc, yc, a, b, th, ok = conic_to_params(c)
+    if not ok:
+        return False
+    n = idx.shape[0]
+    cs = math.cos(th)
+    sn = math.sin(th)
+    prev = 0.0
+    have_prev = False
+    sign = 0.0
+    for j in range(_N_FOLD_CHUNKS):
+        sc = 0.0
+        ss = 0.0
+        for k in range((n * j) // _N_FOLD_CHUNKS, (n * (j + 1)) // _N_FOLD_CHUNKS):
+            i = idx[k]
+            if w[i] == 0.0:
+                continue
+            dx = x[i] - xc
+            dy = y[i] - yc
+            u = (cs * dx + sn * dy) / a
+            v = (-sn * dx + cs * dy) / b
+            r = math.sqrt(u * u + v * v)
+            if r > 0.0:
+                sc += u / r
+                ss += v / r
+        if sc == 0.0 and ss == 0.0:
+            continue
+        t = math.atan2(ss, sc)
+        if have_prev:
+            d = t - prev  # the step, in [-pi, pi)
+            if d >= math.pi:
+                d -= 2.0 * math.pi
+            elif d < -math.pi:
+                d += 2.0 * math.pi
+            if d != 0.0:
+                if sign == 0.0:
+                    sign = 1.0 if d > 0.0 else -1.0
+                elif d * sign < 0.0:
+                    return True
+        prev = t
+        have_prev = True
+    return False
+
+
+@jit
+def _is_needle(c):
+    """An ellipse thinner than ``_THIN`` (b < _THIN a)."""
+    pk = conic_to_params(c)
+    return pk[3] < _THIN * pk[2]
+
+
+@jit
+def _subset_compete(
+    c, w, res, x, y, idx, u, span, allmask, inmask, max_iter, jtj6, dummy6, dummyg
+):
+    """Least median of squares over minimal subsets, as a competitor of the robust
+    fit ``c`` (``w`` its inliers, ``res`` every point's Sampson residual from it).
+
+    The arc the points cover (``idx``, ``u``, ``span``: :func:`_arc_order`) is cut
+    into five strata of equal angle; each of ``_N_SUBSETS`` subsets takes one point
+    from each stratum (a seeded generator: the same set gives the same draw), so that
+    its conic spans the arc instead of following a dense stretch, and a tenth to a
+    fifth of outliers leave an outlier-free subset among them all but certainly
+    (0.67^48 ~ 5e-9 at a fifth). The ellipse through the subset whose median Sampson
+    distance over (at most ``_N_SCORE`` of) the points is smallest is refined by the
+    inliers' fit (:func:`_inlier_fit`); it replaces ``c`` where ``c`` folds the arc
+    (:func:`_folds`) and it does not, or where neither folds and its truncated
+    quadratic cost (MSAC, threshold 2.5 robust SD of the better of the two fits) over
+    every point is lower. Returns the iteration count.
+    """
+    n = x.shape[0]
+    if not span > 0.0:
+        return 0
+    # strata bounds (index ranges of equal angle); where one is empty, equal counts
+    lo = np.empty(_N_STRATA + 1, dtype=np.int64)
+    lo[0] = 0
+    lo[_N_STRATA] = n
+    k = 0
+    for j in range(1, _N_STRATA):
+        edge = span * j / _N_STRATA
+        while k < n and u[k] < edge:
+            k += 1
+        lo[j] = k
+    for j in range(_N_STRATA):
+        if lo[j + 1] <= lo[j]:
+            for jj in range(_N_STRATA + 1):
+                lo[jj] = (n * jj) // _N_STRATA
+            break
+    m_sc = min(n, _N_SCORE)
+    sc_idx = np.empty(m_sc, dtype=np.int64)
+    for k in range(m_sc):
+        sc_idx[k] = (k * n) // m_sc
+    px = np.empty(5)
+    py = np.empty(5)
+    ck = np.empty(6)
+    c_best = np.empty(6)
+    dist = np.empty(m_sc)
+    best = np.inf
+    state = (n * 2654435761 + 12345) % 2147483648
+    for _ in range(_N_SUBSETS):
+        for j in range(_N_STRATA):
+            state = (state * 1103515245 + 12345) % 2147483648
+            width = lo[j + 1] - lo[j]
+            i = idx[lo[j] + (state >> 8) % width]
+            px[j] = x[i]
+            py[j] = y[i]
+        if not _conic_through_5(px, py, ck):
+            continue
+        if not _is_ellipse(ck):
+            continue
+        _sampson_abs(ck, x, y, sc_idx, m_sc, dist)
+        med = _kth_smallest(dist, m_sc, m_sc // 2)
+        if med < best:
+            best = med
+            c_best[:] = ck
+    if best == np.inf:
+        return 0
+    w_k = np.ones(n)
+    res_k = np.empty(n)
+    _sampson_pass(c_best, x, y, w_k, LOSS_LINEAR, 1.0, res_k, dummy6, dummyg, False)
+    n_iter = _inlier_fit(
+        c_best, x, y, w_k, res_k, allmask, inmask, max_iter, jtj6, dummy6, dummyg
+    )
+    if not _is_ellipse(c_best) or _folds(c_best, x, y, w_k, idx):
+        return n_iter
+    s = min(_robust_scale(res, allmask), _robust_scale(res_k, allmask))
+    thr = max(2.5 * s, _EXACT)
+    # the candidate, an ellipse that neither folds the arc nor is a needle, replaces a
+    # fit that folds the arc, or one with a higher cost. (The robust fit before the
+    # polish may itself be long and thin: on short arcs it is often a near-parabola
+    # that the bounded polish then settles; it is not judged by its shape.)
+    if _is_needle(c_best):
+        return n_iter
+    if _folds(c, x, y, w, idx) or _msac(res_k, thr) < _msac(res, thr):
+        c[:] = c_best
+        w[:] = w_k
+        res[:] = res_k
     return n_iter
 
 
@@ -1759,6 +2033,8 @@ def fit_one(
     ok_dir = st_dir == OK
     c_circ = np.zeros(6)
     ok_circ = False
+    cx = 0.0
+    cy = 0.0
     if method == METHOD_GEOMETRIC:
         cx, cy, r, ok_circ = _circle_kasa(x, y)
         if ok_circ:
@@ -1774,6 +2050,12 @@ def fit_one(
             ok_circ = r > 0.0 and math.isfinite(r)
     if not ok_dir and not ok_circ:
         return st_dir, 0, np.nan, np.nan, 0, np.nan
+    # the points in order along their arc (about the robust circle's centre, else
+    # the centroid): for _subset_compete and _folds
+    # (computed where first needed)
+    arc_idx = np.empty(n, dtype=np.int64)
+    arc_u = np.empty(n)
+    arc_span_r = -1.0
     # --- robust scale common to both candidates
     s2 = 1.0
     if robust:
@@ -1870,6 +2152,25 @@ def fit_one(
                 return _PLAIN, n_iter, np.nan, np.nan, 0, np.nan
             if auto_robust:
                 switched_out[0] = 1
+            if valid_a:
+                if arc_span_r < 0.0:
+                    arc_span_r = _arc_order(x, y, cx, cy, arc_idx, arc_u)
+                n_iter += _subset_compete(
+                    c,
+                    w,
+                    res,
+                    x,
+                    y,
+                    arc_idx,
+                    arc_u,
+                    arc_span_r,
+                    allmask,
+                    inmask,
+                    max_iter,
+                    jtj6,
+                    dummy6,
+                    dummyg,
+                )
             if not valid_a:
                 w_k = np.empty(n)
                 res_k = np.empty(n)
@@ -1905,6 +2206,24 @@ def fit_one(
                         res[:] = res_k
                 if best == np.inf or best > 2.0 * typ_u + _EXACT:
                     return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
+                if arc_span_r < 0.0:
+                    arc_span_r = _arc_order(x, y, cx, cy, arc_idx, arc_u)
+                n_iter += _subset_compete(
+                    c,
+                    w,
+                    res,
+                    x,
+                    y,
+                    arc_idx,
+                    arc_u,
+                    arc_span_r,
+                    allmask,
+                    inmask,
+                    max_iter,
+                    jtj6,
+                    dummy6,
+                    dummyg,
+                )
         elif auto_robust:
             if not _outliers_seen(res, allmask, loose):
                 return _PLAIN, n_iter, np.nan, np.nan, 0, np.nan
@@ -1952,6 +2271,7 @@ def fit_one(
                 # minimum exists near the data: look for it from the other starts.
                 best = np.inf
                 best_interior = False
+                best_unfolded = False
                 c_best = c.copy()
                 for k_start in range(3):
                     if k_start == 0:
@@ -1984,13 +2304,24 @@ def fit_one(
                     )
                     n_iter += itk
                     pk = conic_to_params(cs)
-                    # a finite local minimum near the data is preferred to the bound
-                    interior = pk[5] and pk[2] < 0.9 * cap and convk
-                    if pk[5] and (
-                        (interior and not best_interior)
-                        or (interior == best_interior and costk < best)
+                    if not pk[5]:
+                        continue
+                    # a curve that follows the arc in order is preferred to one that
+                    # folds it (a needle straddling the points), then a finite local
+                    # minimum near the data to one on the bound, then the lower cost
+                    if arc_span_r < 0.0:
+                        arc_span_r = _arc_order(x, y, cx, cy, arc_idx, arc_u)
+                    unfolded = not _folds(cs, x, y, w, arc_idx)
+                    interior = pk[2] < 0.9 * cap and convk
+                    if (unfolded and not best_unfolded) or (
+                        unfolded == best_unfolded
+                        and (
+                            (interior and not best_interior)
+                            or (interior == best_interior and costk < best)
+                        )
                     ):
                         best = costk
+                        best_unfolded = unfolded
                         best_interior = interior
                         c_best[:] = cs
                         converged = convk

@@ -436,8 +436,9 @@ def _conic_rms(points: FloatArray) -> float:
 def _rescue(arrays, o: dict, codes, opts: _FitOptions) -> None:
     """Geometric fits that found no ellipse (and, under the default loss, fits that
     reached the iteration limit): the other loss (plain least squares after a robust
-    fit, soft-L1 after a plain one) gets a chance, then, for a fit that diverges (not
-    for points on a hyperbola), the best circle is the bounded answer."""
+    fit, soft-L1 after a plain one) gets a chance; default fits still at the iteration
+    limit then run for ten times as many iterations; for a fit that diverges (not for
+    points on a hyperbola), the best circle is the bounded answer."""
     mcode, lcode, fs, mi, prior, bounds = codes
     bad = [_k.NOT_ELLIPSE, _k.DIVERGED] + ([_k.MAX_ITER] if lcode == _k.LOSS_AUTO else [])
     failed = np.flatnonzero(np.isin(o["status"], bad))
@@ -466,6 +467,25 @@ def _rescue(arrays, o: dict, codes, opts: _FitOptions) -> None:
                 o["switched"][i] = int(alt != _k.LOSS_LINEAR)
             elif o["status"][i] == _k.DIVERGED and r["status"][j] == _k.DIVERGED:
                 _circle(arrays[i], o, i)
+    if lcode == _k.LOSS_AUTO:
+        # where both losses stopped at the iteration limit (slow progress along a
+        # valley, on short noisy arcs), the default fit goes on for ten times as long
+        still = np.flatnonzero(o["status"] == _k.MAX_ITER)
+        if still.size:
+            r = _run_kernel(
+                [arrays[i] for i in still],
+                mcode,
+                lcode,
+                fs,
+                True,
+                10 * mi,
+                prior,
+                bounds,
+                opts.size_bound,
+            )
+            for j, i in enumerate(still):
+                if r["status"][j] in (_k.OK, _k.BOUNDED):
+                    _copy_set(o, i, r, j)
     for i in np.flatnonzero(o["status"] == _k.NOT_ELLIPSE):
         # the verdict "hyperbola" stands when the best circle (an ellipse too) fits
         # more than twice as badly as the best conic, the kernel's own rule; otherwise
