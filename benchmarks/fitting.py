@@ -13,8 +13,8 @@ started from the true ellipse.
 
 Compared, side by side: condyle's batch geometric fit with its default loss ("auto":
 plain least squares; soft-L1 with the inliers' refit when the residuals show outliers or
-the fit is a needle or a hyperbola, kept where the inliers' fit confirms outliers; the
-headline numbers), the same with soft-L1 always, condyle's direct fit, a plain per-fit scipy least_squares geometric fit (soft-L1,
+the fit is a needle or a hyperbola, with minimal-subset competitors, kept where the
+inliers' fit confirms outliers; the headline numbers), the same with soft-L1 always, condyle's direct fit, a plain per-fit scipy least_squares geometric fit (soft-L1,
 analytic Jacobian, started from the direct fit; residuals by a plain numpy Newton foot
 point, and again with condyle's compiled foot points) and scikit-image's EllipseModel.
 Speeds are on one core; the batch time is the best of three runs.
