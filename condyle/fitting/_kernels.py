@@ -1704,20 +1704,6 @@ def _conic_through_5(px, py, out, l1, l2):
     return True
 
 
-@jit
-def _sampson_abs(c, x, y, idx, m, out):
-    """|Sampson distance| of points idx[:m] from conic c into out[:m]."""
-    c0, c1, c2, c3, c4, c5 = c[0], c[1], c[2], c[3], c[4], c[5]
-    for k in range(m):
-        i = idx[k]
-        xi = x[i]
-        yi = y[i]
-        f = c0 * xi * xi + c1 * xi * yi + c2 * yi * yi + c3 * xi + c4 * yi + c5
-        fx = 2.0 * c0 * xi + c1 * yi + c3
-        fy = c1 * xi + 2.0 * c2 * yi + c4
-        out[k] = abs(f) / max(math.sqrt(fx * fx + fy * fy), 1e-12)
-
-
 @jit(fastmath=_FAST_SUMS)
 def _median_below(c, x, y, idx, m, d2, bound):
     """The median |Sampson distance| of points idx[:m] from conic c where it is below
@@ -1990,8 +1976,7 @@ def _subset_compete(c, w, res, x, y, u, allmask, inmask, max_iter, jtj6, dummy6,
     folded = _folds(c, x, y, w, u)
     best = np.inf
     if not folded:
-        _sampson_abs(c, x, y, sc_idx, m_sc, dist)
-        best = _GATE * _kth_smallest(dist, m_sc, m_sc // 2)
+        best = _GATE * _median_below(c, x, y, sc_idx, m_sc, dist, np.inf)
     top_c = np.empty((_N_REFINE, 6))
     top_med = np.empty(_N_REFINE)
     n_top = 0
