@@ -2049,6 +2049,41 @@ def _subset_compete(c, w, res, x, y, u, allmask, inmask, max_iter, jtj6, dummy6,
     return n_iter
 
 
+_INTERIOR_SLACK = 9.0  # _pick_bounded: residual variances an interior minimum may cost
+
+
+@jit
+def _pick_bounded(cost, unfolded, interior, n_cand, m_w):
+    """The bounded search's choice among its ``n_cand`` candidates (their ``cost``,
+    whether each follows the arc in order, whether each is a finite local minimum
+    inside the size bound): a curve that follows the arc in order before one that
+    folds it (a needle straddling the points); among those, the interior minimum
+    with the lowest cost, unless a candidate on the bound costs less by more than
+    ``_INTERIOR_SLACK`` residual variances (cost / (m_w - 5)): the data then reject
+    the interior minimum (on noisy arcs of 90-120 degrees, a thin ellipse whose
+    sharp ends bend round the arc's ends); else the lowest cost. Returns the index."""
+    any_unf = False
+    for k in range(n_cand):
+        any_unf = any_unf or unfolded[k]
+    c_min = np.inf
+    for k in range(n_cand):
+        if unfolded[k] == any_unf and cost[k] < c_min:
+            c_min = cost[k]
+    slack = _INTERIOR_SLACK * c_min / max(m_w - 5, 1)
+    pick = -1
+    for k in range(n_cand):
+        if unfolded[k] != any_unf or not interior[k] or not cost[k] <= c_min + slack:
+            continue
+        if pick < 0 or cost[k] < cost[pick]:
+            pick = k
+    if pick >= 0:
+        return pick
+    for k in range(n_cand):
+        if unfolded[k] == any_unf and (pick < 0 or cost[k] < cost[pick]):
+            pick = k
+    return pick
+
+
 @jit
 def fit_one(
     x_in,
@@ -2394,10 +2429,13 @@ def fit_one(
                 # On short noisy arcs the least-squares problem can descend towards a
                 # parabola (its infimum lies at infinite size) while a finite local
                 # minimum exists near the data: look for it from the other starts.
-                best = np.inf
-                best_interior = False
-                best_unfolded = False
                 c_best = c.copy()
+                cand_c = np.empty((3, 6))
+                cand_cost = np.empty(3)
+                cand_unf = np.zeros(3, dtype=np.bool_)
+                cand_int = np.zeros(3, dtype=np.bool_)
+                cand_conv = np.zeros(3, dtype=np.bool_)
+                n_cand = 0
                 for k_start in range(3):
                     if k_start == 0:
                         cs = c_circ.copy()
@@ -2431,26 +2469,21 @@ def fit_one(
                     pk = conic_to_params(cs)
                     if not pk[5]:
                         continue
-                    # a curve that follows the arc in order is preferred to one that
-                    # folds it (a needle straddling the points), then a finite local
-                    # minimum near the data to one on the bound, then the lower cost
                     if not arc_done:
                         _arc_order(x, y, cx, cy, arc_u)
                         arc_done = True
-                    unfolded = not _folds(cs, x, y, w, arc_u)
-                    interior = pk[2] < 0.9 * cap and convk
-                    if (unfolded and not best_unfolded) or (
-                        unfolded == best_unfolded
-                        and (
-                            (interior and not best_interior)
-                            or (interior == best_interior and costk < best)
-                        )
-                    ):
-                        best = costk
-                        best_unfolded = unfolded
-                        best_interior = interior
-                        c_best[:] = cs
-                        converged = convk
+                    cand_c[n_cand, :] = cs
+                    cand_cost[n_cand] = costk
+                    cand_unf[n_cand] = not _folds(cs, x, y, w, arc_u)
+                    cand_int[n_cand] = pk[2] < 0.9 * cap and convk
+                    cand_conv[n_cand] = convk
+                    n_cand += 1
+                best = np.inf
+                if n_cand > 0:
+                    pick = _pick_bounded(cand_cost, cand_unf, cand_int, n_cand, m_w)
+                    best = cand_cost[pick]
+                    c_best[:] = cand_c[pick, :]
+                    converged = cand_conv[pick]
                 if best == np.inf:
                     return DIVERGED, n_iter, np.nan, np.nan, 0, np.nan
                 c[:] = c_best

@@ -140,3 +140,44 @@ def test_short_arc_at_the_iteration_limit_is_fitted_longer():
     fit = fit_ellipse(case["points"])
     assert fit and fit.n_iter > 100
     assert shape_error(case, fit.params) < case["sigma"] + 0.25
+
+
+def test_bounded_search_picks_interior_minima_unless_the_data_reject_them():
+    """_pick_bounded: unfolded before folded; an interior minimum before one on the
+    bound while it costs at most 9 residual variances more; else the lowest cost."""
+    m_w = 105  # 100 residual degrees of freedom: a residual variance is cost / 100
+    unf = np.array([True, True, False])
+    interior = np.array([False, True, True])
+    # the interior minimum costs 5 variances more than the bound's: it is kept
+    assert K._pick_bounded(np.array([10.0, 10.5, 1.0]), unf, interior, 3, m_w) == 1
+    # it costs 20 variances more: the data reject it for the bounded answer
+    assert K._pick_bounded(np.array([10.0, 12.0, 1.0]), unf, interior, 3, m_w) == 0
+    # a folded candidate is never taken while an unfolded one exists, however cheap
+    assert K._pick_bounded(np.array([10.0, 12.0, 0.1]), unf, interior, 3, m_w) == 0
+    # all folded: the same rules among them
+    folded = np.zeros(3, dtype=bool)
+    assert K._pick_bounded(np.array([3.0, 2.0, 2.01]), folded, interior, 3, m_w) == 1
+    assert K._pick_bounded(np.array([5.0]), unf[:1], interior[:1], 1, m_w) == 0
+
+
+# noisy 90-120 degree arcs (1 mm) whose least squares runs to infinite size: the
+# bounded search used to return a thin interior minimum (b/a about 0.2, its sharp
+# ends bent round the arc's ends) at 16-26% more cost than the capped ellipse
+CAPPED = [
+    (17, 1399, (90, 1.0, 0.1)),
+    (19, 1892, (120, 1.0, 0.2)),
+    (21, 1411, (90, 1.0, 0.2)),
+]
+
+
+@pytest.mark.parametrize("seed,index,cell", CAPPED)
+def test_noisy_arcs_get_the_capped_ellipse_not_a_costlier_thin_one(seed, index, cell):
+    from _arcs import make_grid, shape_error
+
+    case = make_grid(40, seed)[index]
+    assert (case["span_deg"], case["sigma"], case["outliers"]) == cell
+    fit = fit_ellipse(case["points"])
+    assert fit and fit.capped and fit.short_arc and "bound" in fit.message
+    assert fit.b > 0.15 * fit.a
+    assert shape_error(case, fit.params) < case["sigma"] + 0.25
+    assert not fit_ellipse(case["points"], strict=True)
