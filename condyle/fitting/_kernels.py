@@ -2061,7 +2061,8 @@ def _pick_bounded(cost, unfolded, interior, n_cand, m_w):
     with the lowest cost, unless a candidate on the bound costs less by more than
     ``_INTERIOR_SLACK`` residual variances (cost / (m_w - 5)): the data then reject
     the interior minimum (on noisy arcs of 90-120 degrees, a thin ellipse whose
-    sharp ends bend round the arc's ends); else the lowest cost. Returns the index."""
+    sharp ends bend round the arc's ends); else the lowest cost. Returns the index, or
+    -1 where no candidate has a finite cost."""
     any_unf = False
     for k in range(n_cand):
         any_unf = any_unf or unfolded[k]
@@ -2079,7 +2080,9 @@ def _pick_bounded(cost, unfolded, interior, n_cand, m_w):
     if pick >= 0:
         return pick
     for k in range(n_cand):
-        if unfolded[k] == any_unf and (pick < 0 or cost[k] < cost[pick]):
+        if unfolded[k] != any_unf or not cost[k] < np.inf:
+            continue
+        if pick < 0 or cost[k] < cost[pick]:
             pick = k
     return pick
 
@@ -2479,8 +2482,8 @@ def fit_one(
                     cand_conv[n_cand] = convk
                     n_cand += 1
                 best = np.inf
-                if n_cand > 0:
-                    pick = _pick_bounded(cand_cost, cand_unf, cand_int, n_cand, m_w)
+                pick = _pick_bounded(cand_cost, cand_unf, cand_int, n_cand, m_w)
+                if pick >= 0:
                     best = cand_cost[pick]
                     c_best[:] = cand_c[pick, :]
                     converged = cand_conv[pick]

@@ -181,3 +181,11 @@ def test_noisy_arcs_get_the_capped_ellipse_not_a_costlier_thin_one(seed, index, 
     assert fit.b > 0.15 * fit.a
     assert shape_error(case, fit.params) < case["sigma"] + 0.25
     assert not fit_ellipse(case["points"], strict=True)
+
+
+def test_bounded_search_never_picks_a_candidate_without_a_finite_cost():
+    unf = np.array([True, True])
+    interior = np.array([True, False])
+    assert K._pick_bounded(np.array([np.nan, 3.0]), unf, interior, 2, 50) == 1
+    assert K._pick_bounded(np.array([np.nan, np.inf]), unf, interior, 2, 50) == -1
+    assert K._pick_bounded(np.empty(3), unf, interior, 0, 50) == -1
