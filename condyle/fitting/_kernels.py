@@ -1743,6 +1743,29 @@ def _msac(res, thr):
 
 
 @jit
+def _centroid_scatter(x, y):
+    """The points' centroid and their scatter about it: (mx, my, sxx, syy, sxy)."""
+    n = x.shape[0]
+    mx = 0.0
+    my = 0.0
+    for i in range(n):
+        mx += x[i]
+        my += y[i]
+    mx /= n
+    my /= n
+    sxx = 0.0
+    syy = 0.0
+    sxy = 0.0
+    for i in range(n):
+        dx = x[i] - mx
+        dy = y[i] - my
+        sxx += dx * dx
+        syy += dy * dy
+        sxy += dx * dy
+    return mx, my, sxx, syy, sxy
+
+
+@jit
 def _arc_order(x, y, cx, cy, u):
     """Each point's place along the arc the points cover: ``u[i]`` in [0, 1] from the
     arc's start to its end.
@@ -1814,22 +1837,7 @@ def _arc_order(x, y, cx, cy, u):
             u[i] = min(max(d / span, 0.0), 1.0)
         return True
     # the principal axis of the points
-    mx = 0.0
-    my = 0.0
-    for i in range(n):
-        mx += x[i]
-        my += y[i]
-    mx /= n
-    my /= n
-    sxx = 0.0
-    syy = 0.0
-    sxy = 0.0
-    for i in range(n):
-        dx = x[i] - mx
-        dy = y[i] - my
-        sxx += dx * dx
-        syy += dy * dy
-        sxy += dx * dy
+    mx, my, sxx, syy, sxy = _centroid_scatter(x, y)
     phi = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
     ex = math.cos(phi)
     ey = math.sin(phi)
@@ -2133,22 +2141,7 @@ def fit_one(
     cov_out[:, :] = np.nan
     inlier_out[:] = True
     # --- normalise
-    mx = 0.0
-    my = 0.0
-    for i in range(n):
-        mx += x_in[i]
-        my += y_in[i]
-    mx /= n
-    my /= n
-    sxx = 0.0
-    syy = 0.0
-    sxy = 0.0
-    for i in range(n):
-        dx = x_in[i] - mx
-        dy = y_in[i] - my
-        sxx += dx * dx
-        syy += dy * dy
-        sxy += dx * dy
+    mx, my, sxx, syy, sxy = _centroid_scatter(x_in, y_in)
     scale = math.sqrt((sxx + syy) / n)
     if not scale > 0.0:
         return TOO_FEW_DISTINCT, 0, np.nan, np.nan, 0, np.nan
@@ -2317,24 +2310,6 @@ def fit_one(
                 return _PLAIN, n_iter, np.nan, np.nan, 0, np.nan
             if auto_robust:
                 switched_out[0] = 1
-            if valid_a:
-                if not arc_done:
-                    _arc_order(x, y, cx, cy, arc_u)
-                    arc_done = True
-                n_iter += _subset_compete(
-                    c,
-                    w,
-                    res,
-                    x,
-                    y,
-                    arc_u,
-                    allmask,
-                    inmask,
-                    max_iter,
-                    jtj6,
-                    dummy6,
-                    dummyg,
-                )
             if not valid_a:
                 w_k = np.empty(n)
                 res_k = np.empty(n)
@@ -2370,23 +2345,24 @@ def fit_one(
                         res[:] = res_k
                 if best == np.inf or best > 2.0 * typ_u + _EXACT:
                     return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
-                if not arc_done:
-                    _arc_order(x, y, cx, cy, arc_u)
-                    arc_done = True
-                n_iter += _subset_compete(
-                    c,
-                    w,
-                    res,
-                    x,
-                    y,
-                    arc_u,
-                    allmask,
-                    inmask,
-                    max_iter,
-                    jtj6,
-                    dummy6,
-                    dummyg,
-                )
+            # the minimal subsets compete with the inliers' fit (either branch)
+            if not arc_done:
+                _arc_order(x, y, cx, cy, arc_u)
+                arc_done = True
+            n_iter += _subset_compete(
+                c,
+                w,
+                res,
+                x,
+                y,
+                arc_u,
+                allmask,
+                inmask,
+                max_iter,
+                jtj6,
+                dummy6,
+                dummyg,
+            )
         elif auto_robust:
             if not _outliers_seen(res, allmask, loose):
                 return _PLAIN, n_iter, np.nan, np.nan, 0, np.nan

@@ -86,6 +86,16 @@ def test_a_needle_straddling_the_arc_folds_it():
     assert not K._folds(_conic((0.0, -23.0, 25.0, 24.0, 0.0)), x, y, w, u)
 
 
+def _grid_case(seed, index, cell):
+    """Set ``index`` of the benchmark grid drawn with ``seed``, checked to lie in
+    ``cell`` (span deg, noise mm, outlier share)."""
+    from _arcs import make_grid
+
+    case = make_grid(40, seed)[index]
+    assert (case["span_deg"], case["sigma"], case["outliers"]) == cell
+    return case
+
+
 # sets of the benchmark grid (seed, index) that the robust fit missed before the
 # competitor: wrong curves held by a dense stretch (1243, 1657, 1059) and needles
 # straddling noisy 90-degree arcs (1401, 1405, 1409)
@@ -101,10 +111,9 @@ MISSED = [
 
 @pytest.mark.parametrize("seed,index,cell", MISSED)
 def test_sets_the_inliers_fit_alone_missed_now_follow_the_arc(seed, index, cell):
-    from _arcs import make_grid, shape_error
+    from _arcs import shape_error
 
-    case = make_grid(40, seed)[index]
-    assert (case["span_deg"], case["sigma"], case["outliers"]) == cell
+    case = _grid_case(seed, index, cell)
     fit = fit_ellipse(case["points"])
     assert fit and fit.loss == "soft_l1"
     assert shape_error(case, fit.params) < case["sigma"] + 0.25
@@ -172,10 +181,9 @@ CAPPED = [
 
 @pytest.mark.parametrize("seed,index,cell", CAPPED)
 def test_noisy_arcs_get_the_capped_ellipse_not_a_costlier_thin_one(seed, index, cell):
-    from _arcs import make_grid, shape_error
+    from _arcs import shape_error
 
-    case = make_grid(40, seed)[index]
-    assert (case["span_deg"], case["sigma"], case["outliers"]) == cell
+    case = _grid_case(seed, index, cell)
     fit = fit_ellipse(case["points"])
     assert fit and fit.capped and fit.short_arc and "bound" in fit.message
     assert fit.b > 0.15 * fit.a
