@@ -2096,6 +2096,60 @@ def _pick_bounded(cost, unfolded, interior, n_cand, m_w):
 
 
 @jit
+def _pick_median(cost, med, n_cand):
+    """The candidate with the least median absolute residual among those with a
+    finite cost (least median of squares); -1 when there is none."""
+    pick = -1
+    for k in range(n_cand):
+        if math.isfinite(cost[k]) and (pick < 0 or med[k] < med[pick]):
+            pick = k
+    return pick
+
+
+@jit
+def _capped_concentrate(c, x, y, w, res, max_iter, cap, jtj6, g):
+    """Concentration steps on exact distances within the size bound: the inlier set
+    becomes every point within 2.5 robust SD of the current ellipse's inliers, and
+    the ellipse is fitted again to it (at most three times). ``c`` and ``w`` are
+    updated in place; a step whose ellipse has a larger median absolute residual of
+    all points is not taken. Returns the iteration count."""
+    n = x.shape[0]
+    allmask = np.ones(n, dtype=np.bool_)
+    inmask = np.empty(n, dtype=np.bool_)
+    w_prev = w.copy()
+    n_iter = 0
+    _conic_exact_pass(c, x, y, w, LOSS_LINEAR, 1.0, res, jtj6, g)
+    med = _median_abs(res, allmask)
+    for _ in range(3):
+        w_prev[:] = w
+        if not _retrim(res, w, inmask):
+            break
+        cn, it, _, _ = conic_lm(
+            c.copy(),
+            x,
+            y,
+            w,
+            LOSS_LINEAR,
+            1.0,
+            max_iter,
+            True,
+            res,
+            1e-4,
+            True,
+            jtj6,
+            cap,
+        )
+        n_iter += it
+        med_n = _median_abs(res, allmask)
+        if not med_n < med:
+            w[:] = w_prev
+            break
+        c[:] = cn
+        med = med_n
+    return n_iter
+
+
+@jit
 def fit_one(
     x_in,
     y_in,
@@ -2276,6 +2330,7 @@ def fit_one(
     # through most of the points, a flat curve on short noisy arcs)
     consensus = robust and trim
     valid_a = True
+    weak = False  # no ellipse candidate passed the hyperbola test (see below)
     typ_u = 0.0
     if not _is_ellipse(cu):
         # the best conic is a hyperbola or parabola: is the best ellipse much worse?
@@ -2344,7 +2399,34 @@ def fit_one(
                         w[:] = w_k
                         res[:] = res_k
                 if best == np.inf or best > 2.0 * typ_u + _EXACT:
-                    return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
+                    # no candidate follows the points within twice the hyperbola's
+                    # median residual. On short noisy arcs the best ellipse may be
+                    # the capped one, which the candidates' ellipse-only steps cannot
+                    # reach: go on from the hyperbola's inliers (every point within 3
+                    # robust SD of it) to the polish and its bounded search, and put
+                    # the finished ellipse to the same test (below)
+                    # (the starts, drawn towards the outliers, fitted again to them)
+                    weak = True
+                    if best == np.inf:
+                        _sampson_pass(
+                            cu, x, y, w, LOSS_LINEAR, 1.0, res, dummy6, dummyg, False
+                        )
+                        _trim(res, w, allmask)
+                    ck = np.empty(6)
+                    if direct_fit(x, y, w, ck) == OK:
+                        c_dir[:] = ck
+                        ok_dir = True
+                    if ok_circ:
+                        pk = conic_to_params(c_circ)
+                        cx2, cy2, r2 = _circle_lm(
+                            x, y, w, pk[0], pk[1], pk[2], LOSS_LINEAR, 1.0, 8
+                        )
+                        if r2 > 0.0 and math.isfinite(r2):
+                            params_to_conic(cx2, cy2, r2, r2, 0.0, c_circ)
+                    c[:] = c_dir if ok_dir else c_circ
+                    _sampson_pass(
+                        c, x, y, w, LOSS_LINEAR, 1.0, res, dummy6, dummyg, False
+                    )
             # the minimal subsets compete with the inliers' fit (either branch)
             if not arc_done:
                 _arc_order(x, y, cx, cy, arc_u)
@@ -2414,6 +2496,7 @@ def fit_one(
                 cand_unf = np.zeros(3, dtype=np.bool_)
                 cand_int = np.zeros(3, dtype=np.bool_)
                 cand_conv = np.zeros(3, dtype=np.bool_)
+                cand_med = np.empty(3)
                 n_cand = 0
                 for k_start in range(3):
                     if k_start == 0:
@@ -2456,15 +2539,26 @@ def fit_one(
                     cand_unf[n_cand] = not _folds(cs, x, y, w, arc_u)
                     cand_int[n_cand] = pk[2] < 0.9 * cap and convk
                     cand_conv[n_cand] = convk
+                    cand_med[n_cand] = _median_abs(res, allmask)
                     n_cand += 1
                 best = np.inf
                 pick = _pick_bounded(cand_cost, cand_unf, cand_int, n_cand, m_w)
+                if weak:
+                    pick = _pick_median(cand_cost, cand_med, n_cand)
                 if pick >= 0:
                     best = cand_cost[pick]
                     c_best[:] = cand_c[pick, :]
                     converged = cand_conv[pick]
                 if best == np.inf:
                     return DIVERGED, n_iter, np.nan, np.nan, 0, np.nan
+                if weak:
+                    n_iter += _capped_concentrate(
+                        c_best, x, y, w, res, max_iter, cap, jtj6, dummyg
+                    )
+                    m_w = 0
+                    for i in range(n):
+                        if w[i] > 0.0:
+                            m_w += 1
                 c[:] = c_best
                 # recompute res and jtj6 at the chosen conic
                 _conic_exact_pass(c, x, y, w, final_loss, final_s2, res, jtj6, dummyg)
@@ -2536,6 +2630,8 @@ def fit_one(
         for k in range(5):
             for l in range(k):
                 jtj[k, l] = jtj[l, k]
+    if weak and _median_abs(res, allmask) > 2.0 * typ_u + _EXACT:
+        return NOT_ELLIPSE, n_iter, np.nan, np.nan, 0, np.nan
     if auto and (p[3] < _THIN * p[2] or p[2] < _THIN * p[3]):
         return _ROBUST_SHAPE, n_iter, np.nan, np.nan, 0, np.nan  # a needle
     if auto and _has_outliers(res, allmask):

@@ -197,3 +197,43 @@ def test_bounded_search_never_picks_a_candidate_without_a_finite_cost():
     assert K._pick_bounded(np.array([np.nan, 3.0]), unf, interior, 2, 50) == 1
     assert K._pick_bounded(np.array([np.nan, np.inf]), unf, interior, 2, 50) == -1
     assert K._pick_bounded(np.empty(3), unf, interior, 0, 50) == -1
+
+
+def test_short_arc_whose_ellipse_candidates_stall_gets_the_capped_ellipse():
+    """Held-out grid set (45 deg, 0.1 mm, 10% outliers): the robust conic is a
+    hyperbola, and the ellipse candidates' steps (ellipses only, Sampson distances)
+    stall at more than twice its median residual, which used to end in "not an
+    ellipse". The true ellipse fits as well as that hyperbola (median Sampson
+    residual 0.030 against 0.029 in normalised units), and the best ellipse within
+    the size bound follows the arc: that capped, flagged ellipse is returned, with
+    the outliers left out."""
+    from _arcs import shape_error
+
+    case = _grid_case(30, 175, (45, 0.1, 0.1))
+    fit = fit_ellipse(case["points"])
+    assert fit and fit.capped and fit.short_arc and "bound" in fit.message
+    assert shape_error(case, fit.params) < case["sigma"] + 0.25
+    far = np.abs(case["truth"].signed_distance(case["points"])) > 0.9
+    assert far.sum() == 20 and not fit.inliers[far].any()
+    assert not fit_ellipse(case["points"], strict=True)
+
+
+def test_hyperbola_with_outliers_is_still_not_an_ellipse():
+    """The capped ellipse is put to the same test as the candidates: on a hyperbola's
+    arm with a tenth of outliers it fits far worse than the hyperbola, and the fit
+    reports that the points are no ellipse."""
+    rng = np.random.default_rng(7)
+    s = np.linspace(-2.5, 2.5, 200)
+    pts = np.c_[10 * np.cosh(s), 10 * np.sinh(s)] + rng.normal(scale=0.05, size=(200, 2))
+    idx = rng.choice(200, 20, replace=False)
+    pts[idx, 0] += rng.uniform(1.0, 5.0, 20) * rng.choice([-1.0, 1.0], 20)
+    fit = fit_ellipse(pts)
+    assert not fit and fit.status == -3
+
+
+def test_median_pick_takes_the_least_median_among_finite_costs():
+    cost = np.array([1.0, 5.0, np.nan, 2.0])
+    med = np.array([0.3, 0.1, 0.01, 0.2])
+    assert K._pick_median(cost, med, 4) == 1
+    assert K._pick_median(cost, med, 1) == 0
+    assert K._pick_median(np.array([np.inf, np.nan]), med, 2) == -1
