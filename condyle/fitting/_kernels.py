@@ -2096,6 +2096,13 @@ def _pick_bounded(cost, unfolded, interior, n_cand, m_w):
 
 
 @jit
+def _bounded_lm(c, x, y, w, loss, s2, max_iter, res, jtj6, cap):
+    """The bounded search's fit: :func:`conic_lm` on exact distances over ellipses
+    whose semi-axes stay below ``cap``."""
+    return conic_lm(c, x, y, w, loss, s2, max_iter, True, res, 1e-4, True, jtj6, cap)
+
+
+@jit
 def _pick_median(cost, med, n_cand):
     """The candidate with the least median absolute residual among those with a
     finite cost (least median of squares); -1 when there is none."""
@@ -2124,20 +2131,8 @@ def _capped_concentrate(c, x, y, w, res, max_iter, cap, jtj6, g):
         w_prev[:] = w
         if not _retrim(res, w, inmask):
             break
-        cn, it, _, _ = conic_lm(
-            c.copy(),
-            x,
-            y,
-            w,
-            LOSS_LINEAR,
-            1.0,
-            max_iter,
-            True,
-            res,
-            1e-4,
-            True,
-            jtj6,
-            cap,
+        cn, it, _, _ = _bounded_lm(
+            c.copy(), x, y, w, LOSS_LINEAR, 1.0, max_iter, res, jtj6, cap
         )
         n_iter += it
         med_n = _median_abs(res, allmask)
@@ -2401,11 +2396,13 @@ def fit_one(
                 if best == np.inf or best > 2.0 * typ_u + _EXACT:
                     # no candidate follows the points within twice the hyperbola's
                     # median residual. On short noisy arcs the best ellipse may be
-                    # the capped one, which the candidates' ellipse-only steps cannot
-                    # reach: go on from the hyperbola's inliers (every point within 3
-                    # robust SD of it) to the polish and its bounded search, and put
-                    # the finished ellipse to the same test (below)
-                    # (the starts, drawn towards the outliers, fitted again to them)
+                    # the capped one, which the candidates' ellipse-only Sampson
+                    # steps do not reach: go on from the best candidate's inliers
+                    # (where no candidate is an ellipse, the hyperbola's: every point
+                    # within 3 robust SD of it) to the polish and its bounded search,
+                    # whose starts (fitted to every point, so drawn towards the
+                    # outliers) are fitted again to those inliers; the finished
+                    # ellipse is put to the same test (below)
                     weak = True
                     if best == np.inf:
                         _sampson_pass(
@@ -2512,20 +2509,8 @@ def fit_one(
                         pk = conic_to_params(cs)
                         if not pk[5] or pk[2] > cap:
                             continue
-                    cs, itk, costk, convk = conic_lm(
-                        cs,
-                        x,
-                        y,
-                        w,
-                        final_loss,
-                        final_s2,
-                        max_iter,
-                        True,
-                        res,
-                        1e-4,
-                        True,
-                        jtj6,
-                        cap,
+                    cs, itk, costk, convk = _bounded_lm(
+                        cs, x, y, w, final_loss, final_s2, max_iter, res, jtj6, cap
                     )
                     n_iter += itk
                     pk = conic_to_params(cs)
