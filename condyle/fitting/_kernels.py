@@ -2096,6 +2096,16 @@ def _pick_bounded(cost, unfolded, interior, n_cand, m_w):
 
 
 @jit
+def _n_in(w):
+    """The number of points with w > 0 (the fit's inliers)."""
+    m = 0
+    for i in range(w.shape[0]):
+        if w[i] > 0.0:
+            m += 1
+    return m
+
+
+@jit
 def _bounded_lm(c, x, y, w, loss, s2, max_iter, res, jtj6, cap):
     """The bounded search's fit: :func:`conic_lm` on exact distances over ellipses
     whose semi-axes stay below ``cap``."""
@@ -2459,10 +2469,7 @@ def fit_one(
     p[2] = a
     p[3] = b
     p[4] = th
-    m_w = 0
-    for i in range(n):
-        if w[i] > 0.0:
-            m_w += 1
+    m_w = _n_in(w)
     has_prior = prior[1] > 0.0 or prior[3] > 0.0
     has_bounds = bounds[0] > 0.0 or bounds[1] < np.inf
     conic_polish = method == METHOD_GEOMETRIC and not has_prior and not has_bounds
@@ -2524,12 +2531,14 @@ def fit_one(
                     cand_unf[n_cand] = not _folds(cs, x, y, w, arc_u)
                     cand_int[n_cand] = pk[2] < 0.9 * cap and convk
                     cand_conv[n_cand] = convk
-                    cand_med[n_cand] = _median_abs(res, allmask)
+                    if weak:
+                        cand_med[n_cand] = _median_abs(res, allmask)
                     n_cand += 1
                 best = np.inf
-                pick = _pick_bounded(cand_cost, cand_unf, cand_int, n_cand, m_w)
                 if weak:
                     pick = _pick_median(cand_cost, cand_med, n_cand)
+                else:
+                    pick = _pick_bounded(cand_cost, cand_unf, cand_int, n_cand, m_w)
                 if pick >= 0:
                     best = cand_cost[pick]
                     c_best[:] = cand_c[pick, :]
@@ -2540,10 +2549,7 @@ def fit_one(
                     n_iter += _capped_concentrate(
                         c_best, x, y, w, res, max_iter, cap, jtj6, dummyg
                     )
-                    m_w = 0
-                    for i in range(n):
-                        if w[i] > 0.0:
-                            m_w += 1
+                    m_w = _n_in(w)
                 c[:] = c_best
                 # recompute res and jtj6 at the chosen conic
                 _conic_exact_pass(c, x, y, w, final_loss, final_s2, res, jtj6, dummyg)
