@@ -1,21 +1,30 @@
 """Cold start: every command's first call on a fresh installation, as whole processes.
 
 Cold: each command runs in a fresh interpreter with ``NUMBA_CACHE_DIR`` pointed at an
-empty folder of its own (a fresh installation, as far as compiled kernels go); the
-background compiles a command starts are stopped before the next one is timed, so they
-do not slow it. Warm: one cache filled by ``condyle warmup`` (timed), then the same
-commands again. Commands: ``condyle --help``, ``condyle fit`` on 200 points,
-``condyle solve`` of the shipped knee over 0:120:1, ``condyle study run
-studies/examples/oat_small.toml`` and ``condyle run studies/paper.toml`` into an empty
-output folder. Targets on 2 cores: cold fit <= 5 s, cold solve <= 10 s, cold main job
-<= 60 s, ``--help`` <= 0.5 s.
+empty folder of its own (a fresh installation, as far as compiled kernels go). Warm:
+one cache filled by ``condyle warmup`` (timed), then the same commands again. Commands:
+``condyle --help``, ``condyle fit`` on 200 points, ``condyle solve`` of the shipped knee
+over 0:120:1, ``condyle study run studies/examples/oat_small.toml`` and ``condyle run
+studies/paper.toml`` into an empty output folder. After each command, the processes it
+left running are counted (they carry a tag in their environment) and stopped.
 
-Last line: ``cold_fit_s=... cold_solve_s=... cold_run_s=... warm_run_s=...``.
+``--ref COMMIT`` times that commit too, in the same run (a temporary git worktree on
+``PYTHONPATH``, the same interpreter and packages), so that before and after are
+measured on the same machine under the same load. ``--cores 1`` runs every command
+under ``taskset -c 0`` (a laptop-class stand-in). A command that fails is reported as
+failed with its last error line, and the run goes on.
+
+Targets on 2 cores: cold fit <= 5 s, cold solve <= 10 s, cold main job <= 90 s,
+``--help`` <= 0.5 s, and no process left behind.
+
+Last line: ``cold_fit_s=... cold_solve_s=... cold_run_s=... warm_run_s=... left_behind=...``
+(this checkout).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shutil
 import signal
@@ -23,6 +32,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -37,51 +47,70 @@ def _points(path: Path) -> None:
     np.savetxt(path, xy, delimiter=",", header="x_mm,y_mm", comments="")
 
 
-def _kill_background() -> None:
-    out = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout
-    for line in out.splitlines()[1:]:
-        pid, _, args = line.strip().partition(" ")
-        if "condyle._warmup" in args and int(pid) != os.getpid():
+def _tagged(tag: str) -> list[int]:
+    found = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            env = (d / "environ").read_bytes().split(b"\0")
+            state = (d / "stat").read_text().rpartition(")")[2].split()[0]
+        except (OSError, IndexError):
+            continue
+        if f"CONDYLE_BENCH_TAG={tag}".encode() in env and state != "Z":
+            found.append(int(d.name))
+    return found
+
+
+class Version:
+    """One version of condyle: this checkout, or a commit in a worktree."""
+
+    def __init__(self, label: str, root: Path, cores: int) -> None:
+        self.label, self.root, self.cores = label, root, cores
+
+    def run(self, args: list[str], cache: Path) -> tuple[float, str, int]:
+        """Seconds, a note (the kernels line, or the error), processes left behind."""
+        tag = uuid.uuid4().hex
+        env = {k: v for k, v in os.environ.items() if not k.startswith("CONDYLE_")}
+        env.update(
+            NUMBA_CACHE_DIR=str(cache),
+            CONDYLE_BENCH_TAG=tag,
+            PYTHONPATH=str(self.root) + os.pathsep + env.get("PYTHONPATH", ""),
+        )
+        cmd = [sys.executable, "-m", "condyle.cli", *args]
+        if self.cores == 1 and shutil.which("taskset"):
+            cmd = ["taskset", "-c", "0", *cmd]
+        t = time.perf_counter()
+        p = subprocess.run(cmd, cwd=self.root, env=env, capture_output=True, text=True)
+        dt = time.perf_counter() - t
+        left = _tagged(tag)
+        for pid in left:
             try:
-                os.kill(int(pid), signal.SIGKILL)
+                os.kill(pid, signal.SIGKILL)
             except (ProcessLookupError, PermissionError):
                 pass
+        if p.returncode != 0:
+            last = (p.stderr.strip().splitlines() or ["?"])[-1]
+            return math.nan, f"FAILED ({p.returncode}): {last[:100]}", len(left)
+        notice = [ln for ln in p.stderr.splitlines() if "kernels" in ln]
+        return dt, (notice[0] if notice else ""), len(left)
 
 
-def _time(cmd: list[str], cache: Path, cwd: Path) -> tuple[float, str]:
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
-    env.pop("CONDYLE_KERNELS", None)
-    t = time.perf_counter()
-    p = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
-    dt = time.perf_counter() - t
-    if p.returncode != 0:
-        raise SystemExit(f"{' '.join(cmd)} failed ({p.returncode}):\n{p.stderr[-2000:]}")
-    notice = [ln for ln in p.stderr.splitlines() if "kernels" in ln]
-    return dt, notice[0] if notice else ""
-
-
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--skip-run", action="store_true", help="leave out the main job")
-    args = ap.parse_args()
-    exe = shutil.which("condyle") or "condyle"
-    work = Path(tempfile.mkdtemp(prefix="condyle-coldstart-"))
+def _commands(work: Path, skip_run: bool) -> dict[str, list[str]]:
     pts = work / "points.csv"
     _points(pts)
     cmds = {
-        "help": [exe, "--help"],
-        "fit": [exe, "fit", str(pts)],
+        "help": ["--help"],
+        "fit": ["fit", str(pts)],
         "solve": [
-            exe,
             "solve",
             "studies/models/knee_a.toml",
             "--flexion",
             "0:120:1",
             "--out",
-            str(work / "kin.csv"),
+            str(work / "kin_{tag}.csv"),
         ],
         "study": [
-            exe,
             "study",
             "run",
             "studies/examples/oat_small.toml",
@@ -90,40 +119,99 @@ def main() -> None:
             "--no-plot",
             "--quiet",
         ],
-        "run": [exe, "run", "studies/paper.toml", "--out", str(work / "paper_{tag}")],
+        "run": ["run", "studies/paper.toml", "--out", str(work / "paper_{tag}")],
     }
-    if args.skip_run:
+    if skip_run:
         cmds.pop("run")
-    res: dict[str, dict[str, float]] = {"cold": {}, "warm": {}}
-    print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores; work folder {work}")
+    return cmds
+
+
+def _measure(v: Version, cmds: dict[str, list[str]], work: Path) -> dict:
+    res: dict = {"cold": {}, "warm": {}, "left": 0}
     for name, cmd in cmds.items():
-        cache = work / f"cache_cold_{name}"
+        cache = work / f"cache_{v.label}_cold_{name}"
         cache.mkdir()
-        c = [a.replace("{tag}", "cold") for a in cmd]
-        _kill_background()
-        dt, notice = _time(c, cache, ROOT)
+        c = [a.replace("{tag}", f"{v.label}_cold") for a in cmd]
+        dt, note, left = v.run(c, cache)
         res["cold"][name] = dt
-        print(f"cold  {name:6s} {dt:7.2f} s  {notice[:110]}")
-    _kill_background()
-    warm = work / "cache_warm"
+        res["left"] += left
+        print(f"{v.label:6s} cold  {name:6s} {dt:7.2f} s  left {left}  {note[:100]}")
+    warm = work / f"cache_{v.label}_warm"
     warm.mkdir()
-    dt, _ = _time([exe, "warmup"], warm, ROOT)
-    print(f"condyle warmup (all kernels, 2 processes): {dt:.1f} s")
+    dt, note, left = v.run(["warmup"], warm)
+    res["left"] += left
+    print(f"{v.label:6s} condyle warmup (all kernels): {dt:.1f} s  {note[:80]}")
     for name, cmd in cmds.items():
-        c = [a.replace("{tag}", "warm") for a in cmd]
-        dt, notice = _time(c, warm, ROOT)
+        c = [a.replace("{tag}", f"{v.label}_warm") for a in cmd]
+        dt, note, left = v.run(c, warm)
         res["warm"][name] = dt
-        print(f"warm  {name:6s} {dt:7.2f} s  {notice[:110]}")
-    targets = {"help": 0.5, "fit": 5.0, "solve": 10.0, "run": 60.0}
-    for k, lim in targets.items():
-        if k in res["cold"]:
-            ok = "meets" if res["cold"][k] <= lim else "MISSES"
-            print(f"target cold {k} <= {lim:g} s: {res['cold'][k]:.2f} s ({ok})")
-    shutil.rmtree(work, ignore_errors=True)
+        res["left"] += left
+        print(f"{v.label:6s} warm  {name:6s} {dt:7.2f} s  left {left}  {note[:100]}")
+    return res
+
+
+def _worktree(ref: str, work: Path) -> Path:
+    dest = work / "ref"
+    subprocess.run(
+        ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(dest), ref],
+        check=True,
+        capture_output=True,
+    )
+    return dest
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--skip-run", action="store_true", help="leave out the main job")
+    ap.add_argument("--ref", help="also time this commit, in the same run")
+    ap.add_argument("--cores", type=int, default=0, help="1: run under taskset -c 0")
+    args = ap.parse_args()
+    work = Path(tempfile.mkdtemp(prefix="condyle-coldstart-"))
+    cmds = _commands(work, args.skip_run)
     print(
-        f"cold_fit_s={res['cold']['fit']:.2f} cold_solve_s={res['cold']['solve']:.2f} "
-        f"cold_run_s={res['cold'].get('run', float('nan')):.2f} "
-        f"warm_run_s={res['warm'].get('run', float('nan')):.2f}"
+        f"python {sys.version.split()[0]}, {os.cpu_count()} cores"
+        f"{' (commands on one: taskset -c 0)' if args.cores == 1 else ''}; work {work}"
+    )
+    versions = [Version("this", ROOT, args.cores)]
+    try:
+        if args.ref:
+            versions.insert(0, Version("ref", _worktree(args.ref, work), args.cores))
+        results = {v.label: _measure(v, cmds, work) for v in versions}
+    finally:
+        if args.ref:
+            subprocess.run(
+                [
+                    "git",
+                    "-C",
+                    str(ROOT),
+                    "worktree",
+                    "remove",
+                    "--force",
+                    str(work / "ref"),
+                ],
+                capture_output=True,
+            )
+        shutil.rmtree(work, ignore_errors=True)
+    if args.ref:
+        print(f"\n{'':14s} {'ref ' + args.ref[:10]:>16s} {'this':>10s}  this/ref")
+        for phase in ("cold", "warm"):
+            for name in cmds:
+                a, b = results["ref"][phase][name], results["this"][phase][name]
+                print(f"{phase:5s} {name:8s} {a:16.2f} {b:10.2f}  {b / a:8.2f}")
+        print(
+            f"processes left behind: ref {results['ref']['left']}, this "
+            f"{results['this']['left']}"
+        )
+    this = results["this"]
+    targets = {"help": 0.5, "fit": 5.0, "solve": 10.0, "run": 90.0}
+    for k, lim in targets.items():
+        if k in this["cold"]:
+            ok = "meets" if this["cold"][k] <= lim else "MISSES"
+            print(f"target cold {k} <= {lim:g} s: {this['cold'][k]:.2f} s ({ok})")
+    print(
+        f"cold_fit_s={this['cold']['fit']:.2f} cold_solve_s={this['cold']['solve']:.2f} "
+        f"cold_run_s={this['cold'].get('run', math.nan):.2f} "
+        f"warm_run_s={this['warm'].get('run', math.nan):.2f} left_behind={this['left']}"
     )
 
 

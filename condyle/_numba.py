@@ -1,42 +1,58 @@
-"""One place that decides how the numerical kernels run: compiled, or interpreted.
+"""How the numerical kernels run: compiled, or as their interpreted twins.
 
-Every kernel is a numba dispatcher compiled with ``cache=True`` (machine code is reused
-from the cache on the next run), ``error_model="numpy"`` (a division by zero gives
-inf/nan, which the kernels check for) and ``nogil``. Compiling them all takes about a
-minute on a fresh installation, so every kernel is also registered with its plain
-Python function, and :func:`interpreted` runs a family of kernels as Python for a block:
-it swaps, in every condyle module, each of the family's dispatchers for its Python
-function and swaps them back after. The answers are the same (the same operations in
-the same order; ``tests/test_coldstart.py`` checks fits and solves against the compiled
+Every kernel is a numba dispatcher made by :func:`jit`, compiled with ``cache=True``
+(machine code is reused from the cache on the next run), ``error_model="numpy"`` (a
+division by zero gives inf/nan, which the kernels check for) and ``nogil``.
+
+Each kernel module also has an **interpreted twin**: a second module object executed
+from the same source, in which :func:`jit` returns the plain Python function (or the
+``py_func`` given for kernels built on numba intrinsics), and whose imports of other
+kernel modules get their twins. The answers are the same (the same operations in the
+same order; ``tests/test_coldstart.py`` checks fits and solves against the compiled
 kernels), at a fraction of the speed: right for one fit or one model's path, wrong for
-batches. Compiled code is not touched by any of this (a wrapper object in its place
-would stop numba from inlining the ``inline="always"`` kernels).
+batches. The twins are separate objects: nothing in a compiled module is ever swapped,
+so a kernel compiled at any moment sees only compiled kernels, and code running
+interpreted sees only Python functions. There is no mix, whatever the timing.
 
-``CONDYLE_KERNELS=compiled`` makes the commands always compile in-process (the test
-suite sets it), ``CONDYLE_KERNELS=interpreted`` always interpret.
+Python code that calls a kernel writes ``kernels(module).name(...)``: inside
+``with interpreted(family):`` (a context variable, so per thread and per task) that is
+the twin's function, otherwise the dispatcher. Constants may be read from either.
 
-Whether the cache already holds every kernel of a family is recorded by a marker file
-(:func:`kernels_ready`), written by the warm-up (:mod:`condyle._warmup`, ``condyle
-warmup``) once it has compiled them all. :func:`first_use` is what a command calls: when
-the kernels are not ready it starts that compile in a background process, prints one
-line saying so on stderr, and lets the command run interpreted (small work) or compile
-in-process (large work).
+Families group the kernel modules whose compile the cold-start policy
+(:mod:`condyle._coldstart`) tracks together; their source files make the hash of the
+family's marker file, written once every kernel of the family is in the cache
+(:func:`mark_ready`). This module imports nothing from condyle.
 """
 
 from __future__ import annotations
 
+import builtins
 import contextlib
+import contextvars
 import hashlib
+import importlib.util
 import os
 import sys
+import threading
+import types
 from pathlib import Path
 
 import numba
 
-__all__ = ["first_use", "interpreted", "jit", "kernels_ready", "mode"]
+__all__ = [
+    "FAMILIES",
+    "cache_dir",
+    "interpreted",
+    "jit",
+    "kernel_family",
+    "kernels",
+    "kernels_ready",
+    "mark_ready",
+    "mode",
+]
 
 FAMILIES = {
-    # family: (kernel source files, what it is, for the messages)
+    # family: (kernel modules (relative to the package), what it is, for the messages)
     "fitting": (
         ("fitting/_kernels.py", "geometry/_ellipse_kernels.py"),
         "ellipse fitting",
@@ -44,87 +60,135 @@ FAMILIES = {
     "solver": (("solver/_kernels.py",), "paper-mode knee solver"),
     "sliding": (("solver/_kernels.py", "solver/_sliding.py"), "ligament-knee solver"),
 }
-_MODE = {f: "compiled" for f in FAMILIES}
-KERNEL_MODULES = (
-    "condyle.geometry._ellipse_kernels",
-    "condyle.geometry.ellipse",
-    "condyle.fitting._kernels",
-    "condyle.solver._kernels",
-    "condyle.solver._sliding",
+# the kernel modules, each in the family whose mode decides which of its two copies
+# (compiled or interpreted) a caller gets; dependencies come first
+KERNEL_FAMILY = {
+    "condyle.geometry._ellipse_kernels": "fitting",
+    "condyle.fitting._kernels": "fitting",
+    "condyle.solver._kernels": "solver",
+    "condyle.solver._sliding": "sliding",
+}
+
+_INTERPRETED: contextvars.ContextVar[frozenset[str]] = contextvars.ContextVar(
+    "condyle_interpreted_families", default=frozenset()
 )
 
 
-def _family(module: str) -> str:
-    if module.endswith("_sliding"):
-        return "sliding"
-    if module.startswith("condyle.solver"):
-        return "solver"
-    return "fitting"
-
-
-_REGISTRY: dict[int, tuple[object, object, str]] = {}  # id(dispatcher) -> (d, py, family)
-
-
-def jit(func=None, *, py_func=None, family=None, **kwargs):
-    """A numba dispatcher with the project's settings, registered with its Python
-    function (``py_func`` replaces the source in interpreted mode, for kernels built on
-    numba intrinsics) and its family (by default from its module)."""
+def _options(kwargs: dict) -> dict:
     options = {"cache": True, "nogil": True, "error_model": "numpy"}
     options.update(kwargs)
+    return options
+
+
+def jit(func=None, *, py_func=None, **kwargs):
+    """A numba dispatcher with the project's settings (``@jit``, ``@jit(inline=...)``,
+    ``jit(f)``). ``py_func`` is the function the interpreted twin uses in its place,
+    for kernels built on numba intrinsics that have no Python meaning."""
+    del py_func  # the compiled module ignores it; _twin_jit uses it
 
     def make(f):
-        d = numba.njit(**options)(f)
-        _REGISTRY[id(d)] = (d, py_func or f, family or _family(f.__module__))
-        return d
+        return numba.njit(**_options(kwargs))(f)
 
-    if func is None:
-        return make
-    return make(func)
+    return make if func is None else make(func)
+
+
+def _twin_jit(func=None, *, py_func=None, **kwargs):
+    """:func:`jit` as the interpreted twins see it: the Python function itself."""
+
+    def make(f):
+        return py_func if py_func is not None else f
+
+    return make if func is None else make(func)
+
+
+# ------------------------------------------------------------------ the twins
+_TWINS: dict[str, types.ModuleType] = {}
+_TWIN_LOCK = threading.RLock()
+
+
+def _twin_import(name, globals=None, locals=None, fromlist=(), level=0):
+    """``__import__`` inside a twin: kernel modules (and ``jit``) resolve to the twins'."""
+    if level == 0 and name in KERNEL_FAMILY:
+        twin = _twin(name)
+        return twin if fromlist else builtins.__import__(name, globals, locals, (), 0)
+    if level == 0 and name == __name__:
+        return types.SimpleNamespace(jit=_twin_jit)
+    mod = builtins.__import__(name, globals, locals, fromlist, level)
+    if level == 0 and fromlist:
+        subs = {f: f"{name}.{f}" for f in fromlist if f"{name}.{f}" in KERNEL_FAMILY}
+        if subs:
+            view = types.SimpleNamespace(**{f: getattr(mod, f) for f in fromlist})
+            for f, full in subs.items():
+                setattr(view, f, _twin(full))
+            return view
+    return mod
+
+
+def _twin(name: str) -> types.ModuleType:
+    """The interpreted twin of kernel module ``name`` (built once, on first use)."""
+    twin = _TWINS.get(name)
+    if twin is not None:
+        return twin
+    with _TWIN_LOCK:
+        if name in _TWINS:
+            return _TWINS[name]
+        real = sys.modules.get(name) or importlib.import_module(name)
+        spec = real.__spec__
+        code = spec.loader.get_code(name)  # the same source (and .pyc) as the module
+        twin = types.ModuleType(name, real.__doc__)
+        twin.__file__ = real.__file__
+        twin.__package__ = real.__package__
+        twin.__dict__["__condyle_twin__"] = True
+        twin.__builtins__ = {**vars(builtins), "__import__": _twin_import}
+        exec(code, twin.__dict__)
+        _TWINS[name] = twin
+        return twin
+
+
+def kernel_family(module: types.ModuleType | str) -> str:
+    """The family of a kernel module (or of its name)."""
+    name = module if isinstance(module, str) else module.__name__
+    try:
+        return KERNEL_FAMILY[name]
+    except KeyError:
+        raise ValueError(f"{name!r} is not a condyle kernel module") from None
+
+
+def kernels(module: types.ModuleType) -> types.ModuleType:
+    """``module`` itself (compiled), or its interpreted twin when its family runs
+    interpreted in this context (:func:`interpreted`)."""
+    if KERNEL_FAMILY[module.__name__] in _INTERPRETED.get():
+        return _twin(module.__name__)
+    return module
 
 
 def mode(family: str = "fitting") -> str:
-    """``"compiled"`` or ``"interpreted"`` for a kernel family."""
-    return _MODE[family]
+    """``"compiled"`` or ``"interpreted"`` for a kernel family, in this context."""
+    if family not in FAMILIES:
+        raise ValueError(f"unknown kernel family {family!r}")
+    return "interpreted" if family in _INTERPRETED.get() else "compiled"
 
 
 @contextlib.contextmanager
 def interpreted(families=tuple(FAMILIES), on: bool = True):
-    """Run the kernels of ``families`` interpreted (``on``) inside the block: every
-    condyle module's global that is one of their dispatchers is replaced by its Python
-    function for the block (so the interpreted kernels call each other interpreted),
-    and restored after. Compiled code is untouched."""
+    """Inside the block, :func:`kernels` gives the interpreted twins of the kernel
+    modules of ``families`` (a name or names); ``on=False`` changes nothing. Nothing
+    is swapped: the compiled modules are untouched, and other threads and tasks keep
+    their own mode."""
     fams = (families,) if isinstance(families, str) else tuple(families)
-    fams = tuple(f for f in fams if on and _MODE[f] != "interpreted")
-    if not fams:
+    for f in fams:
+        mode(f)  # an unknown family is refused
+    if not on or not fams:
         yield
         return
-    # every module that holds kernels is imported before the swap: one imported first
-    # inside the block would copy a swapped function and keep it
-    import importlib
-
-    for mod_name in KERNEL_MODULES:
-        importlib.import_module(mod_name)
-    swapped = []
-    for name, mod in list(sys.modules.items()):
-        if not name.startswith("condyle") or mod is None:
-            continue
-        g = vars(mod)
-        for key, val in list(g.items()):
-            entry = _REGISTRY.get(id(val))
-            if entry is not None and entry[0] is val and entry[2] in fams:
-                g[key] = entry[1]
-                swapped.append((g, key, val))
-    old = dict(_MODE)
-    for f in fams:
-        _MODE[f] = "interpreted"
+    token = _INTERPRETED.set(_INTERPRETED.get() | frozenset(fams))
     try:
         yield
     finally:
-        for g, key, val in swapped:
-            g[key] = val
-        _MODE.update(old)
+        _INTERPRETED.reset(token)
 
 
+# ------------------------------------------------------------------ the markers
 def _source_hash(family: str) -> str:
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
@@ -148,6 +212,11 @@ def marker(family: str) -> Path:
     return cache_dir() / f"condyle-kernels-{family}-{_source_hash(family)}.ready"
 
 
+def lock_path(family: str) -> Path:
+    """The lock file of a compile of ``family`` under way (holds the compiler's pid)."""
+    return cache_dir() / f"condyle-kernels-{family}-{_source_hash(family)}.compiling"
+
+
 def kernels_ready(family: str) -> bool:
     """True when the warm-up compiled every kernel of ``family`` into the cache."""
     try:
@@ -161,97 +230,3 @@ def mark_ready(family: str) -> None:
     m = marker(family)
     m.parent.mkdir(parents=True, exist_ok=True)
     m.write_text("compiled\n")
-
-
-_BACKGROUND: dict = {}
-
-
-def lock_path(family: str) -> Path:
-    """The lock file of a compile of ``family`` under way (holds the compiler's pid)."""
-    return cache_dir() / f"condyle-kernels-{family}-{_source_hash(family)}.compiling"
-
-
-def compiling_elsewhere(family: str) -> bool:
-    """True while another live process compiles ``family`` (its lock file names it)."""
-    p = lock_path(family)
-    try:
-        pid = int(p.read_text().strip() or "0")
-    except (OSError, ValueError):
-        return False
-    if pid <= 0 or pid == os.getpid():
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def start_background(families) -> list[str]:
-    """Compile the families that are not ready in background processes (one each);
-    returns those started (or already running)."""
-    from condyle import _warmup
-
-    out = []
-    for f in families:
-        if kernels_ready(f):
-            continue
-        if compiling_elsewhere(f):
-            out.append(f)
-            continue
-        if f not in _BACKGROUND:
-            proc = _warmup.start([f])
-            if proc is None:
-                continue
-            _BACKGROUND[f] = proc
-        out.append(f)
-    return out
-
-
-def wait_background(families=None, timeout_s: float = 900.0) -> None:
-    """Wait for background compiles (all, or those of ``families``)."""
-    import time
-
-    from condyle import _warmup
-
-    fams = list(_BACKGROUND) if families is None else list(families)
-    for f in fams:
-        proc = _BACKGROUND.pop(f, None)
-        if proc is not None:
-            _warmup.finish(proc, timeout_s)
-    t0 = time.monotonic()
-    for f in fams:  # compiles started by another process (its lock file)
-        while compiling_elsewhere(f) and time.monotonic() - t0 < timeout_s:
-            time.sleep(0.5)
-
-
-def first_use(what: str, families, *, small: bool) -> tuple[str, ...]:
-    """Call before a command's first kernel. Returns the families to run interpreted:
-    with ``small`` work, those not compiled yet (they compile in background processes
-    meanwhile, for the next run); with large work, none (they compile in this process
-    on first use). Prints one line on stderr when anything compiles."""
-    fams = (families,) if isinstance(families, str) else tuple(families)
-    policy = os.environ.get("CONDYLE_KERNELS", "auto")
-    if policy == "compiled":
-        return ()
-    if policy == "interpreted":
-        return fams
-    cold = [f for f in fams if not kernels_ready(f)]
-    if not cold:
-        return ()
-    names = " and ".join(FAMILIES[f][1] for f in cold)
-    if small:
-        start_background(cold)
-        sys.stderr.write(
-            f"condyle {what}: the {names} kernels are not compiled yet; they compile in "
-            "the background now (once per installation, about a minute), and this run "
-            "uses them interpreted (the same answers, slower)\n"
-        )
-        return tuple(cold)
-    sys.stderr.write(
-        f"condyle {what}: compiling the {names} kernels (once per installation, about "
-        "a minute; `condyle warmup` does it ahead of time)\n"
-    )
-    return ()

@@ -1,21 +1,30 @@
-"""Compile the numerical kernels ahead of use: ``condyle warmup`` and background compiles.
+"""Compile the numerical kernels ahead of use: ``condyle warmup`` and the main job's
+compiles in child processes.
 
-On a fresh installation the numba kernels are compiled on first use and cached
-(:mod:`condyle._numba`). :func:`compile_family` runs every entry point of one kernel
-family on a tiny input, so that all of them are compiled and cached, then writes the
-family's marker file (:func:`condyle._numba.mark_ready`). ``python -m condyle._warmup
-[family ...]`` does it in a child process: :func:`start` launches one, :func:`finish`
-waits for it (a failed child is harmless: the parent compiles on first use).
+:func:`compile_family` runs every entry point of one kernel family on a tiny input, so
+that all of them are compiled and cached, then writes the family's marker file
+(:func:`condyle._numba.mark_ready`). ``python -m condyle._warmup [--parent PID]
+[family ...]`` does it in a child process (:mod:`condyle._coldstart` starts them). A
+child with a ``--parent`` stops itself as soon as that process is gone, so a killed or
+cancelled command leaves no compile running; a failed child is harmless (the parent
+compiles on first use).
+
+Test hook: ``CONDYLE_TEST_COMPILE_HOOK`` makes a child misbehave on purpose, to test that
+nothing depends on it: ``delay:S`` waits S seconds before compiling, ``die`` kills
+itself (SIGKILL) before compiling, ``die:S`` S seconds into the compile; for one family
+only, ``FAMILY=HOOK`` (comma-separated, e.g. ``sliding=die,solver=delay:30``).
 """
 
 from __future__ import annotations
 
 import os
-import subprocess
+import signal
 import sys
+import threading
+import time
 from pathlib import Path
 
-__all__ = ["compile_family", "finish", "start"]
+__all__ = ["compile_family"]
 
 
 def compile_family(family: str) -> None:
@@ -60,30 +69,64 @@ def _compile(family: str) -> None:
         raise ValueError(f"unknown kernel family {family!r}")
 
 
-def start(families) -> subprocess.Popen | None:
-    """Launch a background compile of ``families``; ``None`` if it cannot be started."""
-    try:
-        return subprocess.Popen(
-            [sys.executable, "-m", "condyle._warmup", *families],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-    except OSError:
-        return None
+def _die_with(parent: int) -> None:
+    """Stop this process when ``parent`` ends: at once on Linux (the kernel's parent
+    death signal), and by polling everywhere (a thread; compiling releases the GIL
+    often enough)."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent ended before the signal was set
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="condyle-parent-watch").start()
 
 
-def finish(proc: subprocess.Popen | None, timeout_s: float = 900.0) -> None:
-    """Wait for the background compile (its failure is harmless: the parent compiles)."""
-    if proc is None:
+def _test_hook(families: list[str]) -> None:
+    spec = os.environ.get("CONDYLE_TEST_COMPILE_HOOK", "")
+    hook = ""
+    for item in filter(None, (s.strip() for s in spec.split(","))):
+        fam, eq, h = item.rpartition("=")
+        if not eq or fam in families:
+            hook = h
+    if not hook:
         return
-    try:
-        proc.wait(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        proc.kill()
+    kind, _, arg = hook.partition(":")
+    if kind == "delay":
+        time.sleep(float(arg or 10))
+    elif kind == "die":
+        if not arg:
+            os.kill(os.getpid(), signal.SIGKILL)
+        timer = threading.Timer(float(arg), os.kill, (os.getpid(), signal.SIGKILL))
+        timer.daemon = True
+        timer.start()
+    else:
+        raise SystemExit(f"CONDYLE_TEST_COMPILE_HOOK: unknown hook {spec!r}")
+
+
+def main(argv: list[str]) -> int:
+    from condyle._numba import FAMILIES
+
+    if argv[:1] == ["--parent"]:
+        _die_with(int(argv[1]))
+        argv = argv[2:]
+    fams = argv or list(FAMILIES)
+    _test_hook(fams)
+    for fam in fams:
+        compile_family(fam)
+    return 0
 
 
 if __name__ == "__main__":
-    from condyle._numba import FAMILIES
-
-    for fam in sys.argv[1:] or list(FAMILIES):
-        compile_family(fam)
+    sys.exit(main(sys.argv[1:]))

@@ -1,13 +1,33 @@
-"""First use: interpreted kernels give the compiled answers; the cold-start policy."""
+"""First use: interpreted twins give the compiled answers and never mix with compiled
+code; the cold-start policy; no command leaves a process behind.
+
+The subprocess tests run what a new user runs first: a fresh kernel cache (an empty
+``NUMBA_CACHE_DIR``), ``CONDYLE_KERNELS`` unset, and for the main job one core
+(``taskset -c 0``, where it exists) with its background compiles delayed and killed
+by the test hook of :mod:`condyle._warmup`.
+"""
 
 from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from condyle import _numba
+from condyle import _coldstart, _numba
+from condyle._numba import interpreted, kernels
 from condyle._paths import repo_root
 from condyle.model import load_model
+
+ROOT = repo_root()
 
 
 def _arc(seed, n=80, span=2.4, noise=0.1):
@@ -22,14 +42,15 @@ def test_interpreted_fits_equal_compiled(kw):
     from condyle.fitting import _kernels as K
     from condyle.fitting import fit_ellipse
 
-    with _numba.interpreted("fitting"):  # the dispatchers are swapped for Python
-        assert not hasattr(K.fit_batch, "py_func") and not hasattr(K.fit_one, "py_func")
-    assert hasattr(K.fit_batch, "py_func")
+    with interpreted("fitting"):  # the twin's plain functions; the module untouched
+        assert not hasattr(kernels(K).fit_batch, "py_func")
+        assert hasattr(K.fit_batch, "py_func") and hasattr(K.fit_one, "py_func")
+    assert kernels(K) is K
     for seed in range(4):
         pts = _arc(seed)
         pts[::17] += 3.0  # a few outliers: the automatic robust switch runs too
         a = fit_ellipse(pts, **kw)
-        with _numba.interpreted("fitting"):
+        with interpreted("fitting"):
             b = fit_ellipse(pts, **kw)
         assert a.status == b.status
         np.testing.assert_allclose(b.params, a.params, rtol=1e-9, atol=1e-9)
@@ -38,19 +59,16 @@ def test_interpreted_fits_equal_compiled(kw):
 
 @pytest.mark.parametrize("name", ["knee_a.toml", "lenhart2015.toml"])
 def test_interpreted_solves_equal_compiled(name):
-    from condyle.solver import solve
+    from condyle.solver import _kernels, _sliding, solve
 
-    m = load_model(repo_root() / "studies" / "models" / name)
+    m = load_model(ROOT / "studies" / "models" / name)
     flex = np.arange(0.0, 61.0, 5.0)
     a = solve(m, flex)
     fam = "sliding" if m.contact == "ligament" else "solver"
-    from condyle.solver import _kernels, _sliding
-
     mod = _sliding if fam == "sliding" else _kernels
-    with _numba.interpreted(fam):
-        assert not hasattr(mod.solve_batch, "py_func")
+    with interpreted(fam):
+        assert not hasattr(kernels(mod).solve_batch, "py_func")
         b = solve(m, flex)
-    assert hasattr(mod.solve_batch, "py_func")
     np.testing.assert_array_equal(a.status, b.status)
     np.testing.assert_allclose(
         b.internal_rotation_deg, a.internal_rotation_deg, atol=1e-9
@@ -61,48 +79,81 @@ def test_interpreted_solves_equal_compiled(name):
     )
 
 
-def test_modes_and_readiness(tmp_path, monkeypatch, capsys):
+def test_twins_see_only_twins_and_modules_stay_compiled():
+    from condyle.fitting import _kernels as F
+    from condyle.geometry import _ellipse_kernels as E
+    from condyle.solver import _kernels as K
+    from condyle.solver import _sliding as S
+
+    with interpreted(("solver", "sliding", "fitting")):
+        tS, tK = kernels(S), kernels(K)
+        assert tS is not S and tK is not K
+        assert tS._kernels is tK  # a twin's kernel imports are twins
+        assert kernels(F).foot_points_batch is kernels(E).foot_points_batch
+        for twin in (tS, tK, kernels(F), kernels(E)):
+            assert not any(hasattr(v, "py_func") for v in vars(twin).values())
+        # the compiled modules are what they were: every kernel a dispatcher
+        for mod in (S, K, F, E):
+            assert hasattr(
+                mod.__dict__["solve_batch" if mod in (S, K) else "rotate_into"], "py_func"
+            )
+        assert hasattr(K._rz_apply, "py_func") and hasattr(S.rotations, "py_func")
+    assert kernels(S) is S and kernels(K) is K
+
+
+def test_interpreted_is_per_context():
+    from condyle.solver import _kernels as K
+
+    seen = {}
+    with interpreted("solver"):
+        t = threading.Thread(target=lambda: seen.update(other=kernels(K)))
+        t.start()
+        t.join()
+        seen["here"] = kernels(K)
+        with interpreted("fitting"):  # nested blocks add families
+            assert _numba.mode("solver") == _numba.mode("fitting") == "interpreted"
+        assert _numba.mode("fitting") == "compiled"
+    assert seen["other"] is K and seen["here"] is not K
+    with pytest.raises(ValueError, match="unknown kernel family 'solvr'"):
+        with interpreted("solvr"):
+            pass
+
+
+def test_policy(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("CONDYLE_KERNELS", "auto")
     assert not _numba.kernels_ready("fitting")
-    started = []
-    monkeypatch.setattr(
-        _numba, "start_background", lambda fams: started.extend(fams) or fams
-    )
-    # small work on a cold cache: interpreted now, compiled in the background
-    assert _numba.first_use("fit", "fitting", small=True) == ("fitting",)
-    assert started == ["fitting"]
+    # small work on a cold cache: interpreted, and no process started
+    assert _coldstart.first_use("fit", "fitting", small=True) == ("fitting",)
+    assert _coldstart.children() == {}
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "compile in the background" in err
+    assert err.count("\n") == 1 and "interpreted" in err and "condyle warmup" in err
     # large work: compiled here, with one line saying so
-    assert _numba.first_use("study run", "solver", small=False) == ()
+    assert _coldstart.first_use("study run", "solver", small=False) == ()
     assert "compiling the paper-mode knee solver kernels" in capsys.readouterr().err
     # once the warm-up marked the family, nothing is said and nothing is interpreted
     _numba.mark_ready("fitting")
     assert _numba.kernels_ready("fitting")
-    assert _numba.first_use("fit", "fitting", small=True) == ()
+    assert _coldstart.first_use("fit", "fitting", small=True) == ()
     assert capsys.readouterr().err == ""
-    with _numba.interpreted("solver"):
-        assert (
-            _numba.mode("solver") == "interpreted"
-            and _numba.mode("fitting") == "compiled"
-        )
-    assert _numba.mode("solver") == "compiled"
     monkeypatch.setenv("CONDYLE_KERNELS", "compiled")
-    assert _numba.first_use("solve", "sliding", small=True) == ()
+    assert _coldstart.first_use("solve", "sliding", small=True) == ()
+    monkeypatch.setenv("CONDYLE_KERNELS", "interpreted")
+    assert _coldstart.first_use("solve", "fitting", small=False) == ("fitting",)
+    monkeypatch.setenv("CONDYLE_KERNELS", "fast")
+    with pytest.raises(ValueError, match="CONDYLE_KERNELS must be"):
+        _coldstart.first_use("solve", "solver", small=True)
 
 
 def test_a_live_compile_elsewhere_is_not_duplicated(tmp_path, monkeypatch):
-    import os
-
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     lock = _numba.lock_path("solver")
     lock.write_text(str(os.getppid()))  # a live process that is not this one
-    assert _numba.compiling_elsewhere("solver")
-    assert _numba.start_background(["solver"]) == ["solver"]
-    assert "solver" not in _numba._BACKGROUND
+    assert _coldstart.compiling_elsewhere("solver")
+    assert _coldstart.start_compiles(["solver"]) == ["solver"]
+    assert _coldstart.children() == {}
     lock.write_text("999999999")  # a dead pid: the lock is stale
-    assert not _numba.compiling_elsewhere("solver")
+    assert not _coldstart.compiling_elsewhere("solver")
 
 
 def test_warmup_command_when_everything_is_ready(tmp_path, monkeypatch, capsys):
@@ -113,3 +164,190 @@ def test_warmup_command_when_everything_is_ready(tmp_path, monkeypatch, capsys):
         _numba.mark_ready(f)
     assert main(["warmup"]) == 0
     assert "all kernels are compiled" in capsys.readouterr().out
+
+
+# --------------------------------------------------------- whole processes, cold
+def _cold_env(cache: Path, tag: str, **extra: str) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("CONDYLE_")}
+    env.update(NUMBA_CACHE_DIR=str(cache), CONDYLE_TEST_TAG=tag, **extra)
+    return env
+
+
+def _tagged(tag: str) -> list[int]:
+    """Live processes whose environment holds ``CONDYLE_TEST_TAG=tag``."""
+    found = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            env = (d / "environ").read_bytes()
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        if f"CONDYLE_TEST_TAG={tag}".encode() in env.split(b"\0"):
+            if stat.rpartition(")")[2].split()[0] != "Z":  # not a zombie
+                found.append(int(d.name))
+    return found
+
+
+needs_proc = pytest.mark.skipif(
+    not Path("/proc/self/environ").exists(), reason="needs /proc (Linux)"
+)
+
+
+@needs_proc
+def test_reproduction_of_issue_23_on_a_fresh_cache(tmp_path):
+    """The ligament knee solved with the paper-mode family interpreted, on a cache that
+    holds no kernel: its kernels compile in-process and see only compiled code."""
+    code = (
+        "import numpy as np, condyle\n"
+        "from condyle._numba import interpreted\n"
+        "m = condyle.load_model('studies/models/lenhart2015.toml')\n"
+        "with interpreted('solver'):\n"
+        "    k = condyle.solve(m, np.arange(0, 31, 10.0))\n"
+        "print(repr(k.internal_rotation_deg.tolist()), k.status.tolist())\n"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        env=_cold_env(tmp_path / "cache", "repro"),
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    ir, status = p.stdout.strip().split("] ")
+    m = load_model(ROOT / "studies" / "models" / "lenhart2015.toml")
+    from condyle.solver import solve
+
+    ref = solve(m, np.arange(0, 31, 10.0))
+    np.testing.assert_allclose(eval(ir + "]"), ref.internal_rotation_deg, atol=1e-9)
+    assert eval(status) == ref.status.tolist()
+
+
+@needs_proc
+def test_small_command_starts_no_process(tmp_path):
+    pts = tmp_path / "p.csv"
+    xy = _arc(3, n=60)
+    np.savetxt(pts, xy, delimiter=",", header="x_mm,y_mm", comments="")
+    tag = uuid.uuid4().hex
+    p = subprocess.run(
+        [sys.executable, "-m", "condyle.cli", "fit", str(pts)],
+        cwd=tmp_path,
+        env=_cold_env(tmp_path / "cache", tag),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0, p.stderr
+    assert "interpreted" in p.stderr and "condyle warmup" in p.stderr
+    assert _tagged(tag) == []
+    assert not list((tmp_path / "cache").glob("*.ready"))  # nothing compiled
+
+
+@needs_proc
+def test_killed_command_takes_its_compile_with_it(tmp_path):
+    """A command killed (SIGKILL, as a cancelled cluster job) while its child compiles:
+    the child ends too."""
+    tag = uuid.uuid4().hex
+    code = (
+        "import time, sys\n"
+        "from condyle import _coldstart\n"
+        "print(_coldstart.start_compiles(['solver']), flush=True)\n"
+        "time.sleep(600)\n"
+    )
+    parent = subprocess.Popen(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        env=_cold_env(tmp_path / "cache", tag),
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert parent.stdout.readline().strip() == "['solver']"
+        t0 = time.monotonic()
+        while len(_tagged(tag)) < 2 and time.monotonic() - t0 < 30:
+            time.sleep(0.1)
+        assert len(_tagged(tag)) == 2  # the command and its compile
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        t0 = time.monotonic()
+        while _tagged(tag) and time.monotonic() - t0 < 10:
+            time.sleep(0.1)
+        assert _tagged(tag) == []
+    finally:
+        parent.kill()
+        parent.wait()
+        parent.stdout.close()
+
+
+@needs_proc
+@pytest.mark.slow
+def test_main_job_cold_on_one_core_with_its_compiles_killed_and_delayed(tmp_path):
+    """The main job's cold path, as on a slow laptop: a reduced paper study (both
+    contact modes and a cohort of one) on a fresh cache, one core, ``CONDYLE_KERNELS``
+    unset; the ligament-knee compile is killed a few seconds in (the job compiles those
+    kernels itself, while the paper-mode family still runs interpreted and its compile,
+    delayed, still runs), and no process outlives the job."""
+    from tests.paper._paper_study import write_study
+
+    extra = '[ligament]\nload_n = 700.0\n[[cohort.knees]]\nname = "Lenhart"\ntemplate = true\n'
+    study = write_study(tmp_path, extra=extra)
+    tag = uuid.uuid4().hex
+    cmd = [sys.executable, "-m", "condyle.cli", "run", str(study), "--out", "out"]
+    if shutil.which("taskset"):
+        cmd = ["taskset", "-c", "0", *cmd]
+    hook = "sliding=die:3,solver=delay:20"
+    p = subprocess.run(
+        cmd,
+        cwd=tmp_path,
+        env=_cold_env(tmp_path / "cache", tag, CONDYLE_TEST_COMPILE_HOOK=hook),
+        capture_output=True,
+        text=True,
+        timeout=1500,
+    )
+    assert p.returncode == 0, p.stderr[-4000:]
+    assert (
+        "compiling the paper-mode knee solver and ligament-knee solver kernels in "
+        "the background" in p.stderr
+    )
+    assert _tagged(tag) == []
+    out = tmp_path / "out"
+    report = (out / "report.md").read_text()
+    assert "ligament" in report.lower()
+    # the job compiled the ligament-knee family itself; the other child finished
+    assert _numba_ready(tmp_path / "cache", "solver")
+    assert _numba_ready(tmp_path / "cache", "sliding") is False  # no marker: killed
+    # the answers are the warm ones: the same study with every kernel compiled (the
+    # cold run's fits ran interpreted, which differ from the compiled fits' fastmath
+    # sums by ~1e-13 mm; the solves pass that on at their tolerance)
+    import pandas as pd
+
+    from condyle.paper import run_paper_study
+
+    run_paper_study(study, output=tmp_path / "warm", progress=False)
+    for name, tol in (
+        ("stance_kinematics.csv", 1e-8),
+        ("stance_kinematics_ligament.csv", 1e-5),
+        ("oat_effects.csv", 1e-8),
+        ("oat_effects_ligament.csv", 1e-6),
+        ("cohort.csv", 1e-5),
+        ("meniscus.csv", 1e-8),
+    ):
+        cold = pd.read_csv(out / name)
+        warm = pd.read_csv(tmp_path / "warm" / name)
+        num = cold.select_dtypes("number").columns
+        pd.testing.assert_frame_equal(cold.drop(columns=num), warm.drop(columns=num))
+        np.testing.assert_allclose(cold[num], warm[num], rtol=0, atol=tol, err_msg=name)
+    assert (out / "stance_kinematics.csv").exists()
+    kin = pd.read_csv(out / "stance_kinematics.csv")
+    assert kin["status"].eq("ok").all()
+
+
+def _numba_ready(cache: Path, family: str) -> bool:
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    code = f"from condyle._numba import kernels_ready; print(kernels_ready({family!r}))"
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    return out.stdout.strip() == "True"

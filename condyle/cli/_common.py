@@ -70,9 +70,10 @@ def write_json(path: Path, data: object) -> None:
 @contextmanager
 def kernels(what: str, families, *, small: bool):
     """Run the block with the kernels of ``families`` compiled, or, on a fresh
-    installation with ``small`` work, interpreted while they compile in the background
-    (:func:`condyle._numba.first_use`; one line on stderr says which)."""
-    from condyle._numba import first_use, interpreted
+    installation with ``small`` work, interpreted
+    (:func:`condyle._coldstart.first_use`; one line on stderr says which)."""
+    from condyle._coldstart import first_use
+    from condyle._numba import interpreted
 
     with interpreted(first_use(what, families, small=small)):
         yield

@@ -24,25 +24,15 @@ def warmup(args: argparse.Namespace) -> int:
     import sys
     import time
 
-    from condyle import _numba, _warmup
+    from condyle import _coldstart, _numba
 
-    todo = [f for f in _numba.FAMILIES if not _numba.kernels_ready(f)]
+    todo = _coldstart.cold_families(_numba.FAMILIES)
     if not todo:
         print(f"all kernels are compiled (cache: {_numba.cache_dir()})")
         return 0
     names = ", ".join(_numba.FAMILIES[f][1] for f in todo)
     sys.stderr.write(f"condyle warmup: compiling the {names} kernels (once)\n")
     t0 = time.perf_counter()
-    jobs = max(1, args.jobs)
-    running = []
-    queue = list(todo)
-    while queue or running:
-        while queue and len(running) < jobs:
-            f = queue.pop(0)
-            running.append((f, _warmup.start([f])))
-        f, proc = running.pop(0)
-        _warmup.finish(proc)
-        if not _numba.kernels_ready(f):  # the child failed: compile here, loudly
-            _warmup.compile_family(f)
+    _coldstart.compile_families(todo, jobs=args.jobs)
     print(f"compiled {len(todo)} kernel families in {time.perf_counter() - t0:.1f} s")
     return 0

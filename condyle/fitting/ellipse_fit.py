@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from condyle._numba import kernels
 from condyle._typing import ArrayLike, FloatArray
 from condyle.fitting import _kernels as _k
 from condyle.fitting._status import STATUS_MESSAGES
@@ -343,7 +344,7 @@ def _run_kernel(arrays, mcode, lcode, fs, trim, mi, prior, bounds, size_bound) -
         "sizes": sizes,
         "offsets": offsets,
     }
-    _k.fit_batch(
+    kernels(_k).fit_batch(
         np.ascontiguousarray(allp[:, 0]),
         np.ascontiguousarray(allp[:, 1]),
         offsets,

@@ -20,8 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from condyle._numba import kernels
 from condyle._typing import ArrayLike, BoolArray, FloatArray
-from condyle.geometry._ellipse_kernels import foot_points_kernel, signed_distances_kernel
+from condyle.geometry import _ellipse_kernels
 
 __all__ = [
     "Ellipse",
@@ -272,7 +273,7 @@ class Ellipse:
         p = _as_points(points)
         n = p.shape[0]
         fx, fy, d, t = (np.empty(n) for _ in range(4))
-        foot_points_kernel(
+        kernels(_ellipse_kernels).foot_points_kernel(
             np.ascontiguousarray(p[:, 0]),
             np.ascontiguousarray(p[:, 1]),
             self.xc,
@@ -291,7 +292,7 @@ class Ellipse:
         """Signed orthogonal distance of each point (negative inside), shape (n,)."""
         p = _as_points(points)
         d = np.empty(p.shape[0])
-        signed_distances_kernel(
+        kernels(_ellipse_kernels).signed_distances_kernel(
             np.ascontiguousarray(p[:, 0]),
             np.ascontiguousarray(p[:, 1]),
             self.xc,

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
+from condyle import _coldstart
+from condyle._numba import interpreted
 from condyle.paper.cache import StageCache, jsonable
 from condyle.paper.config import PaperConfig, load_paper_config
 from condyle.paper.ligament import prefetch_geometries, stage_cohort, stage_ligament
@@ -75,6 +77,69 @@ def _summary_json(s: PaperSummary, reused: dict) -> dict:
     }
 
 
+class _Stages(NamedTuple):
+    """What stages 1-6 give the report."""
+
+    geo: object
+    stance: object
+    lig: object
+    oat: object
+    men: object
+    cal: object
+    cohort: object
+    reused_bands: object
+    reused_cal: object
+
+
+def _run_stages(cfg, out, cache, say, progress, cold_start) -> _Stages:
+    """Stages 1-6, with the cold-start policy of the main job (:mod:`condyle._coldstart`):
+    the solver kernels that are not compiled yet compile in child processes while the
+    fits and the stance solve run interpreted; each batch stage waits for the family
+    it needs (or compiles it here, if its child failed)."""
+    cold: tuple[str, ...] = ()
+    if cold_start == "background" and _coldstart.policy() != "compiled":
+        fams = ("solver", "sliding") if cfg.ligament or cfg.cohort else ("solver",)
+        cold = _coldstart.cold_families(("fitting", *fams))
+        started = _coldstart.start_compiles([f for f in fams if f in cold])
+        if started:
+            say(
+                f"compiling the {_coldstart.names(started)} kernels in the background "
+                "(once per installation); fits and the stance solve run interpreted "
+                "meanwhile"
+            )
+    say("1/8 condyle profiles, ellipse fits and horn points from the meshes")
+    fit = [f for f in cold if f == "fitting"]  # fits stay interpreted until compiled
+    with interpreted(cold):
+        geo = stage_geometry(cfg, out, cache)
+        say("2/8 stance-phase kinematics vs in-vivo data")
+        stance = stage_stance(cfg, geo.model, out)
+        if any(f != "fitting" for f in cold):
+            # work that needs no solver kernels, while they compile
+            prefetch_geometries(cfg, cache)
+    lig = cohort = None
+    if cfg.ligament is not None:
+        # the ligament knee's kernels compile faster than the paper mode's: use them first
+        _coldstart.wait_compiles([f for f in cold if f == "sliding"])
+        say("3/8 the ligament knee: stance, OAT and calibration in the second mode")
+        with interpreted(fit + [f for f in cold if f == "solver"]):
+            lig = stage_ligament(cfg, geo, stance, out, cache, progress)
+    _coldstart.wait_compiles([f for f in cold if f != "fitting"])
+    with interpreted(fit):
+        say("3/8 stance bands from the condyle fits' covariances")
+        _, reused_bands = stage_uncertainty(cfg, geo, stance, out, cache)
+        say("4/8 ten-parameter one-at-a-time study (figures 3-12)")
+        oat = stage_oat(cfg, geo.model, out, progress)
+        say("5/8 meniscus displacement at the paper's flexion (figure 13)")
+        men = stage_meniscus(cfg, geo.model, out)
+        if cfg.calibration is not None:
+            say("6/8 calibration of condyle parameters to the in-vivo rotation")
+        cal, reused_cal = stage_calibration(cfg, geo, stance, out, cache)
+        if cfg.cohort:
+            say(f"6/8 cohort: {len(cfg.cohort)} knees in both contact modes")
+            cohort = stage_cohort(cfg, out, cache)
+    return _Stages(geo, stance, lig, oat, men, cal, cohort, reused_bands, reused_cal)
+
+
 def run_paper_study(
     study: str | Path | PaperConfig,
     *,
@@ -89,8 +154,9 @@ def run_paper_study(
     the report path and the summary written to ``summary.json``.
 
     ``cold_start="background"`` (the command line's choice): kernels that are not
-    compiled yet compile in background processes while the first stages (the fits and
-    the stance solve: small work) run interpreted; the batch stages wait for them.
+    compiled yet compile in child processes while the first stages (the fits and the
+    stance solve: small work) run interpreted; the batch stages wait for them, and the
+    children end with the job (:mod:`condyle._coldstart`).
     ``"compile"``: kernels compile in this process on first use.
     """
     say = _Progress(progress)
@@ -98,75 +164,35 @@ def run_paper_study(
     out = Path(output) if output else Path("results") / cfg.name
     out.mkdir(parents=True, exist_ok=True)
     cache = StageCache(out)
-    from condyle import _numba
-
     if cold_start not in ("compile", "background"):
         raise ValueError(
             f"cold_start must be 'compile' or 'background', got {cold_start!r}"
         )
-    cold = ()
-    if cold_start == "background" and os.environ.get("CONDYLE_KERNELS") != "compiled":
-        fams = ("solver", "sliding") if cfg.ligament or cfg.cohort else ("solver",)
-        cold = tuple(f for f in ("fitting", *fams) if not _numba.kernels_ready(f))
-        started = _numba.start_background([f for f in fams if f in cold])
-        if started:
-            names = " and ".join(_numba.FAMILIES[f][1] for f in started)
-            say(
-                f"compiling the {names} kernels in the background (once per "
-                "installation); fits and the stance solve run interpreted meanwhile"
-            )
-    say("1/8 condyle profiles, ellipse fits and horn points from the meshes")
-    interp_fit = [
-        f for f in cold if f == "fitting"
-    ]  # fits stay interpreted until compiled
-    with _numba.interpreted(cold):
-        geo = stage_geometry(cfg, out, cache)
-        say("2/8 stance-phase kinematics vs in-vivo data")
-        stance = stage_stance(cfg, geo.model, out)
-        if any(f != "fitting" for f in cold):
-            # work that needs no solver kernels, while they compile
-            prefetch_geometries(cfg, cache)
-    lig = cohort = None
-    if cfg.ligament is not None:
-        # the ligament knee's kernels compile faster than the paper mode's: use them first
-        _numba.wait_background([f for f in cold if f == "sliding"])
-        say("3/8 the ligament knee: stance, OAT and calibration in the second mode")
-        with _numba.interpreted(interp_fit + [f for f in cold if f == "solver"]):
-            lig = stage_ligament(cfg, geo, stance, out, cache, progress)
-    _numba.wait_background([f for f in cold if f != "fitting"])
-    with _numba.interpreted(interp_fit):
-        say("3/8 stance bands from the condyle fits' covariances")
-        _, reused_bands = stage_uncertainty(cfg, geo, stance, out, cache)
-        say("4/8 ten-parameter one-at-a-time study (figures 3-12)")
-        oat = stage_oat(cfg, geo.model, out, progress)
-        say("5/8 meniscus displacement at the paper's flexion (figure 13)")
-        men = stage_meniscus(cfg, geo.model, out)
-        if cfg.calibration is not None:
-            say("6/8 calibration of condyle parameters to the in-vivo rotation")
-        cal, reused_cal = stage_calibration(cfg, geo, stance, out, cache)
-        if cfg.cohort:
-            say(f"6/8 cohort: {len(cfg.cohort)} knees in both contact modes")
-            cohort = stage_cohort(cfg, out, cache)
+    try:
+        st = _run_stages(cfg, out, cache, say, progress, cold_start)
+    finally:
+        _coldstart.stop_compiles()  # nothing started here outlives the job
     say("7/8 report")
     summary = PaperSummary(
         name=cfg.name,
         source=cfg.source,
-        geometry=geo.geometry,
-        stance=stance.metrics,
-        effects=oat.effects,
-        meniscus=men,
-        calibration=cal,
-        oat_spec=oat.spec,
-        oat_result=oat.result,
+        geometry=st.geo.geometry,
+        stance=st.stance.metrics,
+        effects=st.oat.effects,
+        meniscus=st.men,
+        calibration=st.cal,
+        oat_spec=st.oat.spec,
+        oat_result=st.oat.result,
         seconds=say.seconds,
-        ligament=lig,
-        cohort=cohort,
+        ligament=st.lig,
+        cohort=st.cohort,
     )
+    oat_result = st.oat.result
     reused = {
-        "geometry": geo.reused,
-        "uncertainty": reused_bands,
-        "oat_batches": f"{oat.result.batches_skipped} of {oat.result.n_batches}",
-        "calibration": reused_cal,
+        "geometry": st.geo.reused,
+        "uncertainty": st.reused_bands,
+        "oat_batches": f"{oat_result.batches_skipped} of {oat_result.n_batches}",
+        "calibration": st.reused_cal,
     }
     data = _summary_json(summary, reused)
     (out / "summary.json").write_text(json.dumps(data, indent=2, default=jsonable))

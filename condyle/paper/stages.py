@@ -281,7 +281,12 @@ def oat_effects(df, params) -> object:
                 "failure": first_fail,
             }
         )
-    return pd.DataFrame(rows).sort_values("ir_spread_max_deg", ascending=False)
+    # largest effect first; effects equal to 1e-9 deg (the two centres' x, which are
+    # one femur translation) in the order of the parameters, not of rounding noise
+    table = pd.DataFrame(rows)
+    key = -table["ir_spread_max_deg"].round(9)
+    order = sorted(range(len(table)), key=lambda i: (key.iloc[i], i))
+    return table.iloc[order].reset_index(drop=True)
 
 
 def stage_oat(cfg: PaperConfig, model, out: Path, progress: bool) -> OatStage:

@@ -59,12 +59,9 @@ from condyle.solver.outputs import (
 # The paper solver's rotations, called rather than inlined here: inlined into every
 # caller of this module they double its compile time; its point derivatives stay
 # inlined (55 calls per evaluation, where a call costs).
-rotations = jit(
-    getattr(_kernels.rotations, "py_func", _kernels.rotations), family="sliding"
-)
+rotations = jit(getattr(_kernels.rotations, "py_func", _kernels.rotations))
 _point_derivs = jit(
     getattr(_kernels._point_derivs, "py_func", _kernels._point_derivs),
-    family="sliding",
     inline="always",
 )
 

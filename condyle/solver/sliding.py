@@ -168,7 +168,9 @@ def run_sliding(params_all: FloatArray, alphas: FloatArray, n_lig: int, opts) ->
         "meniscus": np.full((n_m, n_f, 2), np.nan),
         "ligament": np.full((n_m, n_f, max(n_lig, 1)), np.nan),
     }
-    S.solve_batch(
+    from condyle._numba import kernels
+
+    kernels(S).solve_batch(
         np.ascontiguousarray(params_all),
         np.ascontiguousarray(alphas),
         math.radians(opts.max_step_deg),

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from condyle._numba import kernels
 from condyle._typing import ArrayLike, FloatArray
 from condyle.geometry.frames import jcs_from_rotation, jcs_rotation
 from condyle.model.model import HORN_NAMES, KneeModel
@@ -164,7 +165,7 @@ def _run(params_all: FloatArray, alphas: FloatArray, n_iso_max: int, opts: _Opti
         "stable": np.zeros((n_m, n_f), bool),
         "kmin": np.full((n_m, n_f), np.nan),
     }
-    K.solve_batch(
+    kernels(K).solve_batch(
         params_all,
         alphas,
         math.radians(opts.max_step_deg),

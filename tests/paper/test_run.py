@@ -68,8 +68,12 @@ def test_oat_effects_and_meniscus_in_report(mini_run):
         eff.loc["medial.xc_mm", "ir_spread_max_deg"], rel=1e-6
     )
     report = (out / "report.md").read_text()
-    top = eff["ir_spread_max_deg"].idxmax()
-    assert f"moves internal rotation most is **{top}**" in report
+    # largest first; the two equal x centres in the study's parameter order, whatever
+    # their rounding noise (the study lists lateral.xc_mm first)
+    spread = eff["ir_spread_max_deg"].to_numpy()
+    assert np.all(np.diff(spread) <= 1e-9)
+    assert list(eff.index[:2]) == ["lateral.xc_mm", "medial.xc_mm"]
+    assert "moves internal rotation most is **lateral.xc_mm**" in report
     assert "identical effects" in report
     men = pd.read_csv(out / "meniscus.csv")
     assert list(men["horn"]) == [
