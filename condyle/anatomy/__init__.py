@@ -1,5 +1,7 @@
-"""From bone meshes to condyle profiles, fitted ellipses and tibial contact points."""
+"""From bone meshes or point clouds to condyle profiles, fitted ellipses and tibial
+contact points."""
 
+from condyle.anatomy.bone import load_bone
 from condyle.anatomy.extract import (
     CondyleGeometry,
     KneeGeometry,
@@ -14,6 +16,12 @@ from condyle.anatomy.frames import (
     tibia_frame,
 )
 from condyle.anatomy.mesh import BoneMesh, UnitsWarning, load_mesh, mesh_from_arrays
+from condyle.anatomy.points import (
+    BonePoints,
+    PointCloudError,
+    points_from_arrays,
+    read_points,
+)
 from condyle.anatomy.profiles import SagittalProfile, sagittal_profile
 from condyle.anatomy.tibia import (
     HORN_RULE,
@@ -26,10 +34,12 @@ __all__ = [
     "HORN_RULE",
     "AnatomyError",
     "BoneMesh",
+    "BonePoints",
     "CondyleGeometry",
     "FemurFrame",
     "HornPoints",
     "KneeGeometry",
+    "PointCloudError",
     "SagittalProfile",
     "TibiaFrame",
     "UnitsWarning",
@@ -37,9 +47,12 @@ __all__ = [
     "femur_frame",
     "horns_from_menisci",
     "horns_from_rule",
+    "load_bone",
     "load_knee_geometry",
     "load_mesh",
     "mesh_from_arrays",
+    "points_from_arrays",
+    "read_points",
     "sagittal_profile",
     "tibia_frame",
 ]

@@ -10,12 +10,10 @@ import math
 import numpy as np
 
 from condyle._typing import FloatArray
-from condyle.anatomy.mesh import BoneMesh
+from condyle.anatomy.mesh import CUT_MIN_CAP_MM2, CUT_MIN_LOOP_MM
 
 log = logging.getLogger(__name__)
 
-CUT_MIN_LOOP_MM = 60.0
-CUT_MIN_CAP_MM2 = 300.0
 WHOLE_BONE_RATIO = 2.5
 SIDE_MARGIN_MM = 1.0
 MIN_SHAFT_MM = 150.0
@@ -37,123 +35,12 @@ def _perp(v: FloatArray, axis: FloatArray) -> FloatArray:
     return _unit(v - (v @ axis) * axis)
 
 
-def _face_data(mesh: BoneMesh):
-    c = mesh._cache
-    if "faces" not in c:
-        tri = mesh.vertices_mm[mesh.faces]
-        cen = tri.mean(axis=1)
-        cr = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        area = 0.5 * np.linalg.norm(cr, axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            nrm = cr / (2.0 * area[:, None])
-        nrm[~np.isfinite(nrm)] = 0.0
-        c["faces"] = (cen, area, nrm)
-    return c["faces"]
-
-
-def _cut_end(mesh: BoneMesh):
-    """(centroid, outward normal, kind) of the cut end of a segment, or None."""
-    tm = mesh.trimesh()
-    centre = mesh.vertices_mm.mean(axis=0)
-    # open boundary loops
-    edges = np.sort(mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    uniq, counts = np.unique(edges, axis=0, return_counts=True)
-    boundary = uniq[counts == 1]
-    if len(boundary):
-        import networkx as nx
-
-        g = nx.Graph()
-        g.add_edges_from(boundary.tolist())
-        best = None
-        for comp in nx.connected_components(g):
-            idx = np.fromiter(comp, dtype=np.int64)
-            sub = g.subgraph(comp)
-            length = sum(
-                float(np.linalg.norm(mesh.vertices_mm[a] - mesh.vertices_mm[b]))
-                for a, b in sub.edges()
-            )
-            if best is None or length > best[0]:
-                best = (length, idx)
-        if best is not None and best[0] >= CUT_MIN_LOOP_MM:
-            pts = mesh.vertices_mm[best[1]]
-            cen = pts.mean(axis=0)
-            _, _, vt = np.linalg.svd(pts - cen)
-            n = vt[2]
-            if n @ (cen - centre) < 0:
-                n = -n
-            return cen, _unit(n), "open boundary"
-    # planar cap
-    try:
-        facets = tm.facets
-        areas = tm.facets_area
-    except Exception:  # pragma: no cover - trimesh internals
-        facets, areas = [], []
-    if len(areas):
-        k = int(np.argmax(areas))
-        if areas[k] >= CUT_MIN_CAP_MM2:
-            cen_f, area_f, _ = _face_data(mesh)
-            idx = facets[k]
-            cen = (cen_f[idx] * area_f[idx, None]).sum(0) / area_f[idx].sum()
-            n = np.asarray(tm.facets_normal[k], dtype=float)
-            if n @ (cen - centre) < 0:
-                n = -n
-            return cen, _unit(n), "planar cap"
-    return None
-
-
 def _principal_axes(points: FloatArray):
     c = points.mean(axis=0)
     _, _s, vt = np.linalg.svd(points - c, full_matrices=False)
     proj = (points - c) @ vt.T
     ext = proj.max(axis=0) - proj.min(axis=0)
     return c, vt, ext
-
-
-def _section_centroids(
-    mesh: BoneMesh, origin: FloatArray, axis: FloatArray, heights: FloatArray
-):
-    """Perimeter-weighted centroids of the sections at ``origin + h axis`` (3-D)."""
-    import trimesh
-
-    tm = mesh.trimesh()
-    lines, to3d, _ = trimesh.intersections.mesh_multiplane(
-        tm, plane_origin=origin, plane_normal=axis, heights=heights
-    )
-    out = []
-    for seg, tf in zip(lines, to3d, strict=True):
-        if len(seg) == 0:
-            out.append(None)
-            continue
-        seg = np.asarray(seg)
-        mid = 0.5 * (seg[:, 0] + seg[:, 1])
-        ln = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)
-        if ln.sum() <= 0:
-            out.append(None)
-            continue
-        c2 = (mid * ln[:, None]).sum(0) / ln.sum()
-        c3 = tf[:3, :3] @ np.r_[c2, 0.0] + tf[:3, 3]
-        out.append(c3)
-    return out
-
-
-def _section_points(mesh: BoneMesh, origin: FloatArray, normal: FloatArray) -> FloatArray:
-    """Points (3-D) of the section with a plane, resampled every ~0.5 mm."""
-    import trimesh
-
-    lines = trimesh.intersections.mesh_plane(
-        mesh.trimesh(), plane_normal=normal, plane_origin=origin
-    )
-    if len(lines) == 0:
-        return np.empty((0, 3))
-    lines = np.asarray(lines)
-    ln = np.linalg.norm(lines[:, 1] - lines[:, 0], axis=1)
-    n_sub = np.maximum(1, np.ceil(ln / 0.5).astype(int))
-    pieces = [lines[:, 0]]
-    for k in range(1, int(n_sub.max())):
-        sel = n_sub > k
-        f = (k / n_sub[sel])[:, None]
-        pieces.append(lines[sel, 0] + f * (lines[sel, 1] - lines[sel, 0]))
-    return np.concatenate(pieces)
 
 
 def _fit_line_direction(points: list[FloatArray | None], ref: FloatArray):
@@ -166,13 +53,14 @@ def _fit_line_direction(points: list[FloatArray | None], ref: FloatArray):
     return d if d @ ref > 0 else -d
 
 
-def _long_axis(mesh: BoneMesh, kind: str):
+def _long_axis(mesh, kind: str):
     """(unit y axis towards proximal, distal-end point, segment height, how).
 
     ``kind`` is "femur" or "tibia".
     """
     v = mesh.vertices_mm
-    cut = _cut_end(mesh)
+    wv = mesh.vertex_weights()
+    cut = mesh.cut_end()
     centre, axes, ext = _principal_axes(v)
     order = np.argsort(ext)[::-1]
     whole = ext[order[0]] >= WHOLE_BONE_RATIO * ext[order[1]]
@@ -187,7 +75,7 @@ def _long_axis(mesh: BoneMesh, kind: str):
         lo, hi = proj.min(), proj.max()
         # mid-shaft line
         heights = np.linspace(lo + 0.3 * (hi - lo), lo + 0.7 * (hi - lo), 9)
-        cents = _section_centroids(mesh, centre, a, heights - 0.0)
+        cents = mesh.section_centroids(centre, a, heights - 0.0)
         d = _fit_line_direction(cents, a) if cents else None
         d = a if d is None else d
         mids = np.array([c for c in cents if c is not None])
@@ -196,7 +84,7 @@ def _long_axis(mesh: BoneMesh, kind: str):
         def end_stats(sign):
             sel = sign * proj >= sign * (hi if sign > 0 else lo) - 30.0
             pts = v[sel]
-            off = pts.mean(axis=0) - line_c
+            off = np.average(pts, axis=0, weights=wv[sel]) - line_c
             off -= (off @ d) * d
             _, _vt2, ext2 = _principal_axes(pts)
             return float(np.linalg.norm(off)), float(np.sort(ext2)[-1])
@@ -223,7 +111,7 @@ def _long_axis(mesh: BoneMesh, kind: str):
     return _unit(y), height, how
 
 
-def _refine_axis(mesh: BoneMesh, y: FloatArray, kind: str) -> FloatArray:
+def _refine_axis(mesh, y: FloatArray, kind: str) -> FloatArray:
     """Shaft axis through section centroids (see the module docstring).
 
     Only bones with at least ``MIN_SHAFT_MM`` of length are refined: on the short
@@ -249,7 +137,7 @@ def _refine_axis(mesh: BoneMesh, y: FloatArray, kind: str) -> FloatArray:
         heights = -np.linspace(h - 0.45 * span, h - 0.1 * span, 8)
         heights = np.sort(heights)
     for _ in range(2):
-        cents = _section_centroids(mesh, origin, y, heights)
+        cents = mesh.section_centroids(origin, y, heights)
         d = _fit_line_direction(cents, y)
         if d is None:
             break
@@ -306,22 +194,41 @@ def _notch_edge(points: FloatArray, y: FloatArray):
     return _unit(x), _unit(z), depth, length
 
 
-def _lobes(local: FloatArray, ymin: float, z_notch: float, notch_depth: float):
+def _percentile(x: FloatArray, q, weights: FloatArray | None = None):
+    """``np.percentile``, or the weighted one (inverted cumulative weights, midpoint
+    rule) where the points stand for different areas."""
+    if weights is None or np.all(weights == weights[0]):
+        return np.percentile(x, q)
+    order = np.argsort(x)
+    xs, ws = x[order], weights[order]
+    cw = np.cumsum(ws) - 0.5 * ws
+    return np.interp(np.asarray(q, float) / 100.0 * ws.sum(), cw, xs)
+
+
+def _lobes(
+    local: FloatArray,
+    ymin: float,
+    z_notch: float,
+    notch_depth: float,
+    weights: FloatArray | None = None,
+):
     """z ranges (lo, hi) of the two posterior condyles.
 
     The posterior condyles are the bone behind the roof of the intercondylar notch
     (``x < x_min + 0.6 * notch depth``) in the distal 30 mm, split at the notch; each
     range is the 2-98 percentile of its points' z.
     """
-    reg = local[local[:, 1] < ymin + 30.0]
-    reg = reg[reg[:, 0] < reg[:, 0].min() + 0.6 * notch_depth]
+    w = np.ones(len(local)) if weights is None else np.asarray(weights, float)
+    sel = local[:, 1] < ymin + 30.0
+    reg, w = local[sel], w[sel]
+    sel = reg[:, 0] < reg[:, 0].min() + 0.6 * notch_depth
+    reg, w = reg[sel], w[sel]
     z = reg[:, 2]
-    neg = z[z < z_notch]
-    pos = z[z > z_notch]
-    if len(neg) < 20 or len(pos) < 20:
+    neg, pos = z < z_notch, z > z_notch
+    if neg.sum() < 20 or pos.sum() < 20:
         raise AnatomyError("cannot separate two condyles on either side of the notch")
-    lo_n, hi_n = np.percentile(neg, [2, 98])
-    lo_p, hi_p = np.percentile(pos, [2, 98])
+    lo_n, hi_n = _percentile(z[neg], [2, 98], w[neg])
+    lo_p, hi_p = _percentile(z[pos], [2, 98], w[pos])
     width = hi_p - lo_n
     if not 40.0 <= width <= 130.0:
         raise AnatomyError(

@@ -37,10 +37,11 @@ from pathlib import Path
 
 import numpy as np
 
-from condyle._typing import FloatArray
+from condyle.anatomy.bone import BoneSurface, load_bone
 from condyle.anatomy.frames import AnatomyError, femur_frame, given_frames, tibia_frame
-from condyle.anatomy.mesh import BoneMesh, load_mesh
-from condyle.anatomy.profiles import SagittalProfile, _circle_lsq, sagittal_profile
+from condyle.anatomy.mesh import BoneMesh
+from condyle.anatomy.points import BonePoints
+from condyle.anatomy.profiles import SagittalProfile, _circle_lsq, bone_profile
 from condyle.anatomy.tibia import HORNS, horns_from_menisci, horns_from_rule
 from condyle.fitting import fit_ellipse
 from condyle.geometry.frames import RigidTransform
@@ -107,6 +108,7 @@ class KneeGeometry:
     plateau_surface: str = ""
     ligaments: list[dict] = field(default_factory=list)
     registration: dict = field(default_factory=dict)
+    inputs: dict = field(default_factory=dict)
     format: str = FORMAT
 
     def to_dict(self) -> dict:
@@ -158,6 +160,7 @@ class KneeGeometry:
                 plateau_surface=d.get("plateau_surface", ""),
                 ligaments=d.get("ligaments", []),
                 registration=d.get("registration", {}),
+                inputs=d.get("inputs", {}),
             )
         except (KeyError, TypeError) as exc:
             raise ValueError(
@@ -172,14 +175,9 @@ def load_knee_geometry(path: str | Path) -> KneeGeometry:
     return KneeGeometry.from_dict(read_json(path, "knee geometry file"))
 
 
-def _frontal_radius(
-    local: FloatArray, faces, centre_x: float, plane_z: float, half_width: float
-) -> float:
-    from condyle.anatomy._features import _section_points
-    from condyle.anatomy.mesh import mesh_from_arrays
-
-    m = mesh_from_arrays(local, faces, units="mm")
-    pts = _section_points(m, np.array([centre_x, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
+def _frontal_radius(bone, centre_x: float, plane_z: float, half_width: float) -> float:
+    """The frontal radius (module docstring) of a bone in the femoral frame."""
+    pts = bone.section_points(np.array([centre_x, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
     sel = np.abs(pts[:, 2] - plane_z) < half_width
     pts = pts[sel]
     if len(pts) < 10:
@@ -187,11 +185,18 @@ def _frontal_radius(
     # the distal outline: lowest point per 1 mm bin of z (a bin the outline skips would
     # pick up other bone above: such points are dropped by the residual test below)
     # (floor bins: not symmetric under z -> -z; centred bins move knee A's medial c by
-    # 2 mm, a sensitivity of this estimate to the bin phase that is left as it is)
+    # 2 mm, a sensitivity of this estimate to the bin phase that is left as it is);
+    # of a slab of points, the median of each bin's lowest layer
     bins = np.floor((pts[:, 2] - plane_z) / 1.0).astype(int)
     order = np.lexsort((pts[:, 1], bins))
     first = np.r_[True, bins[order][1:] != bins[order][:-1]]
     out = pts[order][first][:, 1:]
+    if bone.layer_mm is not None:
+        low = np.empty(int(bins.max() - bins.min()) + 1)
+        low[bins[order][first] - bins.min()] = out[:, 0]
+        layer = pts[:, 1] <= low[bins - bins.min()] + bone.layer_mm
+        ub = np.unique(bins[layer])
+        out = np.array([np.median(pts[layer & (bins == b)][:, 1:], axis=0) for b in ub])
     for _ in range(3):
         if len(out) < 6:
             return float("nan")
@@ -204,9 +209,7 @@ def _frontal_radius(
     return float(r)
 
 
-def _condyle(
-    local: FloatArray, faces, prof: SagittalProfile, lobe: tuple[float, float]
-) -> CondyleGeometry:
+def _condyle(bone, prof: SagittalProfile, lobe: tuple[float, float]) -> CondyleGeometry:
     fit = fit_ellipse(prof.points_mm)
     if not fit:
         raise AnatomyError(
@@ -228,9 +231,7 @@ def _condyle(
     v = math.sin(t[k]) * e.b
     g = math.hypot(u / e.a**2, v / e.b**2)
     half = min(8.0, 0.3 * (lobe[1] - lobe[0]))
-    r_front = _frontal_radius(
-        local, faces, float(prof.centre_mm[0]), prof.plane_z_mm, half
-    )
+    r_front = _frontal_radius(bone, float(prof.centre_mm[0]), prof.plane_z_mm, half)
     c = math.sqrt(r_front / g) if math.isfinite(r_front) and r_front > 0 else float("nan")
     cov = [[float(x) for x in row] for row in fit.cov]
     return CondyleGeometry(
@@ -260,12 +261,12 @@ def _condyle(
     )
 
 
-def _horns(tf, tm: BoneMesh, menisci):
+def _horns(tf, tm, menisci):
     """The four horn points (from the menisci, or by the rule) and a note on how."""
     notes = []
     if menisci is not None:
         men = [
-            m if isinstance(m, BoneMesh) else load_mesh(m, units=tm.units)
+            m if isinstance(m, BoneSurface) else load_bone(m, units=tm.units)
             for m in menisci
         ]
         horns = horns_from_menisci(tf, men[0], men[1])
@@ -279,10 +280,10 @@ def _horns(tf, tm: BoneMesh, menisci):
 
 
 def extract_knee(
-    femur: BoneMesh | str | Path,
-    tibia: BoneMesh | str | Path,
+    femur: BoneMesh | BonePoints | str | Path,
+    tibia: BoneMesh | BonePoints | str | Path,
     *,
-    menisci: tuple[BoneMesh | str | Path, BoneMesh | str | Path] | None = None,
+    menisci: tuple[BoneMesh | BonePoints | str | Path, ...] | None = None,
     side: str | None = None,
     plane_z_mm: dict[str, float] | None = None,
     units: str = "auto",
@@ -294,8 +295,10 @@ def extract_knee(
 
     Parameters
     ----------
-    femur, tibia : BoneMesh or path
-        Distal femur and proximal tibia (or whole bones), any pose, mm/cm/m.
+    femur, tibia : BoneMesh, BonePoints or path
+        Distal femur and proximal tibia (or whole bones), any pose, mm/cm/m: triangle
+        meshes, or point clouds (:mod:`condyle.anatomy.points`: sections become slabs,
+        normals are estimated; ``inputs`` in the record says what was used).
     menisci : (medial, lateral), optional
         Meniscus meshes in the tibia's coordinates; without them the horn points follow
         :data:`condyle.anatomy.tibia.HORN_RULE`.
@@ -324,8 +327,8 @@ def extract_knee(
         Missing or unreadable files, ambiguous units, or meshes that are not a distal
         femur / proximal tibia (the message says which check failed).
     """
-    fm = femur if isinstance(femur, BoneMesh) else load_mesh(femur, units=units)
-    tm = tibia if isinstance(tibia, BoneMesh) else load_mesh(tibia, units=units)
+    fm = femur if isinstance(femur, BoneSurface) else load_bone(femur, units=units)
+    tm = tibia if isinstance(tibia, BoneSurface) else load_bone(tibia, units=units)
     if frames == "given":
         if side is None:
             raise ValueError("extract_knee(frames='given') needs side='right' or 'left'")
@@ -344,14 +347,12 @@ def extract_knee(
             tf = tibia_frame(tm, side=ff.side)
         except AnatomyError as exc:
             raise AnatomyError(f"tibia {tm.source}: {exc}") from None
-    local = ff.transform.apply(fm.vertices_mm)
+    local_bone = fm.transformed(ff.transform.rotation, ff.transform.translation)
+    local = local_bone.vertices_mm
     profiles = {
-        k: sagittal_profile(local, fm.faces, ff.plane_z_mm[k])
-        for k in ("medial", "lateral")
+        k: bone_profile(local_bone, ff.plane_z_mm[k]) for k in ("medial", "lateral")
     }
-    condyles = {
-        k: _condyle(local, fm.faces, p, ff.lobe_z_mm[k]) for k, p in profiles.items()
-    }
+    condyles = {k: _condyle(local_bone, p, ff.lobe_z_mm[k]) for k, p in profiles.items()}
     horns, notes = _horns(tf, tm, menisci)
     for k, c in condyles.items():
         if c.short_arc:
@@ -382,6 +383,7 @@ def extract_knee(
         units={"femur": fm.units, "tibia": tm.units},
         side_inferred=ff.side_inferred,
         notes=notes,
+        inputs={"femur": _input(fm), "tibia": _input(tm)},
         **extra,
     )
     if return_profiles:
@@ -400,21 +402,35 @@ def _ligament_extras(which, ff, tf, fm, tm, femur_local, condyles) -> dict:
     from dataclasses import asdict as _asdict
 
     from condyle.anatomy.lenhart import transfer_ligaments
-    from condyle.anatomy.plateau import plateaus_from_mesh
+    from condyle.anatomy.plateau import plateaus_from_mesh, plateaus_from_samples
 
     if which != "lenhart2015":
         raise ValueError(f"ligaments: the only template is 'lenhart2015', got {which!r}")
-    tib_local = tf.transform.apply(tm.vertices_mm)
+    tib = tm.transformed(tf.transform.rotation, tf.transform.translation)
+    tib_local = tib.vertices_mm
     top = float(tib_local[:, 1].max())
-    # the articular region: faces whose vertices all lie within 15 mm of the top
-    near = tib_local[:, 1] > top - 15.0
-    faces = tm.faces[near[tm.faces].all(axis=1)]
     try:
         # on bone the top 15 mm also hold the eminence and the rim: keep the flatter
         # (normals within 25 deg of proximal) central half of each compartment
-        plats = plateaus_from_mesh(
-            tib_local, faces, side=ff.side, core=BONE_PLATEAU_CORE, min_normal_y=0.9
-        )
+        if tib.kind == "mesh":
+            # the articular region: faces whose vertices all lie within 15 mm of the top
+            near = tib_local[:, 1] > top - 15.0
+            faces = tm.faces[near[tm.faces].all(axis=1)]
+            plats = plateaus_from_mesh(
+                tib_local, faces, side=ff.side, core=BONE_PLATEAU_CORE, min_normal_y=0.9
+            )
+        else:
+            pts, area, nrm = tib.samples()
+            near = pts[:, 1] > top - 15.0
+            plats = plateaus_from_samples(
+                pts[near],
+                area[near],
+                nrm[near],
+                side=ff.side,
+                core=BONE_PLATEAU_CORE,
+                min_normal_y=0.9,
+                what="points",
+            )
     except (AnatomyError, ValueError) as exc:
         raise AnatomyError(f"tibia {tm.source}: {exc}") from None
     comps = tf.compartment_centres_mm
@@ -435,6 +451,12 @@ def _ligament_extras(which, ff, tf, fm, tm, femur_local, condyles) -> dict:
         "ligaments": res["ligaments"],
         "registration": {"template": res["template"], **res["registration"]},
     }
+
+
+def _input(bone) -> dict:
+    """How a bone was given: a mesh (its size) or points (what cleaning and the slabs
+    used: :meth:`condyle.anatomy.points.BonePoints.summary`)."""
+    return {"kind": bone.kind, **bone.summary()}
 
 
 def _tibia_in_femur(record: KneeGeometry) -> RigidTransform:

@@ -60,14 +60,12 @@ from condyle.anatomy._features import (
     EMINENCE_HALF_WIDTH_MM,
     SIDE_MARGIN_MM,
     AnatomyError,
-    _face_data,
     _lobes,
     _long_axis,
     _notch_edge,
     _perp,
     _principal_axes,
     _refine_axis,
-    _section_points,
 )
 from condyle.anatomy.mesh import BoneMesh
 from condyle.geometry.frames import RigidTransform
@@ -136,20 +134,24 @@ def femur_frame(
     plane_z_mm : {"medial": z, "lateral": z}, optional
         Sagittal planes (in the final frame) to use instead of the automatic ones.
     """
-    from condyle.anatomy.profiles import sagittal_profile
+    from condyle.anatomy.profiles import bone_profile
 
     if side not in (None, "right", "left"):
         raise ValueError(f"side must be 'right', 'left' or None, got {side!r}")
     v = mesh.vertices_mm
-    cen_f, _, _ = _face_data(mesh)
+    cen_f, area_f, _ = mesh.samples()
     y, _, how = _long_axis(mesh, "femur")
     y = _refine_axis(mesh, y, "femur")
-    pts = np.concatenate([v, cen_f])
+    if mesh.kind == "mesh":
+        pts, wts = np.concatenate([v, cen_f]), None
+    else:  # the samples are the points
+        pts, wts = v, area_f
     proj = pts @ y
-    slab = pts[proj < proj.min() + 20.0]
+    near = proj < proj.min() + 20.0
+    slab = pts[near]
     x, _, depth, _ = _notch_edge(slab, y)
     z = np.cross(x, y)  # right-handed: x anterior, y proximal -> z to the right
-    origin = slab.mean(axis=0)
+    origin = np.average(slab, axis=0, weights=None if wts is None else wts[near])
     tf = RigidTransform.from_frame(origin, x, y, z)
     local = tf.apply(v)
     ymin = float(local[:, 1].min())
@@ -157,7 +159,7 @@ def femur_frame(
     loc_slab = tf.apply(slab)
     post = loc_slab[loc_slab[:, 0] < np.percentile(loc_slab[:, 0], 10)]
     z_notch = 0.5 * (post[:, 2].min() + post[:, 2].max())
-    lobe_neg, lobe_pos = _lobes(local, ymin, z_notch, depth)
+    lobe_neg, lobe_pos = _lobes(local, ymin, z_notch, depth, mesh.vertex_weights())
     low_neg = local[local[:, 2] < z_notch][:, 1].min()
     low_pos = local[local[:, 2] > z_notch][:, 1].min()
     side, side_inferred, margin = _side(side, low_neg, low_pos)
@@ -169,10 +171,11 @@ def femur_frame(
 
     def profiles():
         out = {}
+        bone = mesh.transformed(tf.rotation, tf.translation)
         for name in ("medial", "lateral"):
             zp = float((plane_z_mm or {}).get(name, 0.5 * sum(lobes[name])))
             try:
-                out[name] = sagittal_profile(local, mesh.faces, zp)
+                out[name] = bone_profile(bone, zp)
             except ValueError as exc:
                 raise AnatomyError(f"{name} condyle: {exc}") from None
         return out
@@ -182,7 +185,6 @@ def femur_frame(
     c3 = {k: np.r_[p.centre_mm, p.plane_z_mm] for k, p in prof.items()}
     shift = 0.5 * (c3["medial"] + c3["lateral"])
     tf = RigidTransform.from_frame(tf.inverse().apply(shift), x, y, z)
-    local = tf.apply(v)
     if plane_z_mm is None:
         lobes = {k: (lo - shift[2], hi - shift[2]) for k, (lo, hi) in lobes.items()}
     prof = profiles()
@@ -264,7 +266,7 @@ def tibia_frame(mesh: BoneMesh, *, side: str) -> TibiaFrame:
     if side not in ("right", "left"):
         raise ValueError(f"side must be 'right' or 'left', got {side!r}")
     v = mesh.vertices_mm
-    cen, area, nrm = _face_data(mesh)
+    cen, area, nrm = mesh.samples()
     y, height, how = _long_axis(mesh, "tibia")
     y = _refine_axis(mesh, y, "tibia")
     proj = cen @ y
@@ -283,7 +285,7 @@ def tibia_frame(mesh: BoneMesh, *, side: str) -> TibiaFrame:
     # while the posterior outline retreats under the overhanging plateau
     depth = min(35.0, height - 8.0)
     ref = v[np.argmax(v @ y)]
-    sec = _section_points(mesh, ref - depth * y, y)
+    sec = mesh.section_points(ref - depth * y, y)
     if len(sec) < 20:
         raise AnatomyError(f"the tibia has no section {depth:.0f} mm below the plateau")
     px, sx = p @ x, sec @ x
@@ -342,7 +344,7 @@ def given_frames(
     10 mm in z) is profiled in the sagittal plane through its distal-most region (mean z
     of the vertices within 3 mm of its lowest point) unless ``plane_z_mm`` says; the
     tibial compartments are found as in :func:`tibia_frame`, in the given frame."""
-    from condyle.anatomy.profiles import sagittal_profile
+    from condyle.anatomy.profiles import bone_profile
 
     if side not in ("right", "left"):
         raise ValueError(f"given frames need side = 'right' or 'left', got {side!r}")
@@ -367,7 +369,7 @@ def given_frames(
         lobes[name] = (float(part[:, 2].min()), float(part[:, 2].max()))
         planes[name] = float((plane_z_mm or {}).get(name, low[:, 2].mean()))
         try:
-            prof[name] = sagittal_profile(v, femur.faces, planes[name])
+            prof[name] = bone_profile(femur, planes[name])
         except ValueError as exc:
             raise AnatomyError(f"{name} condyle: {exc}") from None
     ident = RigidTransform.identity()
@@ -383,7 +385,7 @@ def given_frames(
         circle_centres_mm={k: np.r_[p.centre_mm, p.plane_z_mm] for k, p in prof.items()},
         circle_radii_mm={k: p.radius_mm for k, p in prof.items()},
     )
-    cen, area, nrm = _face_data(tibia)
+    cen, area, nrm = tibia.samples()
     comps, ext, pts = _compartments(cen, nrm, area, side)
     tf = TibiaFrame(
         transform=ident,

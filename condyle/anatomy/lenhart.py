@@ -238,7 +238,7 @@ def _template() -> dict:
     global _TEMPLATE
     if _TEMPLATE is not None:
         return _TEMPLATE
-    from condyle.anatomy.frames import _compartments, _face_data, given_frames
+    from condyle.anatomy.frames import _compartments, given_frames
     from condyle.anatomy.mesh import load_mesh
     from condyle.solver.sliding import ligament_layout
 
@@ -248,7 +248,7 @@ def _template() -> dict:
     ff, _ = given_frames(
         fm, load_mesh(d / "jam_lenhart2015_R_tibia_cartilage.ply"), side="right"
     )
-    cen, area, nrm = _face_data(tb)
+    cen, area, nrm = tb.samples()
     comps, _, _ = _compartments(cen, nrm, area, "right")
     top = float(tb.vertices_mm[:, 1].max())
     prox = tb.vertices_mm[tb.vertices_mm[:, 1] > top - 30.0]
@@ -328,7 +328,11 @@ def transfer_ligaments(
             tibia_width_mm,
         ),
     ):
-        surf = _surface_sample(np.asarray(verts_all, float), np.asarray(faces_all))
+        verts_all = np.asarray(verts_all, float)
+        if faces_all is None:  # a point cloud: its points are the surface samples
+            surf = verts_all
+        else:
+            surf = _surface_sample(verts_all, np.asarray(faces_all))
         keep = (
             surf[:, 1] < surf[:, 1].min() + 70.0
             if name == "femur"

@@ -18,7 +18,13 @@ import numpy as np
 
 from condyle._typing import FloatArray
 
-__all__ = ["BoneMesh", "UnitsWarning", "detect_units", "load_mesh", "mesh_from_arrays"]
+__all__ = [
+    "BoneMesh",
+    "UnitsWarning",
+    "detect_units",
+    "load_mesh",
+    "mesh_from_arrays",
+]
 
 log = logging.getLogger(__name__)
 
@@ -80,6 +86,165 @@ class BoneMesh:
             scale_to_mm=self.scale_to_mm,
         )
 
+    # ---- the operations the anatomy pipeline uses (BonePoints has the same) -------
+    kind = "mesh"
+    layer_mm = None  # profiles keep the outermost section point per bin
+
+    def samples(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(face centroids, face areas, unit face normals), cached."""
+        c = self._cache
+        if "faces" not in c:
+            tri = self.vertices_mm[self.faces]
+            cen = tri.mean(axis=1)
+            cr = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+            area = 0.5 * np.linalg.norm(cr, axis=1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                nrm = cr / (2.0 * area[:, None])
+            nrm[~np.isfinite(nrm)] = 0.0
+            c["faces"] = (cen, area, nrm)
+        return c["faces"]
+
+    def vertex_weights(self) -> FloatArray:
+        """Weights of the vertices in percentiles and means (all one)."""
+        return np.ones(len(self.vertices_mm))
+
+    def section_points(self, origin: FloatArray, normal: FloatArray) -> FloatArray:
+        """Points (3-D) of the section with a plane, resampled every ~0.5 mm."""
+        import trimesh
+
+        lines = trimesh.intersections.mesh_plane(
+            self.trimesh(), plane_normal=normal, plane_origin=origin
+        )
+        if len(lines) == 0:
+            return np.empty((0, 3))
+        lines = np.asarray(lines)
+        ln = np.linalg.norm(lines[:, 1] - lines[:, 0], axis=1)
+        n_sub = np.maximum(1, np.ceil(ln / 0.5).astype(int))
+        pieces = [lines[:, 0]]
+        for k in range(1, int(n_sub.max())):
+            sel = n_sub > k
+            f = (k / n_sub[sel])[:, None]
+            pieces.append(lines[sel, 0] + f * (lines[sel, 1] - lines[sel, 0]))
+        return np.concatenate(pieces)
+
+    def section_centroids(
+        self, origin: FloatArray, axis: FloatArray, heights: FloatArray
+    ) -> list[FloatArray | None]:
+        """Perimeter-weighted centroids of the sections at ``origin + h axis`` (3-D)."""
+        import trimesh
+
+        lines, to3d, _ = trimesh.intersections.mesh_multiplane(
+            self.trimesh(), plane_origin=origin, plane_normal=axis, heights=heights
+        )
+        out: list[FloatArray | None] = []
+        for seg, tf in zip(lines, to3d, strict=True):
+            if len(seg) == 0:
+                out.append(None)
+                continue
+            seg = np.asarray(seg)
+            mid = 0.5 * (seg[:, 0] + seg[:, 1])
+            ln = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)
+            if ln.sum() <= 0:
+                out.append(None)
+                continue
+            c2 = (mid * ln[:, None]).sum(0) / ln.sum()
+            out.append(tf[:3, :3] @ np.r_[c2, 0.0] + tf[:3, 3])
+        return out
+
+    def plane_contours(self, z: float, spacing_mm: float = 0.25) -> list[FloatArray]:
+        """Closed or open polylines (x, y) of the section with the plane ``z``, each
+        resampled so that consecutive points are at most ``spacing_mm`` apart; an empty
+        list when the plane misses the mesh."""
+        import trimesh
+
+        mesh = trimesh.Trimesh(vertices=self.vertices_mm, faces=self.faces, process=False)
+        sec = mesh.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
+        if sec is None:
+            return []
+        out = []
+        # every entity, open or closed: an open mesh (a segment without a cap) gives
+        # open section curves, which ``Path3D.discrete`` leaves out
+        for ent in sec.entities:
+            p = np.asarray(ent.discrete(sec.vertices), dtype=float)[:, :2]
+            if p.shape[0] < 2:
+                continue
+            seg = np.diff(p, axis=0)
+            lens = np.linalg.norm(seg, axis=1)
+            n_sub = np.maximum(1, np.ceil(lens / spacing_mm).astype(int))
+            pieces = [p[:1]]
+            for k in range(seg.shape[0]):
+                f = (np.arange(1, n_sub[k] + 1) / n_sub[k])[:, None]
+                pieces.append(p[k] + f * seg[k])
+            out.append(np.concatenate(pieces))
+        return out
+
+    def cut_end(self):
+        """(centroid, outward normal, how) of the cut end of a segment, or None: the
+        longest open boundary loop (at least ``CUT_MIN_LOOP_MM``), else the largest
+        planar cap (at least ``CUT_MIN_CAP_MM2``)."""
+        return _mesh_cut_end(self)
+
+    def summary(self) -> dict:
+        """What was read, for the extraction record."""
+        return {"vertices": len(self.vertices_mm), "faces": self.n_faces}
+
+
+CUT_MIN_LOOP_MM = 60.0
+CUT_MIN_CAP_MM2 = 300.0
+
+
+def _unit(v: FloatArray) -> FloatArray:
+    return v / float(np.linalg.norm(v))
+
+
+def _mesh_cut_end(mesh: BoneMesh):
+    tm = mesh.trimesh()
+    centre = mesh.vertices_mm.mean(axis=0)
+    # open boundary loops
+    edges = np.sort(mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    uniq, counts = np.unique(edges, axis=0, return_counts=True)
+    boundary = uniq[counts == 1]
+    if len(boundary):
+        import networkx as nx
+
+        g = nx.Graph()
+        g.add_edges_from(boundary.tolist())
+        best = None
+        for comp in nx.connected_components(g):
+            idx = np.fromiter(comp, dtype=np.int64)
+            sub = g.subgraph(comp)
+            length = sum(
+                float(np.linalg.norm(mesh.vertices_mm[a] - mesh.vertices_mm[b]))
+                for a, b in sub.edges()
+            )
+            if best is None or length > best[0]:
+                best = (length, idx)
+        if best is not None and best[0] >= CUT_MIN_LOOP_MM:
+            pts = mesh.vertices_mm[best[1]]
+            cen = pts.mean(axis=0)
+            _, _, vt = np.linalg.svd(pts - cen)
+            n = vt[2]
+            if n @ (cen - centre) < 0:
+                n = -n
+            return cen, _unit(n), "open boundary"
+    # planar cap
+    try:
+        facets = tm.facets
+        areas = tm.facets_area
+    except Exception:  # pragma: no cover - trimesh internals
+        facets, areas = [], []
+    if len(areas):
+        k = int(np.argmax(areas))
+        if areas[k] >= CUT_MIN_CAP_MM2:
+            cen_f, area_f, _ = mesh.samples()
+            idx = facets[k]
+            cen = (cen_f[idx] * area_f[idx, None]).sum(0) / area_f[idx].sum()
+            n = np.asarray(tm.facets_normal[k], dtype=float)
+            if n @ (cen - centre) < 0:
+                n = -n
+            return cen, _unit(n), "planar cap"
+    return None
+
 
 def _second_extent(vertices: FloatArray) -> float:
     c = vertices - vertices.mean(axis=0)
@@ -106,6 +271,37 @@ def detect_units(vertices: FloatArray) -> str:
     )
 
 
+def resolve_units(vertices: FloatArray, units: str, label: str) -> str:
+    """The units of a bone's coordinates: ``"auto"`` detects them (:func:`detect_units`;
+    a conversion is warned about), ``"check:U"`` takes U (named in the file) after
+    checking that the bone's width is plausible in U, and a unit name is taken as it is.
+    """
+    if units.startswith("check:"):
+        named = units.partition(":")[2]
+        w = _second_extent(vertices) * UNIT_SCALE[named]
+        if not _WIDTH_MM[0] <= w <= _WIDTH_MM[1]:
+            raise ValueError(
+                f"{label}: the file says {named}, but then the bone is {w:.4g} mm wide "
+                f"(a knee bone is {_WIDTH_MM[0]:g}-{_WIDTH_MM[1]:g} mm): wrong unit?"
+            )
+        return named
+    if units == "auto":
+        units = detect_units(vertices)
+        if units != "mm":
+            warnings.warn(
+                f"{label}: looks like {units} (width "
+                f"{_second_extent(vertices):.4g} {units}); converted to mm",
+                UnitsWarning,
+                stacklevel=4,
+            )
+        return units
+    if units not in UNIT_SCALE:
+        raise ValueError(
+            f"units must be 'auto' or one of {sorted(UNIT_SCALE)}, got {units!r}"
+        )
+    return units
+
+
 def mesh_from_arrays(
     vertices, faces, *, units: str = "auto", source: str = ""
 ) -> BoneMesh:
@@ -120,19 +316,7 @@ def mesh_from_arrays(
         raise ValueError(f"{source or 'mesh'}: vertices contain NaN or inf")
     if f.min() < 0 or f.max() >= v.shape[0]:
         raise ValueError(f"{source or 'mesh'}: face indices out of range")
-    if units == "auto":
-        units = detect_units(v)
-        if units != "mm":
-            warnings.warn(
-                f"{source or 'mesh'}: looks like {units} (width "
-                f"{_second_extent(v):.4g} {units}); converted to mm",
-                UnitsWarning,
-                stacklevel=3,
-            )
-    elif units not in UNIT_SCALE:
-        raise ValueError(
-            f"units must be 'auto' or one of {sorted(UNIT_SCALE)}, got {units!r}"
-        )
+    units = resolve_units(v, units, source or "mesh")
     scale = UNIT_SCALE[units]
     return BoneMesh(
         vertices_mm=v * scale,
@@ -175,7 +359,10 @@ def load_mesh(path: str | Path, *, units: str = "auto") -> BoneMesh:
             f"{p}: cannot read the mesh ({type(exc).__name__}: {exc})"
         ) from None
     if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
-        raise ValueError(f"{p}: the mesh is empty (no triangles)")
+        raise ValueError(
+            f"{p}: the mesh is empty (no triangles); a point cloud is read by "
+            "condyle.anatomy.load_bone (condyle extract reads either)"
+        )
     return mesh_from_arrays(
         np.asarray(m.vertices), np.asarray(m.faces), units=units, source=str(p)
     )

@@ -19,7 +19,12 @@ from condyle._typing import FloatArray
 from condyle.anatomy.frames import AnatomyError
 from condyle.model.model import COMPARTMENTS, Plateau
 
-__all__ = ["MIN_PLATEAU_POINTS", "fit_plateau", "plateaus_from_mesh"]
+__all__ = [
+    "MIN_PLATEAU_POINTS",
+    "fit_plateau",
+    "plateaus_from_mesh",
+    "plateaus_from_samples",
+]
 
 MIN_PLATEAU_POINTS = 12
 
@@ -93,10 +98,28 @@ def plateaus_from_mesh(
     area = 0.5 * np.linalg.norm(nrm, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         nrm = nrm / (2.0 * area[:, None])
+    return plateaus_from_samples(
+        cen, area, nrm, side=side, core=core, min_normal_y=min_normal_y
+    )
+
+
+def plateaus_from_samples(
+    centres_mm: FloatArray,
+    areas_mm2: FloatArray,
+    normals: FloatArray,
+    *,
+    side: str,
+    core: float = 0.7,
+    min_normal_y: float = 0.8,
+    what: str = "faces",
+) -> dict[str, Plateau]:
+    """:func:`plateaus_from_mesh` on surface samples in the tibial frame: face
+    centroids, areas and normals, or a point cloud's points, areas and normals."""
+    cen, area, nrm = (np.asarray(a, float) for a in (centres_mm, areas_mm2, normals))
     up = (nrm[:, 1] > min_normal_y) & (area > 0)
     if up.sum() < 2 * MIN_PLATEAU_POINTS:
         raise AnatomyError(
-            f"the tibial surface has {int(up.sum())} upward-facing faces: no plateau "
+            f"the tibial surface has {int(up.sum())} upward-facing {what}: no plateau "
             "region (is the mesh a proximal tibia in the tibial frame?)"
         )
     c, a = cen[up], area[up]
@@ -118,7 +141,7 @@ def plateaus_from_mesh(
         pc, pa = c[sel], a[sel]
         if len(pc) < MIN_PLATEAU_POINTS:
             raise AnatomyError(
-                f"{name} plateau: {len(pc)} upward-facing faces, too few to fit"
+                f"{name} plateau: {len(pc)} upward-facing {what}, too few to fit"
             )
         mx, mz = np.average(pc[:, 0], weights=pa), np.average(pc[:, 2], weights=pa)
         hx = core * 0.5 * (pc[:, 0].max() - pc[:, 0].min())

@@ -27,7 +27,7 @@ import numpy as np
 
 from condyle._typing import FloatArray
 
-__all__ = ["SagittalProfile", "sagittal_profile", "section_contours"]
+__all__ = ["SagittalProfile", "bone_profile", "sagittal_profile", "section_contours"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -66,28 +66,10 @@ def section_contours(
     Each polyline is resampled so that consecutive points are at most ``spacing_mm``
     apart. Returns an empty list when the plane misses the mesh.
     """
-    import trimesh
+    from condyle.anatomy.mesh import BoneMesh
 
-    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
-    sec = mesh.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
-    if sec is None:
-        return []
-    out = []
-    # every entity, open or closed: an open mesh (a segment without a cap) gives open
-    # section curves, which ``Path3D.discrete`` leaves out
-    for ent in sec.entities:
-        p = np.asarray(ent.discrete(sec.vertices), dtype=float)[:, :2]
-        if p.shape[0] < 2:
-            continue
-        seg = np.diff(p, axis=0)
-        lens = np.linalg.norm(seg, axis=1)
-        n_sub = np.maximum(1, np.ceil(lens / spacing_mm).astype(int))
-        pieces = [p[:1]]
-        for k in range(seg.shape[0]):
-            f = (np.arange(1, n_sub[k] + 1) / n_sub[k])[:, None]
-            pieces.append(p[k] + f * seg[k])
-        out.append(np.concatenate(pieces))
-    return out
+    mesh = BoneMesh(vertices_mm=np.asarray(vertices, float), faces=np.asarray(faces))
+    return mesh.plane_contours(z, spacing_mm)
 
 
 def _circle_lsq(p: FloatArray) -> tuple[FloatArray, float]:
@@ -110,7 +92,9 @@ def _circle_lsq(p: FloatArray) -> tuple[FloatArray, float]:
     return c, float(r)
 
 
-def _polar_profile(contour: FloatArray, centre: FloatArray, arc_deg, bin_deg):
+def _polar_profile(
+    contour: FloatArray, centre: FloatArray, arc_deg, bin_deg, layer_mm=None
+):
     d = contour - centre
     phi = np.degrees(np.arctan2(-d[:, 0], -d[:, 1]))  # 0 distal (-y), 90 posterior (-x)
     rad = np.linalg.norm(d, axis=1)
@@ -125,7 +109,20 @@ def _polar_profile(contour: FloatArray, centre: FloatArray, arc_deg, bin_deg):
     b_sorted = b[order]
     first = np.r_[True, b_sorted[1:] != b_sorted[:-1]]
     keep = idx[order][first]
+    if layer_mm is not None:
+        return _layer(contour, phi, rad, idx, b, layer_mm)
     keep = keep[np.argsort(phi[keep])]
+    return contour[keep], phi[keep]
+
+
+def _layer(contour, phi, rad, idx, b, layer_mm):
+    """A slab of points: every point of each 1-degree bin's outer layer (the outline's
+    points, spread across the layer by the noise; the bin's outermost point and those
+    within ``layer_mm`` of it)."""
+    top = np.full(int(b.max()) + 1, -np.inf)
+    np.maximum.at(top, b, rad[idx])
+    keep = idx[rad[idx] >= top[b] - layer_mm]
+    keep = keep[np.argsort(phi[keep], kind="stable")]
     return contour[keep], phi[keep]
 
 
@@ -148,14 +145,46 @@ def sagittal_profile(
         When the plane misses the mesh or the section has too few points on the arc
         (the plane is outside the condyle).
     """
-    contours = section_contours(vertices, faces, z)
+    return _profile(
+        section_contours(vertices, faces, z),
+        z,
+        None,
+        arc_deg=arc_deg,
+        bin_deg=bin_deg,
+        max_iter=max_iter,
+        tol_mm=tol_mm,
+        min_points=min_points,
+    )
+
+
+def bone_profile(bone, z: float, **kw) -> SagittalProfile:
+    """:func:`sagittal_profile` of a bone in the femoral frame, a mesh
+    (:class:`condyle.anatomy.mesh.BoneMesh`: its section) or points
+    (:class:`condyle.anatomy.points.BonePoints`: the slab about the plane, every point
+    of the outer layer of each polar bin kept)."""
+    return _profile(bone.plane_contours(z), z, bone.layer_mm, **kw)
+
+
+def _profile(
+    contours: list[FloatArray],
+    z: float,
+    layer_mm: float | None,
+    *,
+    arc_deg: tuple[float, float] = (-20.0, 120.0),
+    bin_deg: float = 1.0,
+    max_iter: int = 30,
+    tol_mm: float = 0.01,
+    min_points: int = 20,
+) -> SagittalProfile:
+    what = "femur mesh" if layer_mm is None else "femur's points (its slab is empty)"
     if not contours:
-        raise ValueError(f"the sagittal plane z = {z:.2f} mm does not cut the femur mesh")
+        raise ValueError(f"the sagittal plane z = {z:.2f} mm does not cut the {what}")
     contour = np.concatenate(contours)
     if contour.shape[0] < min_points:
         raise ValueError(
             f"the section at z = {z:.2f} mm has only {contour.shape[0]} "
             "points: the plane grazes the condyle"
+            + ("" if layer_mm is None else ", or the cloud is too sparse for a slab")
         )
     # start: centre of the distal part of the section
     y_min = contour[:, 1].min()
@@ -164,9 +193,10 @@ def sagittal_profile(
     pts = np.empty((0, 2))
     phi = np.empty(0)
     radius = float("nan")
+    need = min_points
     for _ in range(max_iter):
-        pts, phi = _polar_profile(contour, centre, arc_deg, bin_deg)
-        if pts.shape[0] < min_points:
+        pts, phi = _polar_profile(contour, centre, arc_deg, bin_deg, layer_mm)
+        if pts.shape[0] < need:
             raise ValueError(
                 f"the section at z = {z:.2f} mm gives only {pts.shape[0]} profile points "
                 f"on the arc {arc_deg} deg: the plane is outside the condyle"
@@ -176,7 +206,7 @@ def sagittal_profile(
         centre = new_centre
         if moved < tol_mm:
             break
-    pts, phi = _polar_profile(contour, centre, arc_deg, bin_deg)
+    pts, phi = _polar_profile(contour, centre, arc_deg, bin_deg, layer_mm)
     return SagittalProfile(
         plane_z_mm=float(z),
         points_mm=pts,

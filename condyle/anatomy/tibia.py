@@ -27,7 +27,6 @@ import numpy as np
 
 from condyle._typing import FloatArray
 from condyle.anatomy.frames import AnatomyError, TibiaFrame
-from condyle.anatomy.mesh import BoneMesh
 
 __all__ = ["HORN_RULE", "HornPoints", "horns_from_menisci", "horns_from_rule"]
 
@@ -68,21 +67,19 @@ def _surface_height(frame: TibiaFrame, x: float, z: float, radius: float = 3.0) 
 
 
 def horns_from_menisci(
-    frame: TibiaFrame, medial: BoneMesh, lateral: BoneMesh, mesh_to_tibia=None
+    frame: TibiaFrame, medial, lateral, mesh_to_tibia=None
 ) -> HornPoints:
     """Horn points from meniscus meshes (see the module docstring).
 
     ``mesh_to_tibia`` maps the meniscus meshes into the tibial frame; by default the
     tibia's own ``frame.transform`` (the menisci share the tibia mesh's coordinates).
     """
-    from condyle.anatomy.profiles import section_contours
-
     tf = frame.transform if mesh_to_tibia is None else mesh_to_tibia
     out: dict[str, FloatArray] = {}
     for name, men in (("medial", medial), ("lateral", lateral)):
         c = frame.compartment_centres_mm[name]
-        local = tf.apply(men.vertices_mm)
-        contours = section_contours(local, men.faces, float(c[2]), spacing_mm=0.25)
+        local = men.transformed(tf.rotation, tf.translation)
+        contours = local.plane_contours(float(c[2]), spacing_mm=0.25)
         if not contours:
             raise AnatomyError(
                 f"the {name} meniscus does not reach the sagittal plane of its "
@@ -101,7 +98,10 @@ def horns_from_menisci(
                 )
             q = pts[sel]
             k = int(np.argmax(q[:, 1]))
-            out[f"{name}_{part}"] = np.array([q[k, 0], q[k, 1], c[2]])
+            top = q[k]
+            if local.layer_mm is not None:  # points: the mean of the top layer
+                top = q[q[:, 1] >= q[k, 1] - local.layer_mm].mean(axis=0)
+            out[f"{name}_{part}"] = np.array([top[0], top[1], c[2]])
     return HornPoints(points_mm=out, method="menisci")
 
 

@@ -9,10 +9,16 @@ from condyle.cli._common import inputs, kernels
 
 def add_parsers(sub, parent) -> None:
     p = sub.add_parser(
-        "extract", parents=[parent], help="condyle ellipses and horn points from meshes"
+        "extract",
+        parents=[parent],
+        help="condyle ellipses and horn points from bone meshes or point clouds",
     )
-    p.add_argument("femur", help="distal femur mesh (STL, PLY or OBJ)")
-    p.add_argument("tibia", help="proximal tibia mesh")
+    p.add_argument(
+        "femur",
+        help="distal femur: a mesh (STL, PLY, OBJ, VTP) or a point cloud (PLY without "
+        "faces, XYZ, TXT, PTS, CSV with columns x, y, z [, nx, ny, nz])",
+    )
+    p.add_argument("tibia", help="proximal tibia: a mesh or a point cloud")
     p.add_argument(
         "--menisci",
         nargs=2,
@@ -48,6 +54,14 @@ def add_parsers(sub, parent) -> None:
 
 def _print_record(record) -> None:
     print(f"{record.side} knee{' (side inferred)' if record.side_inferred else ''}")
+    for bone, d in record.inputs.items():
+        if d.get("kind") == "points":
+            print(
+                f"  {bone}: point cloud, {d['points_read']} points "
+                f"({d['outliers_removed']} outliers removed), spacing "
+                f"{d['spacing_mm']:.2f} mm, {d['density_per_mm2']:.2f} points/mm^2; "
+                f"sections are {d['slab_mm']:.2f} mm slabs; normals: {d['normals']}"
+            )
     for name, c in record.condyles.items():
         print(
             f"  {name:8s} plane z={c.plane_z_mm:7.2f} mm: a={c.a_mm:.2f}+-{c.se_a_mm:.2f} "

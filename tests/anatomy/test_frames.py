@@ -34,9 +34,10 @@ def test_synthetic_femur_recovers_its_condyles():
     fr = femur_frame(mesh)
     assert fr.side == "right" and fr.side_inferred
     local = fr.transform.apply(mesh.vertices_mm)
+    bone = mesh.transformed(fr.transform.rotation, fr.transform.translation)
     for n in ("medial", "lateral"):
         prof = sagittal_profile(local, mesh.faces, fr.plane_z_mm[n])
-        c = _condyle(local, mesh.faces, prof, fr.lobe_z_mm[n])
+        c = _condyle(bone, prof, fr.lobe_z_mm[n])
         t = truth[n]
         centre = fr.transform.apply(t["centre"])
         assert c.a_mm == pytest.approx(t["a"], abs=0.1)
