@@ -141,7 +141,7 @@ def test_extract_errors(tmp_path, capsys):
         )
         == 1
     )
-    assert "mesh file not found" in capsys.readouterr().err
+    assert "bone file not found" in capsys.readouterr().err
 
 
 def test_solve_command(tmp_path, capsys):

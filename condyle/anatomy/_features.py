@@ -99,6 +99,15 @@ def _long_axis(mesh, kind: str):
         y = -a if knee_at_hi else a
         if kind == "tibia":
             y = -y
+    elif mesh.kind == "points":
+        raise AnatomyError(
+            f"{mesh.source or 'point cloud'}: neither a cut segment (no cut plane of at "
+            f"least {CUT_MIN_CAP_MM2:g} mm^2 at an end of the points) nor a whole bone "
+            f"(principal extents {np.round(ext[order], 1).tolist()} mm): cannot find the "
+            f"long axis of this {kind}. If the points cover only the articular surface "
+            "(no shaft), place them in the knee's femoral and tibial frames and pass "
+            "frames='given' (condyle extract --frames given --side ...)"
+        )
     else:
         raise AnatomyError(
             f"{mesh.source or 'mesh'}: neither a cut segment (no open boundary loop "

@@ -24,7 +24,9 @@ Condyle numbers (femoral frame, mm; theta in degrees)
     ellipsoid's frontal curvature at the distal-most point of the fitted ellipse equals
     the measured one (``frontal_radius_mm``, a circle through the condyle's distal
     outline in the coronal plane through the profile's circle centre, over the middle
-    60% of the condyle's width, at most +-8 mm about the sagittal plane). For the ellipsoid ``(u/a)^2 + (v/b)^2 + (w/c)^2 = 1`` the frontal
+    60% of the condyle's width, at most +-8 mm about the sagittal plane; of a point
+    cloud, the outline is read off local quadratic height fields through the distal
+    points, :func:`_distal_outline_points`). For the ellipsoid ``(u/a)^2 + (v/b)^2 + (w/c)^2 = 1`` the frontal
     radius at an in-plane point ``(u, v)`` is ``c^2 |(u/a^2, v/b^2)|``.
 """
 
@@ -37,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from condyle._typing import FloatArray
 from condyle.anatomy.bone import BoneSurface, load_bone
 from condyle.anatomy.frames import AnatomyError, femur_frame, given_frames, tibia_frame
 from condyle.anatomy.mesh import BoneMesh
@@ -177,26 +180,16 @@ def load_knee_geometry(path: str | Path) -> KneeGeometry:
 
 def _frontal_radius(bone, centre_x: float, plane_z: float, half_width: float) -> float:
     """The frontal radius (module docstring) of a bone in the femoral frame."""
-    pts = bone.section_points(np.array([centre_x, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
-    sel = np.abs(pts[:, 2] - plane_z) < half_width
-    pts = pts[sel]
-    if len(pts) < 10:
+    if bone.kind == "points":
+        out = _distal_outline_points(bone, centre_x, plane_z, half_width)
+    else:
+        pts = bone.section_points(
+            np.array([centre_x, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])
+        )
+        pts = pts[np.abs(pts[:, 2] - plane_z) < half_width]
+        out = _lowest_per_bin(pts, plane_z)
+    if out is None or len(out) < 10:
         return float("nan")
-    # the distal outline: lowest point per 1 mm bin of z (a bin the outline skips would
-    # pick up other bone above: such points are dropped by the residual test below)
-    # (floor bins: not symmetric under z -> -z; centred bins move knee A's medial c by
-    # 2 mm, a sensitivity of this estimate to the bin phase that is left as it is);
-    # of a slab of points, the median of each bin's lowest layer
-    bins = np.floor((pts[:, 2] - plane_z) / 1.0).astype(int)
-    order = np.lexsort((pts[:, 1], bins))
-    first = np.r_[True, bins[order][1:] != bins[order][:-1]]
-    out = pts[order][first][:, 1:]
-    if bone.layer_mm is not None:
-        low = np.empty(int(bins.max() - bins.min()) + 1)
-        low[bins[order][first] - bins.min()] = out[:, 0]
-        layer = pts[:, 1] <= low[bins - bins.min()] + bone.layer_mm
-        ub = np.unique(bins[layer])
-        out = np.array([np.median(pts[layer & (bins == b)][:, 1:], axis=0) for b in ub])
     for _ in range(3):
         if len(out) < 6:
             return float("nan")
@@ -207,6 +200,62 @@ def _frontal_radius(bone, centre_x: float, plane_z: float, half_width: float) ->
             break
         out = out[keep]
     return float(r)
+
+
+def _lowest_per_bin(pts: FloatArray, plane_z: float) -> FloatArray:
+    """The distal outline, (y, z): the lowest section point per 1 mm bin of z (a bin
+    the outline skips would pick up other bone above: such points are dropped by the
+    residual test of :func:`_frontal_radius`). (Floor bins: not symmetric under
+    z -> -z; centred bins move knee A's medial c by 2 mm, a sensitivity of this
+    estimate to the bin phase that is left as it is.)"""
+    bins = np.floor((pts[:, 2] - plane_z) / 1.0).astype(int)
+    order = np.lexsort((pts[:, 1], bins))
+    first = np.r_[True, bins[order][1:] != bins[order][:-1]]
+    return pts[order][first][:, 1:]
+
+
+def _distal_outline_points(bone, centre_x: float, plane_z: float, half: float):
+    """The distal outline of a point cloud in the coronal plane ``x = centre_x``, as a
+    mesh section gives it: the surface height ``y(centre_x, z)`` every 0.25 mm from a
+    quadratic height field fitted to the points within 2 mm (in z) and 5 mm (in x),
+    and within 4 mm of their lowest (trimmed at 3 robust SDs), then the lowest of each
+    1 mm bin (:func:`_lowest_per_bin`). A slab of points holds too few distal points
+    for the section itself."""
+    p = bone.points_mm
+    band = (np.abs(p[:, 0] - centre_x) < 5.0) & (np.abs(p[:, 2] - plane_z) < half + 2.0)
+    p = p[band]
+    zs = np.arange(plane_z - half + 0.125, plane_z + half, 0.25)
+    out = []
+    for z in zs:
+        q = p[np.abs(p[:, 2] - z) < 2.0]
+        if len(q) < 10:
+            continue
+        q = q[q[:, 1] < q[:, 1].min() + 4.0]
+        y = _height_at(q, centre_x, z)
+        if y is not None:
+            out.append((y, z))
+    if len(out) < 10:
+        return None
+    return _lowest_per_bin(np.array([(centre_x, y, z) for y, z in out]), plane_z)
+
+
+def _height_at(q: FloatArray, x0: float, z0: float) -> float | None:
+    """``y(x0, z0)`` of the quadratic height field through ``q`` (trimmed)."""
+    dx, dz = q[:, 0] - x0, q[:, 2] - z0
+    a = np.column_stack([np.ones_like(dx), dx, dz, 0.5 * dx * dx, dx * dz, 0.5 * dz * dz])
+    keep = np.ones(len(q), bool)
+    coef = None
+    for _ in range(3):
+        if keep.sum() < 8:
+            return None
+        coef = np.linalg.lstsq(a[keep], q[keep, 1], rcond=None)[0]
+        res = q[:, 1] - a @ coef
+        sd = 1.4826 * float(np.median(np.abs(res[keep])))
+        new = np.abs(res) <= max(3.0 * sd, 0.05)
+        if (new == keep).all():
+            break
+        keep = new
+    return float(coef[0])
 
 
 def _condyle(bone, prof: SagittalProfile, lobe: tuple[float, float]) -> CondyleGeometry:

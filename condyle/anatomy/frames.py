@@ -51,6 +51,7 @@ Tibia
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +64,7 @@ from condyle.anatomy._features import (
     _lobes,
     _long_axis,
     _notch_edge,
+    _percentile,
     _perp,
     _principal_axes,
     _refine_axis,
@@ -214,6 +216,7 @@ class TibiaFrame:
     compartment_extent_x_mm: dict[str, tuple[float, float]]
     plateau_points_mm: FloatArray
     ap_score_mm: float
+    from_points: bool = False
 
 
 def _plateau(local_c: FloatArray, normals_local: FloatArray, area: FloatArray):
@@ -222,13 +225,17 @@ def _plateau(local_c: FloatArray, normals_local: FloatArray, area: FloatArray):
     return sel
 
 
-def _compartments(local_c, normals_local, area, side):
+def _compartments(local_c, normals_local, area, side, from_points: bool = False):
+    """Compartment centres, AP extents and the plateau points. Of a point cloud, the
+    percentiles are area-weighted (uneven sampling) and the centre's height is that of
+    the plane fitted to the points within 3 mm (not the highest, noisy point)."""
     sel = _plateau(local_c, normals_local, area)
     pts = local_c[sel]
     ar = area[sel]
+    wp = ar if from_points else None
     if len(pts) < 30:
         raise AnatomyError("no upward-facing plateau found at the top of the tibia")
-    zlo, zhi = np.percentile(pts[:, 2], [2, 98])
+    zlo, zhi = _percentile(pts[:, 2], [2, 98], wp)
     width = zhi - zlo
     if not 40.0 <= width <= 130.0:
         raise AnatomyError(
@@ -251,11 +258,60 @@ def _compartments(local_c, normals_local, area, side):
         w = ar[m]
         cx = float((p[:, 0] * w).sum() / w.sum())
         cz = float((p[:, 2] * w).sum() / w.sum())
-        near = np.hypot(p[:, 0] - cx, p[:, 2] - cz) < 3.0
-        cy = float(p[near, 1].max()) if near.any() else float(np.median(p[:, 1]))
+        cy = surface_height(p, cx, cz, from_points=from_points)
         out[name] = np.array([cx, cy, cz])
-        ext[name] = tuple(float(v) for v in np.percentile(p[:, 0], [2, 98]))
+        ext[name] = tuple(
+            float(v) for v in _percentile(p[:, 0], [2, 98], w if wp is not None else None)
+        )
     return out, ext, pts
+
+
+CONDYLE_RADIUS_MM = 60.0
+
+
+def _not_condyles(pts: FloatArray, comps: dict, label: str) -> None:
+    """Refuse a 'plateau' whose two compartments are both convex in the frontal plane
+    with radii under ``CONDYLE_RADIUS_MM`` (a quadratic fit within 8 mm of each
+    centre): femoral condyles (frontal radii 20-29 mm on the shipped femurs seen as a
+    tibia), not a tibial plateau (both compartments frontally concave on the shipped
+    tibias: curvatures +0.02 to +0.10 per mm, the eminence rising at the side)."""
+    convex = []
+    for c in comps.values():
+        q = pts[np.hypot(pts[:, 0] - c[0], pts[:, 2] - c[2]) < 8.0]
+        if len(q) < 12:
+            return
+        dx, dz = q[:, 0] - c[0], q[:, 2] - c[2]
+        a = np.column_stack(
+            [np.ones_like(dx), dx, dz, 0.5 * dx * dx, dx * dz, 0.5 * dz * dz]
+        )
+        coef = np.linalg.lstsq(a, q[:, 1], rcond=None)[0]
+        convex.append(coef[5] < -1.0 / CONDYLE_RADIUS_MM)
+    if all(convex):
+        raise AnatomyError(
+            f"{label}: both 'compartments' at the top are convex across (frontal radii "
+            f"under {CONDYLE_RADIUS_MM:g} mm), like femoral condyles, not a tibial "
+            "plateau: is a femur given as the tibia?"
+        )
+
+
+def surface_height(
+    pts: FloatArray, x: float, z: float, radius: float = 3.0, from_points: bool = False
+) -> float:
+    """Height of a plateau surface at ``(x, z)``: the highest of the surface samples
+    within ``radius`` (a mesh's face centroids); of a point cloud, the highest point of
+    the plane fitted to them over that disc (the highest noisy point would be biased
+    up by about twice the noise). With no sample that near, the nearest within 1 mm
+    of the closest (or the median height)."""
+    d = np.hypot(pts[:, 0] - x, pts[:, 2] - z)
+    near = d < radius
+    if not near.any():
+        near = d <= d.min() + 1.0
+    q = pts[near]
+    if not from_points or len(q) < 6:
+        return float(q[:, 1].max())
+    a = np.column_stack([np.ones(len(q)), q[:, 0] - x, q[:, 2] - z])
+    c0, cx, cz = np.linalg.lstsq(a, q[:, 1], rcond=None)[0]
+    return float(c0 + radius * math.hypot(cx, cz))
 
 
 def tibia_frame(mesh: BoneMesh, *, side: str) -> TibiaFrame:
@@ -267,6 +323,7 @@ def tibia_frame(mesh: BoneMesh, *, side: str) -> TibiaFrame:
         raise ValueError(f"side must be 'right' or 'left', got {side!r}")
     v = mesh.vertices_mm
     cen, area, nrm = mesh.samples()
+    cloud = mesh.kind == "points"
     y, height, how = _long_axis(mesh, "tibia")
     y = _refine_axis(mesh, y, "tibia")
     proj = cen @ y
@@ -303,7 +360,7 @@ def tibia_frame(mesh: BoneMesh, *, side: str) -> TibiaFrame:
     for _ in range(4):
         local_c = tf.apply(cen)
         nl = tf.apply_vector(nrm)
-        comps, ext, pts = _compartments(local_c, nl, area, side)
+        comps, ext, pts = _compartments(local_c, nl, area, side, cloud)
         inv = tf.inverse()
         c_med = inv.apply(comps["medial"])
         c_lat = inv.apply(comps["lateral"])
@@ -316,7 +373,8 @@ def tibia_frame(mesh: BoneMesh, *, side: str) -> TibiaFrame:
             break
     local_c = tf.apply(cen)
     nl = tf.apply_vector(nrm)
-    comps, ext, pts = _compartments(local_c, nl, area, side)
+    comps, ext, pts = _compartments(local_c, nl, area, side, cloud)
+    _not_condyles(pts, comps, mesh.source or "tibia")
     retreat_minus = abs(score)
     return TibiaFrame(
         transform=tf,
@@ -326,6 +384,7 @@ def tibia_frame(mesh: BoneMesh, *, side: str) -> TibiaFrame:
         compartment_extent_x_mm=ext,
         plateau_points_mm=pts,
         ap_score_mm=retreat_minus,
+        from_points=cloud,
     )
 
 
@@ -386,7 +445,8 @@ def given_frames(
         circle_radii_mm={k: p.radius_mm for k, p in prof.items()},
     )
     cen, area, nrm = tibia.samples()
-    comps, ext, pts = _compartments(cen, nrm, area, side)
+    cloud = tibia.kind == "points"
+    comps, ext, pts = _compartments(cen, nrm, area, side, cloud)
     tf = TibiaFrame(
         transform=ident,
         side=side,
@@ -395,5 +455,6 @@ def given_frames(
         compartment_extent_x_mm=ext,
         plateau_points_mm=pts,
         ap_score_mm=float("nan"),
+        from_points=cloud,
     )
     return ff, tf

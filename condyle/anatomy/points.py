@@ -35,8 +35,10 @@ Sections
     the sparse parts of an unevenly sampled cloud count) so that a slab holds about
     1.2 points per mm of outline (60 on a 50 mm condyle arc): ``w = 1.2 / rho``, at
     least 0.5 and at most 4 mm. Within the tangent plane the move is exact to first
-    order; the curvature across the plane (frontal radius R) leaves ``dz^2 / 2R``:
-    on average 0.03 mm for a 4 mm slab on a 20 mm condyle. A cloud whose 4 mm slab would hold fewer than 0.5
+    order; the curvature across the plane (frontal radius R) leaves the point outside
+    the surface by ``dz^2 / 2R`` (the tangent plane's gap): on average 0.03 mm for a
+    4 mm slab on a 20 mm condyle (a plain projection would leave it inside by as
+    much, and spread the outline by the slope times ``dz``). A cloud whose 4 mm slab would hold fewer than 0.5
     points per mm of outline (``rho < 0.125``) is refused as too sparse.
 Cut end
     The cut end of a segment (open or capped) is found among groups of the cloud's
@@ -67,6 +69,7 @@ __all__ = ["BonePoints", "PointCloudError", "points_from_arrays", "read_points"]
 K_NEIGHBOURS = 16
 MIN_POINTS = 300
 SLAB_MIN_MM, SLAB_MAX_MM = 0.5, 4.0
+DENSITY_QUANTILE = 0.2
 OUTLINE_POINTS_PER_MM = 1.2  # in a slab, for a profile: ~60 points on a 50 mm arc
 MIN_OUTLINE_DENSITY = 0.5  # points per mm of outline in the widest slab
 MIN_THICKNESS_MM = 3.0  # a bone's smallest principal extent
@@ -94,7 +97,7 @@ class BonePoints:
     spacing_mm : float
         Median nearest-neighbour distance.
     density_per_mm2 : float
-        Points per mm^2 of a typical part of the surface (module docstring).
+        Points per mm^2 of the sparser parts of the surface (module docstring).
     scatter_mm : float
         Robust SD of the points about their neighbours' planes (noise, plus the
         curvature over a neighbourhood).
@@ -395,12 +398,12 @@ def points_from_arrays(
     nrm = _orient(p, nrm, idx)
     k8 = min(8, k)
     weights = math.pi * d[:, k8 - 1] ** 2 / k8
-    # the density of a typical square millimetre of the surface (the area-weighted
-    # median of the points' own densities): a slab wide enough for the sparse parts
+    # the density of the sparser parts of the surface (the area-weighted 20th
+    # percentile of the points' own densities): a slab wide enough for them
     rho = 1.0 / weights
     order = np.argsort(rho)
     cw = np.cumsum(weights[order])
-    density = float(rho[order][np.searchsorted(cw, 0.5 * cw[-1])])
+    density = float(rho[order][np.searchsorted(cw, DENSITY_QUANTILE * cw[-1])])
     slab = float(np.clip(OUTLINE_POINTS_PER_MM / density, SLAB_MIN_MM, SLAB_MAX_MM))
     per_mm = SLAB_MAX_MM * density
     if per_mm < MIN_OUTLINE_DENSITY:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from condyle._typing import FloatArray
-from condyle.anatomy.frames import AnatomyError, TibiaFrame
+from condyle.anatomy.frames import AnatomyError, TibiaFrame, surface_height
 
 __all__ = ["HORN_RULE", "HornPoints", "horns_from_menisci", "horns_from_rule"]
 
@@ -58,12 +58,9 @@ class HornPoints:
 
 
 def _surface_height(frame: TibiaFrame, x: float, z: float, radius: float = 3.0) -> float:
-    pts = frame.plateau_points_mm
-    d = np.hypot(pts[:, 0] - x, pts[:, 2] - z)
-    near = d < radius
-    if not near.any():
-        near = d <= d.min() + 1.0
-    return float(pts[near, 1].max())
+    return surface_height(
+        frame.plateau_points_mm, x, z, radius, from_points=frame.from_points
+    )
 
 
 def horns_from_menisci(

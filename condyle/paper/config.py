@@ -243,11 +243,18 @@ def _knee(knee: dict, src: str, base: Path) -> dict:
     if side is not None:
         string(side, w, "side", choices=("right", "left"), error=PaperStudyError)
     return {
-        "femur": _existing(base, knee["femur"], f"{w} femur", "mesh file"),
-        "tibia": _existing(base, knee["tibia"], f"{w} tibia", "mesh file"),
+        "femur": _existing(
+            base, knee["femur"], f"{w} femur", "bone file (mesh or point cloud)"
+        ),
+        "tibia": _existing(
+            base, knee["tibia"], f"{w} tibia", "bone file (mesh or point cloud)"
+        ),
         "menisci": None
         if men is None
-        else tuple(_existing(base, m, f"{w} menisci", "mesh file") for m in men),
+        else tuple(
+            _existing(base, m, f"{w} menisci", "bone file (mesh or point cloud)")
+            for m in men
+        ),
         "side": side,
     }
 
@@ -384,10 +391,14 @@ def _cohort(d: dict, src: str, base: Path) -> tuple[CohortKnee, ...]:
                 name=string(k["name"], wi, "name", error=PaperStudyError),
                 femur=None
                 if template
-                else _existing(base, k["femur"], f"{wi} femur", "mesh file"),
+                else _existing(
+                    base, k["femur"], f"{wi} femur", "bone file (mesh or point cloud)"
+                ),
                 tibia=None
                 if template
-                else _existing(base, k["tibia"], f"{wi} tibia", "mesh file"),
+                else _existing(
+                    base, k["tibia"], f"{wi} tibia", "bone file (mesh or point cloud)"
+                ),
                 side=side,
                 frames=frames,
                 template=template,

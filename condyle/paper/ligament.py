@@ -194,6 +194,7 @@ class CohortStage:
 def _cohort_models(k, cache: StageCache, load_n: float):
     """(paper model, ligament model, bones ((v, f) femur, (v, f) tibia) in their
     frames, registration dict)."""
+    from condyle.anatomy.bone import load_bone
     from condyle.anatomy.lenhart import build_lenhart_model
     from condyle.anatomy.mesh import load_mesh
     from condyle.geometry.frames import RigidTransform
@@ -221,7 +222,7 @@ def _cohort_models(k, cache: StageCache, load_n: float):
     lig = model_from_geometry(
         geo, contact="ligament", name=f"{k.name} (ligament)", load=load
     )
-    fm, tm = load_mesh(k.femur), load_mesh(k.tibia)
+    fm, tm = load_bone(k.femur), load_bone(k.tibia)  # meshes or point clouds
     bones = (
         (RigidTransform.from_matrix(geo.femur_frame).apply(fm.vertices_mm), fm.faces),
         (RigidTransform.from_matrix(geo.tibia_frame).apply(tm.vertices_mm), tm.faces),

@@ -27,9 +27,10 @@ __all__ = ["cluster_mesh", "knee_poses", "plot_solved_knee", "write_knee_html"]
 ANGLES_DEG = (0.0, 30.0, 60.0, 90.0, 120.0)
 
 
-def cluster_mesh(vertices: FloatArray, faces: np.ndarray, cell_mm: float = 2.0):
+def cluster_mesh(vertices: FloatArray, faces: np.ndarray | None, cell_mm: float = 2.0):
     """Vertex clustering: vertices snapped to the mean of their ``cell_mm`` grid cell,
-    faces that collapse dropped. Returns (vertices, faces)."""
+    faces that collapse dropped. Returns (vertices, faces); a point cloud (``faces``
+    None) gives its thinned points and no faces."""
     v = np.asarray(vertices, float)
     key = np.floor(v / cell_mm).astype(np.int64)
     _, inv = np.unique(key, axis=0, return_inverse=True)
@@ -40,6 +41,8 @@ def cluster_mesh(vertices: FloatArray, faces: np.ndarray, cell_mm: float = 2.0):
         [np.bincount(inv, weights=v[:, i], minlength=n) for i in range(3)]
     )
     out /= cnt[:, None]
+    if faces is None:
+        return out, np.empty((0, 3), np.int64)
     f = inv[np.asarray(faces)]
     ok = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
     f = np.unique(np.sort(f[ok], axis=1), axis=0)
