@@ -9,7 +9,7 @@ like a user's. Conditions:
 * ``noise 0.5``: the same with 0.5 mm noise;
 * ``uneven 10x``: points sampled from the surface at the density of half the
   vertices, ten times denser on the lateral half of the femur and tibia;
-* ``hole``: the base cloud without a 10 mm radius patch of the medial posterior
+* ``hole``: the base cloud without a 6 mm radius patch of the medial posterior
   condyle (centred on the profile's point at 90 deg);
 * ``outliers 2%``: the base cloud plus 2% points 1-10 mm off the surface (random
   directions from random surface points);
@@ -166,7 +166,7 @@ def condition_clouds(knee: Knee, cond: str, rng, level=None):
             d = p2 - cen
             k = int(np.argmin(np.abs(np.degrees(np.arctan2(-d[:, 0], -d[:, 1])) - 90)))
             centre = knee.frames()[0].inverse().apply(np.r_[p2[k], c.plane_z_mm])
-            f = f[np.linalg.norm(f - centre, axis=1) > (level or 10.0)]
+            f = f[np.linalg.norm(f - centre, axis=1) > (level or 6.0)]
         else:
             share = level or 0.02
             for i, p in enumerate((f, t)):
@@ -248,10 +248,10 @@ def sweep(knee: Knee, work: Path, seeds: int) -> list[str]:
     """Severity sweeps: the worst passing level and the first refused."""
     lines = []
     axes = {
-        "noise": ("noise SD (mm)", [0.2, 0.5, 1.0, 1.5, 2.0, 3.0]),
-        "fraction": ("share of the vertices", [0.5, 0.25, 0.125, 1 / 16, 1 / 32]),
-        "hole": ("hole radius (mm)", [10.0, 15.0, 20.0, 25.0, 30.0]),
-        "outliers": ("outlier share", [0.02, 0.05, 0.1, 0.2, 0.4]),
+        "noise": ("noise SD (mm)", [0.2, 0.3, 0.5, 0.7, 1.0, 1.5]),
+        "fraction": ("share of the vertices", [1.0, 0.5, 0.35, 0.25, 0.125]),
+        "hole": ("hole radius (mm)", [4.0, 6.0, 8.0, 10.0, 15.0]),
+        "outliers": ("outlier share", [0.02, 0.05, 0.1, 0.2, 0.3]),
     }
     for cond, (label, levels) in axes.items():
         worst_pass, first_refused = None, None
@@ -363,7 +363,7 @@ def main() -> None:
         for cond, label in (
             ("noise", "noise 0.5"),
             ("uneven", "uneven 10x"),
-            ("hole", "hole (10 mm)"),
+            ("hole", "hole (6 mm)"),
             ("outliers", "outliers 2%"),
             ("articular", "articular only"),
         ):

@@ -12,6 +12,8 @@ Cleaning
     when it is isolated (its 16th-neighbour distance more than 3 times the median of
     its neighbours' own) or off the local surface (farther than 5 robust SDs, and
     1 mm, from the plane of its neighbours). Two passes; the count removed is kept.
+    A cloud with more than 15% outliers, or whose points scatter more than 0.8 mm
+    (robust SD) about their local planes, is refused.
 Normals
     Given normals are used (made unit, and oriented consistently as below). Otherwise
     each is the least-variance direction of the point's 16 neighbours (local PCA: the
@@ -73,6 +75,8 @@ DENSITY_QUANTILE = 0.2
 OUTLINE_POINTS_PER_MM = 1.2  # in a slab, for a profile: ~60 points on a 50 mm arc
 MIN_OUTLINE_DENSITY = 0.5  # points per mm of outline in the widest slab
 MIN_THICKNESS_MM = 3.0  # a bone's smallest principal extent
+MAX_OUTLIER_SHARE = 0.15
+MAX_SCATTER_MM = 0.8
 CUT_MIN_AREA_MM2 = 300.0
 RIM_MIN_DEG = 65.0
 POINT_FORMATS = (".ply", ".xyz", ".txt", ".pts", ".csv")
@@ -381,6 +385,12 @@ def points_from_arrays(
             f"{label}: {len(p)} points left after removing {int(out.sum())} outliers; "
             f"at least {MIN_POINTS} needed"
         )
+    if out.sum() > MAX_OUTLIER_SHARE * n_input:
+        raise PointCloudError(
+            f"{label}: {int(out.sum())} of {n_input} points ({out.mean():.0%}) are "
+            f"outliers (isolated, or off the local surface): more than "
+            f"{MAX_OUTLIER_SHARE:.0%}, too many to trust the rest"
+        )
     k = min(K_NEIGHBOURS, len(p) - 1)
     _, d, idx = _neighbours(p, k)
     spacing = float(np.median(d[:, 0]))
@@ -406,13 +416,30 @@ def points_from_arrays(
     density = float(rho[order][np.searchsorted(cw, DENSITY_QUANTILE * cw[-1])])
     slab = float(np.clip(OUTLINE_POINTS_PER_MM / density, SLAB_MIN_MM, SLAB_MAX_MM))
     per_mm = SLAB_MAX_MM * density
-    if per_mm < MIN_OUTLINE_DENSITY:
-        raise PointCloudError(
-            f"{label}: too sparse for a section: {density:.3g} points per mm^2 (median "
-            f"spacing {spacing:.2f} mm), so even a {SLAB_MAX_MM:g} mm slab holds only "
-            f"{per_mm:.2f} points per mm of outline; at least {MIN_OUTLINE_DENSITY:g} "
-            "are needed"
+    sparse, noisy = per_mm < MIN_OUTLINE_DENSITY, scatter > MAX_SCATTER_MM
+    if sparse or noisy:
+        why = []
+        if sparse:
+            why.append(
+                f"{density:.3g} points per mm^2 (median spacing {spacing:.2f} mm), so "
+                f"even a {SLAB_MAX_MM:g} mm slab holds only {per_mm:.2f} points per mm "
+                f"of outline, at least {MIN_OUTLINE_DENSITY:g} needed"
+            )
+        if noisy:
+            why.append(
+                f"the points scatter {scatter:.2f} mm (robust SD) about their local "
+                f"planes, at most {MAX_SCATTER_MM:g} mm (noise, or for a sparse cloud "
+                "the curvature across its neighbourhoods; with 0.5 mm of noise the "
+                "profiles are already off by 0.5-0.8 mm, benchmarks/point_clouds.py)"
+            )
+        kind = (
+            "too sparse"
+            if sparse and not noisy
+            else "too noisy"
+            if noisy and not sparse
+            else "too sparse or too noisy"
         )
+        raise PointCloudError(f"{label}: {kind} for a section: " + "; ".join(why))
     return BonePoints(
         points_mm=p,
         normals=nrm,

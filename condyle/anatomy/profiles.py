@@ -29,6 +29,10 @@ from condyle._typing import FloatArray
 
 __all__ = ["SagittalProfile", "bone_profile", "sagittal_profile", "section_contours"]
 
+HOLE_WINDOW_BINS = 15
+HOLE_DEPTH_MM = 2.0
+MAX_GAP_DEG = 35.0
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class SagittalProfile:
@@ -118,12 +122,27 @@ def _polar_profile(
 def _layer(contour, phi, rad, idx, b, layer_mm):
     """A slab of points: every point of each 1-degree bin's outer layer (the outline's
     points, spread across the layer by the noise; the bin's outermost point and those
-    within ``layer_mm`` of it)."""
+    within ``layer_mm`` of it). A bin whose outermost point lies more than 2 mm inside
+    the outline of the bins about it (the median of the 15 degrees either side) sees
+    through a hole in the cloud to bone behind: it is left out."""
     top = np.full(int(b.max()) + 1, -np.inf)
     np.maximum.at(top, b, rad[idx])
-    keep = idx[rad[idx] >= top[b] - layer_mm]
+    filled = np.flatnonzero(np.isfinite(top))
+    ok = np.zeros(len(top), bool)
+    for i in filled:
+        near = filled[np.abs(filled - i) <= HOLE_WINDOW_BINS]
+        ok[i] = top[i] >= np.median(top[near]) - HOLE_DEPTH_MM
+    keep = idx[(rad[idx] >= top[b] - layer_mm) & ok[b]]
     keep = keep[np.argsort(phi[keep], kind="stable")]
     return contour[keep], phi[keep]
+
+
+def _gaps(phi: FloatArray, arc_deg) -> tuple[float, float, float]:
+    """(width, start, end) of the widest stretch of the arc without profile points."""
+    edges = np.r_[arc_deg[0], np.sort(phi), arc_deg[1]]
+    g = np.diff(edges)
+    k = int(np.argmax(g))
+    return float(g[k]), float(edges[k]), float(edges[k + 1])
 
 
 def sagittal_profile(
@@ -207,6 +226,14 @@ def _profile(
         if moved < tol_mm:
             break
     pts, phi = _polar_profile(contour, centre, arc_deg, bin_deg, layer_mm)
+    if layer_mm is not None:
+        width, lo, hi = _gaps(phi, arc_deg)
+        if width > MAX_GAP_DEG:
+            raise ValueError(
+                f"the profile at z = {z:.2f} mm has no points from {lo:.0f} to "
+                f"{hi:.0f} deg of the arc ({width:.0f} deg; at most {MAX_GAP_DEG:g}): "
+                "a hole in the cloud, or too partial a cloud to fit"
+            )
     return SagittalProfile(
         plane_z_mm=float(z),
         points_mm=pts,

@@ -190,7 +190,7 @@ def test_bad_clouds_are_refused_with_the_reason():
     with pytest.raises(PointCloudError, match=r"2 of \d+ points have NaN .* row 5"):
         points_from_arrays(g, units="mm")
     sparse = f[::12]  # about 1 point per 20 mm^2
-    with pytest.raises(PointCloudError, match="too sparse for a section"):
+    with pytest.raises(PointCloudError, match="too sparse (or too noisy )?for a section"):
         points_from_arrays(sparse, units="mm")
 
 
@@ -307,3 +307,27 @@ def test_ligament_knee_from_clouds_solves_like_the_mesh_one(knee_a_mesh_geometry
     km = solve(model_from_geometry(gm, contact="ligament"), flex)
     assert kc.converged.all()
     assert np.abs(kc.internal_rotation_deg - km.internal_rotation_deg).max() < 3.0
+
+
+def test_holes_and_noise_beyond_what_fits_are_refused(knee_a_mesh_geometry):
+    """A 10 mm hole on the posterior medial condyle leaves ~50 deg of its profile
+    without points (the ellipse would be extrapolated across it: refused); 1.2 mm of
+    noise is too noisy."""
+    from condyle.geometry.frames import RigidTransform
+
+    f, t = _knee_clouds()
+    g = knee_a_mesh_geometry
+    c = g.condyles["medial"]
+    # the posterior point of the medial facet circle, back in the mesh's coordinates
+    post = np.r_[
+        c.circle_centre_mm[0] - c.circle_radius_mm, c.circle_centre_mm[1], c.plane_z_mm
+    ]
+    centre = RigidTransform.from_matrix(g.femur_frame).inverse().apply(post)
+    holed = f[np.linalg.norm(f - centre, axis=1) > 10.0]
+    with pytest.raises(
+        AnatomyError, match=r"medial condyle: the profile .* has no points from"
+    ):
+        extract_knee(points_from_arrays(holed), points_from_arrays(t))
+    rng = np.random.default_rng(5)
+    with pytest.raises(PointCloudError, match="too noisy"):
+        points_from_arrays(f + rng.normal(0, 1.2, f.shape))
