@@ -294,7 +294,7 @@ def sweep(knee: Knee, work: Path, seeds: int) -> list[str]:
     return lines
 
 
-def ligament_comparison(work: Path, seed: int) -> float:
+def ligament_comparison(work: Path, seed: int, quiet: bool = False) -> float:
     """Knee A as a ligament knee from clouds (base condition) and from meshes: the
     largest internal-rotation difference at 0, 10, ..., 120 deg (passive)."""
     from condyle.model import model_from_geometry
@@ -311,6 +311,8 @@ def ligament_comparison(work: Path, seed: int) -> float:
     km = solve(model_from_geometry(knee.geo, contact="ligament"), flex)
     kc = solve(model_from_geometry(gc, contact="ligament"), flex)
     d = kc.internal_rotation_deg - km.internal_rotation_deg
+    if quiet:
+        return float(np.abs(d).max())
     print(f"knee A ligament knee from clouds (extraction with registration {dt:.1f} s):")
     print("  flexion  IR mesh  IR cloud   diff (deg)   adduction diff")
     for i, fl in enumerate(flex):
@@ -382,6 +384,13 @@ def main() -> None:
             print(line)
         print()
         lig = ligament_comparison(work, 0)
+        others = [ligament_comparison(work, s, quiet=True) for s in (1, 2)]
+        print(
+            "  largest IR difference, seeds 0, 1, 2: "
+            + ", ".join(f"{v:.2f}" for v in (lig, *others))
+            + " deg"
+        )
+        lig = max(lig, *others)
     own = float(np.median([r["arc_own_mm"] for r in base_rows]))
     common = float(np.median([r["arc_common_mm"] for r in base_rows]))
     plane = float(np.max([r["plane_mm"] for r in base_rows]))
