@@ -14,8 +14,11 @@ measured on the same machine under the same load. ``--cores 1`` runs every comma
 under ``taskset -c 0`` (a laptop-class stand-in). A command that fails is reported as
 failed with its last error line, and the run goes on.
 
-Targets on 2 cores: cold fit <= 5 s, cold solve <= 10 s, cold main job <= 90 s,
-``--help`` <= 0.5 s, and no process left behind.
+Targets, as ratios to times of the same run (machines differ by several times): a cold
+``fit``, ``solve`` and small ``study run`` (interpreted) within 3x their compiled time;
+the cold main job faster than compiling first and then running (``warmup`` plus the
+warm main job), since the compile overlaps the fits; ``--help`` <= 0.5 s; and no
+process left behind.
 
 Last line: ``cold_fit_s=... cold_solve_s=... cold_run_s=... warm_run_s=... left_behind=...``
 (this checkout).
@@ -140,6 +143,7 @@ def _measure(v: Version, cmds: dict[str, list[str]], work: Path) -> dict:
     warm.mkdir()
     dt, note, left = v.run(["warmup"], warm)
     res["left"] += left
+    res["warmup"] = dt
     print(f"{v.label:6s} condyle warmup (all kernels): {dt:.1f} s  {note[:80]}")
     for name, cmd in cmds.items():
         c = [a.replace("{tag}", f"{v.label}_warm") for a in cmd]
@@ -203,11 +207,23 @@ def main() -> None:
             f"{results['this']['left']}"
         )
     this = results["this"]
-    targets = {"help": 0.5, "fit": 5.0, "solve": 10.0, "run": 90.0}
-    for k, lim in targets.items():
+    for k in ("fit", "solve", "study"):
         if k in this["cold"]:
-            ok = "meets" if this["cold"][k] <= lim else "MISSES"
-            print(f"target cold {k} <= {lim:g} s: {this['cold'][k]:.2f} s ({ok})")
+            r = this["cold"][k] / this["warm"][k]
+            ok = "meets" if r <= 3.0 else "MISSES"
+            print(f"target cold {k} <= 3x compiled: {r:.2f}x ({ok})")
+    if "run" in this["cold"]:
+        lim = this["warmup"] + this["warm"]["run"]
+        ok = "meets" if this["cold"]["run"] <= lim else "MISSES"
+        print(
+            f"target cold run <= warmup + warm run = {lim:.1f} s: "
+            f"{this['cold']['run']:.2f} s ({ok})"
+        )
+    ok = "meets" if this["cold"]["help"] <= 0.5 else "MISSES"
+    print(f"target cold help <= 0.5 s: {this['cold']['help']:.2f} s ({ok})")
+    print(
+        f"target no process left behind: {this['left']} ({'meets' if this['left'] == 0 else 'MISSES'})"
+    )
     print(
         f"cold_fit_s={this['cold']['fit']:.2f} cold_solve_s={this['cold']['solve']:.2f} "
         f"cold_run_s={this['cold'].get('run', math.nan):.2f} "
