@@ -160,7 +160,7 @@ def test_patched_into_a_user_model_other_joints_unchanged(lenhart_kin, tmp_path)
     out = tmp_path / "patched.osim"
     info = export_osim(kin, out, into=src, joint="knee_r")
     assert info["coordinate"] == "knee_angle_r"
-    assert any("clamped to the solved range" in n for n in info["notes"])
+    assert any("wider than the solved one" in n for n in info["notes"])
 
     # every other joint is the same XML element as before
     def joints(p):

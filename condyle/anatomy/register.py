@@ -126,11 +126,16 @@ def register_points(
     trim: float = TRIM,
     name: str = "bone",
     require_convergence: bool = True,
+    rotation: FloatArray | None = None,
+    scale_free: bool = True,
 ) -> Registration:
     """Trimmed similarity ICP of template points onto a dense subject surface sample.
 
     Raises ``RegistrationError`` when it does not converge in ``max_iter`` iterations
     (unless ``require_convergence`` is false: a quick look, as the mirror check takes).
+    ``rotation`` starts from a rotation other than the identity; ``scale_free=False``
+    keeps the scale at ``initial_scale`` (a rigid fit: a first stage from a rough start,
+    where a free scale can shrink the points onto a patch of the surface).
     The residual limits are checked by the callers (:func:`check_registration`), which
     know what the bone is.
     """
@@ -145,7 +150,7 @@ def register_points(
             f"{name}: too few points to register ({len(src)}, {len(dst)})"
         )
     tree = cKDTree(dst)
-    r = np.eye(3)
+    r = np.eye(3) if rotation is None else np.asarray(rotation, float)
     s = float(initial_scale)
     t = (
         np.zeros(3)
@@ -160,7 +165,13 @@ def register_points(
         moved = s * src @ r.T + t
         dist, idx = tree.query(moved)
         order = np.argsort(dist)[:keep_n]
-        r, t, s = _similarity(src[order], dst[idx[order]])
+        r, t, s_fit = _similarity(src[order], dst[idx[order]])
+        if scale_free:
+            s = s_fit
+        else:  # the rigid fit at scale s (Kabsch on the scaled points)
+            a, b = s * src[order], dst[idx[order]]
+            r, t, _ = _similarity(a, b)
+            t = b.mean(axis=0) - r @ a.mean(axis=0)
         rms = float(np.sqrt(np.mean(dist[order] ** 2)))
         if abs(prev - rms) < tol_mm:
             break

@@ -18,12 +18,14 @@ Knees out (:func:`export_osim`)
     translations are ``SimmSpline`` functions of the flexion through the solved frames
     (natural cubic splines through every knot: exact at the solved frames; between them
     the spline's error, which ``tests/test_opensim.py`` measures against the solver).
-    The joint's parent and child frames are condyle's femoral and tibial frames (x
-    anterior, y proximal, z right), which is how OpenSim models place their knee joint
-    frames; patching into a model (``into=``) keeps its joint's frames and coordinate
-    name, and ``flexion_sign=-1`` serves a coordinate whose positive direction is
-    extension. Frames that did not converge are refused, not splined over; the
-    coordinate's range is the solved range.
+    Standalone, the joint's parent and child frames are condyle's femoral and tibial
+    frames (x anterior, y proximal, z right). Patching into a user's model (``into=``)
+    matches the host's own knee frames first (:mod:`condyle.io.osim_host`: the solved
+    pose is carried into the host's parent and child frames, found from the subject's
+    bones registered onto the host's, the host's bones, or given) and keeps the joint's
+    name, coordinate, range and frames; ``flexion_sign=-1`` serves a coordinate whose
+    positive direction is extension. Frames that did not converge are refused, not
+    splined over; a standalone joint's range is the solved range.
 """
 
 from __future__ import annotations
@@ -32,6 +34,12 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
+
+from condyle.io.osim_host import FrameSpec, HostError, patch_joint
+from condyle.io.osim_host import linear as _linear
+from condyle.io.osim_host import spline as _spline
+from condyle.io.osim_host import sub as _sub
+from condyle.io.osim_host import vec as _vec
 
 __all__ = ["export_osim", "read_storage", "write_storage"]
 
@@ -205,30 +213,6 @@ def _curves_from(source):
     return side, flex, {c: df[c].to_numpy(dtype=float) for c in need[1:]}
 
 
-def _sub(parent, tag, text=None, **attrs):
-    e = ET.SubElement(parent, tag, attrs)
-    if text is not None:
-        e.text = text
-    return e
-
-
-def _vec(v) -> str:
-    return " ".join(f"{x:.12g}" for x in v)
-
-
-def _spline(parent, x, y):
-    f = _sub(parent, "function")
-    s = _sub(f, "SimmSpline")
-    _sub(s, "x", _vec(x))
-    _sub(s, "y", _vec(y))
-
-
-def _linear(parent, slope):
-    f = _sub(parent, "function")
-    lf = _sub(f, "LinearFunction")
-    _sub(lf, "coefficients", f"{slope:.12g} 0")
-
-
 def _transform_axes(st, coord: str, side: str, flex_deg, curves, flexion_sign: float):
     """The six TransformAxis elements of the knee's SpatialTransform."""
     x = np.radians(flex_deg) / flexion_sign  # knot positions in the coordinate's units
@@ -284,17 +268,6 @@ def _custom_joint(
     return j
 
 
-def _depth(root, target) -> int:
-    """Depth of ``target`` below ``root`` (0 for the root)."""
-    stack = [(root, 0)]
-    while stack:
-        el, d = stack.pop()
-        if el is target:
-            return d
-        stack.extend((c, d + 1) for c in el)
-    return 0
-
-
 def _body(parent, name, mass=1.0):
     b = _sub(parent, "Body", name=name)
     _sub(b, "mass", f"{mass:g}")
@@ -310,17 +283,22 @@ def export_osim(
     side: str | None = None,
     name: str = "condyle_knee",
     into=None,
-    joint: str | None = None,
+    joint: str | list[str] | None = None,
     flexion_sign: float = 1.0,
+    frames: FrameSpec | None = None,
 ) -> dict:
     """Write the solved knee as an OpenSim joint (module docstring).
 
     ``source``: :class:`condyle.solver.Kinematics` or the CSV of
     ``Kinematics.to_dataframe()`` (``condyle solve --out``). Standalone (``into=None``):
     a model with a ``femur`` welded to ground and a ``tibia`` on the ``knee`` joint
-    (coordinate ``knee_flexion``). Patched (``into=model.osim``, ``joint=knee_r``): that
-    joint of the model is replaced by the CustomJoint (same name, frames and coordinate
-    name); everything else of the file is kept as parsed. Returns a summary.
+    (coordinate ``knee_flexion``). Patched (``into=model.osim``, ``joint="knee_r"`` or
+    ``["knee_r", "knee_l"]``): the SpatialTransform of each named joint is replaced by
+    the solved knee's in the host's frames (:mod:`condyle.io.osim_host`; ``frames``: a
+    :class:`~condyle.io.osim_host.FrameSpec` saying how to find them); its name,
+    coordinate, range, sockets and offset frames are kept, and everything else of the
+    file is kept as parsed. Returns a summary (with, per joint, the frames used and
+    the tibia's shift from the host's own joint).
     """
     src_side, flex, curves = _curves_from(source)
     side = side or src_side or "right"
@@ -357,63 +335,11 @@ def export_osim(
         coord, jname = "knee_flexion", "knee"
         tree = ET.ElementTree(root)
     else:
-        if joint is None:
-            raise OpenSimError("patching a model needs the joint's name (joint='knee_r')")
-        src = Path(into)
-        if not src.is_file():
-            raise FileNotFoundError(f"OpenSim model not found: {src}")
-        try:
-            parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
-            tree = ET.parse(src, parser)
-        except ET.ParseError as exc:
-            raise OpenSimError(f"{src}: not a readable .osim file ({exc})") from None
-        js = tree.getroot().find(".//JointSet/objects")
-        old = None
-        if js is not None:
-            for el in list(js):
-                if el.get("name") == joint:
-                    old = el
-        if old is None:
-            names = [el.get("name") for el in (list(js) if js is not None else [])]
-            raise OpenSimError(f"{src}: no joint named {joint!r} (joints: {names})")
-        coords = old.findall(".//Coordinate")
-        coord = coords[0].get("name") if coords else f"{joint}_flexion"
-        rng = coords[0].findtext("range") if coords else None
-        if rng:
-            lo_m, hi_m = sorted(
-                np.degrees([float(v) for v in rng.split()]) * flexion_sign
-            )
-            if lo_m < flex[0] - 1e-9 or hi_m > flex[-1] + 1e-9:
-                notes.append(
-                    f"the model's {coord} range ({lo_m:g}..{hi_m:g} deg of flexion) is "
-                    f"wider than the solved {flex[0]:g}..{flex[-1]:g} deg: the "
-                    "coordinate is clamped to the solved range"
-                )
-        pf = old.findtext("socket_parent_frame") or old.findtext("socket_parent")
-        cf = old.findtext("socket_child_frame") or old.findtext("socket_child")
-        frames = old.find("frames")
-        idx = list(js).index(old)
-        js.remove(old)
-        holder = ET.Element("holder")
-        _custom_joint(
-            holder,
-            joint,
-            coord,
-            pf,
-            cf,
-            side,
-            flex,
-            curves,
-            flexion_sign,
-            frames_xml=frames,
-        )
-        new = holder[0]
-        # indent the new joint like the old one; leave every other byte of the tree
-        depth = _depth(tree.getroot(), js) + 1
-        ET.indent(new, space="\t", level=depth)
-        new.tail = old.tail
-        js.insert(idx, new)
-        jname = joint
+        tree, patches = _patch(into, joint, side, flex, curves, flexion_sign, frames)
+        coord = ", ".join(p["coordinate"] for p in patches)
+        jname = ", ".join(p["joint"] for p in patches)
+        for pt in patches:
+            notes += [f"{pt['joint']}: {n}" for n in pt["notes"]]
     if into is None:
         ET.indent(tree, space="\t")
     p.parent.mkdir(parents=True, exist_ok=True)
@@ -426,4 +352,42 @@ def export_osim(
         "frames": len(flex),
         "side": side,
         "notes": notes,
+        "patches": [] if into is None else patches,
     }
+
+
+def _side_of(joint: str, default: str) -> str:
+    j = joint.lower()
+    if j.endswith("_r") or j.endswith("_right"):
+        return "right"
+    if j.endswith("_l") or j.endswith("_left"):
+        return "left"
+    return default
+
+
+def _patch(into, joints, side, flex, curves, flexion_sign, frames):
+    """Parse the host model and patch each named joint (its side from its name, else
+    ``side``); the solved knee is mirrored for a leg of the other side."""
+    if not joints:
+        raise OpenSimError("patching a model needs the joint's name (joint='knee_r')")
+    joints = [joints] if isinstance(joints, str) else list(joints)
+    src = Path(into)
+    if not src.is_file():
+        raise FileNotFoundError(f"OpenSim model not found: {src}")
+    try:
+        parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+        tree = ET.parse(src, parser)
+    except ET.ParseError as exc:
+        raise OpenSimError(f"{src}: not a readable .osim file ({exc})") from None
+    spec = frames if frames is not None else FrameSpec()
+    patches = []
+    for j in joints:
+        leg = _side_of(j, side)
+        c = dict(curves)
+        if leg != side:  # the other leg: the solved knee mirrored (z -> -z)
+            c["tz_mm"] = -np.asarray(curves["tz_mm"])
+        try:
+            patches.append(patch_joint(tree, src, j, leg, flex, c, flexion_sign, spec))
+        except HostError as exc:
+            raise OpenSimError(f"{src}: {exc}") from None
+    return tree, patches
