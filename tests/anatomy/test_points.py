@@ -190,7 +190,9 @@ def test_bad_clouds_are_refused_with_the_reason():
     with pytest.raises(PointCloudError, match=r"2 of \d+ points have NaN .* row 5"):
         points_from_arrays(g, units="mm")
     sparse = f[::12]  # about 1 point per 20 mm^2
-    with pytest.raises(PointCloudError, match=r"too sparse (or too noisy )?for a section"):
+    with pytest.raises(
+        PointCloudError, match=r"too sparse (or too noisy )?for a section"
+    ):
         points_from_arrays(sparse, units="mm")
 
 

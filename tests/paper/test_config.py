@@ -44,7 +44,9 @@ def test_malformed_study_files(tmp_path, edit, match):
 
 
 def test_missing_mesh_and_gait_file(tmp_path):
-    with pytest.raises(PaperStudyError, match=r"bone file \(mesh or point cloud\) not found: .*nope\.ply"):
+    with pytest.raises(
+        PaperStudyError, match=r"bone file \(mesh or point cloud\) not found: .*nope\.ply"
+    ):
         run_paper_study(
             write_study(tmp_path, femur=tmp_path / "nope.ply"),
             output=tmp_path / "o",
