@@ -94,14 +94,20 @@ def run_study(args: argparse.Namespace) -> int:
 
 
 def study_status(args: argparse.Namespace) -> int:
-    from condyle.study import study_status
+    from condyle.study import StudyError, study_status
 
-    with inputs(FileNotFoundError):
+    with inputs(FileNotFoundError, StudyError):
         st = study_status(args.folder)
     print(
         f"{st['name']}: {st['done']} done, {st['failed']} failed (of the done), "
         f"{st['remaining']} remaining, of {st['n_cases']} cases"
     )
+    if st["corrupt_parts"]:
+        print(
+            f"  {len(st['corrupt_parts'])} part file(s) fail their checksum and are "
+            f"counted as remaining: {', '.join(st['corrupt_parts'][:8])}; run the study "
+            "again to recompute them"
+        )
     return 0
 
 

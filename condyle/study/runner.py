@@ -44,7 +44,9 @@ from condyle.solver.outputs import (
 from condyle.study.designs import Design, make_design
 from condyle.study.spec import StudySpec
 from condyle.study.store import (
+    folder_lock,
     load_results,
+    part_ok,
     part_path,
     prepare_folder,
     study_status,
@@ -386,10 +388,34 @@ def run_study(
     """
     design = make_design(spec)
     out = Path(output or spec.output or Path("results") / spec.name)
+    with folder_lock(out):
+        return _run_locked(
+            spec,
+            design,
+            out,
+            executor,
+            progress,
+            workers,
+            scheduler,
+            allow_version_mismatch,
+        )
+
+
+def _run_locked(
+    spec, design, out, executor, progress, workers, scheduler, allow_version_mismatch
+) -> StudyResult:
     bs = spec.batch_size or default_batch_size(design.n_cases)
     manifest = prepare_folder(spec, out, design, bs, allow_version_mismatch)
     n_batches = int(manifest["n_batches"])
-    todo = [k for k in range(n_batches) if not part_path(out, k).exists()]
+    todo = []
+    for k in range(n_batches):
+        p = part_path(out, k)
+        if part_ok(p):
+            continue
+        if p.exists():
+            log.warning("%s: checksum mismatch (a corrupt part): recomputed", p)
+            p.unlink()
+        todo.append(k)
     skipped = n_batches - len(todo)
     batches = _Batches(spec, design, bs)
     tracker = _Progress(spec.name, design.n_cases, progress)

@@ -5,15 +5,24 @@
     manifest.json      study hash, resolved study, seed, code version, package versions,
                        git revision (and any resume by another code version, if allowed)
     study.toml         a copy of the study file
-    parts/part-NNNNNN.parquet   one file per batch of cases, written atomically
+    parts/part-NNNNNN.parquet          one file per batch of cases, written atomically
+    parts/part-NNNNNN.parquet.sha256   its checksum, written before it
+    .lock              held (an advisory file lock) while a run writes the folder
 
 A folder holding a different study is refused; one written by another code version
 (package version or git revision) is refused too unless the resume is explicitly
-allowed, and then recorded in the manifest.
+allowed, and then recorded in the manifest. A part counts as done only when its
+checksum matches: a corrupt part (a bad disk, a copy cut short) is never read as data;
+a run recomputes it and ``study_status`` lists it. A second run on a folder that a run
+is writing is refused. A write that fails (a full disk) stops the run with a message
+naming the part; every part written before it is kept, and the next run resumes.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import hashlib
 import json
 import math
 import os
@@ -25,7 +34,15 @@ from condyle._provenance import code_version, git_revision, versions
 from condyle.study.designs import Design
 from condyle.study.spec import StudyError, StudySpec
 
-__all__ = ["load_results", "part_path", "prepare_folder", "study_status", "write_part"]
+__all__ = [
+    "folder_lock",
+    "load_results",
+    "part_ok",
+    "part_path",
+    "prepare_folder",
+    "study_status",
+    "write_part",
+]
 
 FORMAT = "condyle.study/1"
 
@@ -52,8 +69,52 @@ def _check_version(old: dict, man_path: Path, allow: bool) -> None:
 
 def _write_manifest(man_path: Path, manifest: dict) -> None:
     tmp = man_path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(manifest, indent=2, default=str))
-    tmp.replace(man_path)
+    try:
+        tmp.write_text(json.dumps(manifest, indent=2, default=str))
+        tmp.replace(man_path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise _write_error(man_path, exc) from None
+
+
+def _write_error(path: Path, exc: OSError) -> StudyError:
+    what = "the disk is full" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else str(exc)
+    return StudyError(
+        f"{path}: cannot write ({what}); every part written before it is kept: free "
+        "space (or fix the folder) and run the study again to resume"
+    )
+
+
+@contextlib.contextmanager
+def folder_lock(out: Path):
+    """Hold the folder's lock for a run: a second run on the same folder is refused
+    (``StudyError``) while this one writes. An advisory ``flock``, released by the
+    system when the process ends, however it ends."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / ".lock"
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        yield
+        return
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            try:
+                other = os.pread(fd, 64, 0).decode(errors="replace").strip()
+            except OSError:
+                other = "?"
+            raise StudyError(
+                f"{out} is being written by another run (pid {other or '?'}): wait for "
+                "it to finish, or use another output folder"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        yield
+    finally:
+        os.close(fd)
 
 
 def prepare_folder(
@@ -112,14 +173,54 @@ def part_path(out: Path, k: int) -> Path:
     return out / "parts" / f"part-{k:06d}.parquet"
 
 
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _sum_path(path: Path) -> Path:
+    return path.with_name(path.name + ".sha256")
+
+
 def write_part(df, path: Path) -> None:
+    """Write a part atomically, its checksum first (module docstring)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     table = pa.Table.from_pandas(df, preserve_index=False)
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)  # atomic: a part file is complete or absent
+    sums = _sum_path(path)
+    sums_tmp = sums.with_name(sums.name + f".tmp{os.getpid()}")
+    try:
+        pq.write_table(table, tmp)
+        sums_tmp.write_text(_sha256(tmp) + "\n")
+        os.replace(sums_tmp, sums)
+        os.replace(tmp, path)  # atomic: a part file is complete or absent
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        sums_tmp.unlink(missing_ok=True)
+        raise _write_error(path, exc) from None
+
+
+def part_ok(path: Path) -> bool:
+    """True when the part exists and its checksum matches."""
+    sums = _sum_path(path)
+    if not path.is_file() or not sums.is_file():
+        return False
+    try:
+        return sums.read_text().strip() == _sha256(path)
+    except OSError:
+        return False
+
+
+def corrupt_parts(folder: Path) -> list[Path]:
+    """Parts present whose checksum is missing or does not match."""
+    return [
+        p for p in sorted((folder / "parts").glob("part-*.parquet")) if not part_ok(p)
+    ]
 
 
 def load_results(folder: str | Path, columns: list[str] | None = None):
@@ -130,6 +231,13 @@ def load_results(folder: str | Path, columns: list[str] | None = None):
     parts = sorted((Path(folder) / "parts").glob("part-*.parquet"))
     if not parts:
         raise FileNotFoundError(f"{folder}: no results (no parts/part-*.parquet)")
+    bad = [p.name for p in parts if not part_ok(p)]
+    if bad:
+        raise StudyError(
+            f"{folder}: {len(bad)} part file(s) fail their checksum ({', '.join(bad[:5])}"
+            f"{', ...' if len(bad) > 5 else ''}): corrupt, not read; run the study again "
+            "to recompute them"
+        )
     frames = [pq.read_table(p, columns=columns).to_pandas() for p in parts]
     df = pd.concat(frames, ignore_index=True)
     return df.sort_values(["case_id", "flexion_deg"], kind="stable", ignore_index=True)
@@ -143,11 +251,18 @@ def study_status(folder: str | Path) -> dict:
     man_path = folder / "manifest.json"
     if not man_path.is_file():
         raise FileNotFoundError(f"{folder}: not a study folder (no manifest.json)")
-    man = json.loads(man_path.read_text())
+    try:
+        man = json.loads(man_path.read_text())
+    except json.JSONDecodeError:
+        raise StudyError(f"{man_path}: unreadable manifest") from None
     done = 0
     failed = 0
     frames_failed = 0
+    corrupt = []
     for p in sorted((folder / "parts").glob("part-*.parquet")):
+        if not part_ok(p):
+            corrupt.append(p.name)
+            continue
         t = pq.read_table(p, columns=["case_id", "converged", "case_status"]).to_pandas()
         g = t.groupby("case_id")
         done += g.ngroups
@@ -165,4 +280,5 @@ def study_status(folder: str | Path) -> dict:
         "remaining": man["n_cases"] - done,
         "frames_failed": frames_failed,
         "n_batches": man["n_batches"],
+        "corrupt_parts": corrupt,
     }
