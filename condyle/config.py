@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import numbers
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -119,15 +120,19 @@ def integer(
     key: str | None = None,
     *,
     low: int | None = None,
+    high: int | None = None,
     even: bool = False,
     error: type[ConfigError] = ConfigError,
 ) -> int:
-    """An integer (not a bool, not a float) >= ``low``; ``even=True`` asks for an even one."""
+    """An integer (not a bool, not a float) >= ``low`` and <= ``high``; ``even=True`` asks
+    for an even one."""
     w = _where(where, key)
-    if isinstance(value, bool) or not isinstance(value, int):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise error(f"{w}: expected an integer, got {value!r}")
     if low is not None and value < low:
         raise error(f"{w}: must be an integer >= {low}, got {value!r}")
+    if high is not None and value > high:
+        raise error(f"{w}: must be an integer <= {high}, got {value!r}")
     if even and value % 2:
         raise error(f"{w}: must be an even integer, got {value!r}")
     return int(value)

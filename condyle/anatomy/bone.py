@@ -6,6 +6,7 @@ from pathlib import Path
 
 from condyle.anatomy.mesh import SUPPORTED, BoneMesh, load_mesh
 from condyle.anatomy.points import POINT_FORMATS, BonePoints, read_points
+from condyle.io import names_file
 
 __all__ = ["BoneSurface", "load_bone"]
 
@@ -13,6 +14,7 @@ __all__ = ["BoneSurface", "load_bone"]
 BoneSurface = (BoneMesh, BonePoints)
 
 
+@names_file
 def load_bone(path: str | Path, *, units: str = "auto") -> BoneMesh | BonePoints:
     """A bone surface from a file: a triangle mesh (STL, PLY, OBJ, VTP:
     :class:`~condyle.anatomy.mesh.BoneMesh`) or a point cloud (vertex-only PLY, XYZ,

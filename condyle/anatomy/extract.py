@@ -48,6 +48,7 @@ from condyle.anatomy.profiles import SagittalProfile, _circle_lsq, bone_profile
 from condyle.anatomy.tibia import HORNS, horns_from_menisci, horns_from_rule
 from condyle.fitting import fit_ellipse
 from condyle.geometry.frames import RigidTransform
+from condyle.io import names_file
 
 __all__ = ["CondyleGeometry", "KneeGeometry", "extract_knee", "load_knee_geometry"]
 
@@ -171,6 +172,7 @@ class KneeGeometry:
             ) from None
 
 
+@names_file
 def load_knee_geometry(path: str | Path) -> KneeGeometry:
     """Read a :class:`KneeGeometry` JSON file (clear errors for missing/malformed)."""
     from condyle.io import read_json

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from condyle._typing import FloatArray
+from condyle.io import names_file
 
 __all__ = [
     "BoneMesh",
@@ -271,6 +272,19 @@ def detect_units(vertices: FloatArray) -> str:
     )
 
 
+MAX_COORDINATE = 1e6  # in the file's units: a knee bone is within a metre of its origin
+
+
+def check_extent(v: FloatArray, label: str) -> None:
+    """Refuse coordinates no bone file holds (their squares overflow, units aside)."""
+    m = float(np.abs(v).max()) if v.size else 0.0
+    if m > MAX_COORDINATE:
+        raise ValueError(
+            f"{label}: coordinates reach {m:.3g}, beyond {MAX_COORDINATE:g} in any unit: "
+            "not a bone surface"
+        )
+
+
 def resolve_units(vertices: FloatArray, units: str, label: str) -> str:
     """The units of a bone's coordinates: ``"auto"`` detects them (:func:`detect_units`;
     a conversion is warned about), ``"check:U"`` takes U (named in the file) after
@@ -314,6 +328,7 @@ def mesh_from_arrays(
         raise ValueError(f"{source or 'mesh'}: the mesh has no triangles")
     if not np.all(np.isfinite(v)):
         raise ValueError(f"{source or 'mesh'}: vertices contain NaN or inf")
+    check_extent(v, source or "mesh")
     if f.min() < 0 or f.max() >= v.shape[0]:
         raise ValueError(f"{source or 'mesh'}: face indices out of range")
     units = resolve_units(v, units, source or "mesh")
@@ -327,6 +342,7 @@ def mesh_from_arrays(
     )
 
 
+@names_file
 def load_mesh(path: str | Path, *, units: str = "auto") -> BoneMesh:
     """Read an STL, PLY, OBJ or VTP (OpenSim) bone mesh and return it in millimetres.
 
@@ -353,7 +369,8 @@ def load_mesh(path: str | Path, *, units: str = "auto") -> BoneMesh:
         v, f = read_vtp(p)
         return mesh_from_arrays(v, f, units=units, source=str(p))
     try:
-        m = trimesh.load(p, force="mesh", process=False)
+        with np.errstate(all="ignore"):  # values are checked below
+            m = trimesh.load(p, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types on corrupt files
         raise ValueError(
             f"{p}: cannot read the mesh ({type(exc).__name__}: {exc})"

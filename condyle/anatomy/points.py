@@ -64,7 +64,8 @@ from pathlib import Path
 import numpy as np
 
 from condyle._typing import FloatArray
-from condyle.anatomy.mesh import UNIT_SCALE, resolve_units
+from condyle.anatomy.mesh import UNIT_SCALE, check_extent, resolve_units
+from condyle.io import names_file
 
 __all__ = ["BonePoints", "PointCloudError", "points_from_arrays", "read_points"]
 
@@ -344,6 +345,7 @@ def points_from_arrays(
             f"{label}: {int(bad.sum())} of {len(p)} points have NaN or inf coordinates "
             f"(the first is row {int(np.flatnonzero(bad)[0])})"
         )
+    check_extent(p, label)
     nrm = None
     if normals is not None:
         nrm = np.asarray(normals, dtype=float)
@@ -566,7 +568,8 @@ def _read_ply(path: Path):
     import trimesh
 
     try:
-        obj = trimesh.load(path, process=False)
+        with np.errstate(all="ignore"):  # values are checked by points_from_arrays
+            obj = trimesh.load(path, process=False)
     except Exception as exc:  # trimesh raises many types on corrupt files
         raise PointCloudError(
             f"{path}: cannot read ({type(exc).__name__}: {exc})"
@@ -658,6 +661,7 @@ def _read_table(path: Path):
     return a[:, :3], (a[:, 3:] if a.shape[1] == 6 else None), "auto"
 
 
+@names_file
 def read_points(path: str | Path, *, units: str = "auto") -> BonePoints:
     """Read a bone's point cloud: vertex-only PLY (trimesh; ``nx ny nz`` properties
     are its normals), XYZ/TXT/PTS or CSV (:func:`_read_table`), and clean it

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import tomllib
@@ -9,9 +10,73 @@ from pathlib import Path
 
 from condyle._typing import FloatArray
 
-__all__ = ["read_json", "read_points_csv", "read_toml"]
+__all__ = [
+    "names_file",
+    "naming",
+    "read_json",
+    "read_points_csv",
+    "read_text",
+    "read_toml",
+]
 
 log = logging.getLogger(__name__)
+
+
+@contextlib.contextmanager
+def naming(path: str | Path):
+    """Inside the block, a ``ValueError`` whose message does not name the file gets
+    the file's path in front (same type where it can be rebuilt so): every reader's
+    error names the file it is about."""
+    p = str(path)
+    name = Path(path).name
+    try:
+        yield
+    except ValueError as exc:
+        msg = str(exc)
+        if name in msg:
+            raise
+        try:
+            new = type(exc)(f"{p}: {msg}")
+        except Exception:  # an exception type that takes other arguments
+            new = ValueError(f"{p}: {msg}")
+        raise new from None
+
+
+def names_file(func):
+    r"""Decorator of a reader whose first argument is the file: its ``ValueError``\ s
+    name the file (:func:`naming`)."""
+    import functools
+
+    @functools.wraps(func)
+    def read(path, *args, **kwargs):
+        with naming(path):
+            return func(path, *args, **kwargs)
+
+    return read
+
+
+MAX_TEXT_BYTES = 64 * 2**20  # a study, model or table file; meshes are read elsewhere
+
+
+def read_text(
+    path: str | Path, what: str, *, malformed: type[Exception] = ValueError
+) -> str:
+    """A text file's content as UTF-8 (a byte-order mark is skipped); ``malformed``
+    naming the file when it is binary, another encoding or implausibly large."""
+    p = Path(path)
+    size = p.stat().st_size
+    if size > MAX_TEXT_BYTES:
+        raise malformed(f"{p}: {size / 2**20:.0f} MB is too large for a {what}")
+    data = p.read_bytes()
+    if b"\0" in data:
+        raise malformed(f"{p}: not a text file (binary data) for a {what}")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise malformed(
+            f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start}); save the {what} "
+            "as UTF-8"
+        ) from None
 
 
 def read_toml(
@@ -26,8 +91,9 @@ def read_toml(
     p = Path(path)
     if not p.is_file():
         raise missing(f"{what} not found: {p}")
+    text = read_text(p, what, malformed=malformed)
     try:
-        return tomllib.loads(p.read_text())
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise malformed(f"{p}: not valid TOML ({exc})") from None
 
@@ -43,12 +109,14 @@ def read_json(
     p = Path(path)
     if not p.is_file():
         raise missing(f"{what} not found: {p}")
+    text = read_text(p, what, malformed=malformed)
     try:
-        return json.loads(p.read_text())
-    except json.JSONDecodeError as exc:
+        return json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as exc:
         raise malformed(f"{p}: not valid JSON ({exc})") from None
 
 
+@names_file
 def read_points_csv(path: str | Path) -> FloatArray:
     """Read profile points from a CSV file: columns ``x, y`` or ``x, y, z``.
 

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from condyle.io import names_file
 from condyle.io.osim_host import FrameSpec, HostError, patch_joint
 from condyle.io.osim_host import linear as _linear
 from condyle.io.osim_host import spline as _spline
@@ -92,6 +93,7 @@ def write_storage(
     return p
 
 
+@names_file
 def read_storage(path) -> tuple[object, bool]:
     """A ``.mot``/``.sto`` file as (DataFrame, in_degrees)."""
     import io
@@ -116,6 +118,7 @@ def read_storage(path) -> tuple[object, bool]:
     return df, in_degrees
 
 
+@names_file
 def read_flexion_column(path, column: str, *, sign: float = 1.0):
     """One angle column of a storage file in degrees, times ``sign`` (for coordinates
     whose positive direction is extension)."""

@@ -93,6 +93,16 @@ def read_vtp(path) -> tuple[np.ndarray, np.ndarray]:
     if not p.is_file():
         raise FileNotFoundError(f"mesh file not found: {p}")
     try:
+        return _read(p)
+    except VtpError:
+        raise
+    except (ValueError, LookupError, zlib.error, struct.error, IndexError, OverflowError,
+            MemoryError, TypeError) as exc:
+        raise VtpError(f"{p}: malformed .vtp ({type(exc).__name__}: {exc})") from None
+
+
+def _read(p: Path) -> tuple[np.ndarray, np.ndarray]:
+    try:
         root = ET.parse(p).getroot()
     except ET.ParseError as exc:
         raise VtpError(f"{p}: not an XML file ({exc})") from None
@@ -124,17 +134,28 @@ def read_vtp(path) -> tuple[np.ndarray, np.ndarray]:
             raise VtpError(f"{p}: <Polys> needs connectivity and offsets arrays")
         conn = _array(arrs["connectivity"], "connectivity", **kw).astype(np.int64)
         offs = _array(arrs["offsets"], "offsets", **kw).astype(np.int64)
-        start = 0
-        for end in offs:
-            poly = conn[start:end]
-            for k in range(1, len(poly) - 1):
-                tris.append((poly[0] + base, poly[k] + base, poly[k + 1] + base))
-            start = end
+        sizes = np.diff(np.r_[0, offs])
+        if len(offs) and (np.any(sizes < 0) or offs[-1] > len(conn)):
+            raise VtpError(f"{p}: <Polys> offsets are not increasing within the connectivity")
+        if len(conn) and (conn.min() < 0 or conn.max() >= len(v)):
+            raise VtpError(f"{p}: <Polys> refer to points that do not exist")
+        starts = np.r_[0, offs[:-1]] if len(offs) else np.empty(0, np.int64)
+        # fans of every polygon size at once, then back in the file's order
+        parts, keys = [], []
+        for m in np.unique(sizes[sizes >= 3]):
+            idx = np.flatnonzero(sizes == m)
+            s0 = starts[idx]
+            for k in range(1, int(m) - 1):
+                parts.append(np.c_[conn[s0], conn[s0 + k], conn[s0 + k + 1]] + base)
+                keys.append(idx * (int(sizes.max()) + 1) + k)
+        if parts:
+            order = np.argsort(np.concatenate(keys), kind="stable")
+            tris.append(np.concatenate(parts)[order])
         verts.append(v)
         base += len(v)
     if not verts or not tris:
         raise VtpError(f"{p}: no triangles")
-    return np.concatenate(verts), np.asarray(tris, dtype=np.int64)
+    return np.concatenate(verts), np.concatenate(tris).astype(np.int64)
 
 
 def _encode(a: np.ndarray, compress: bool) -> str:

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from condyle.io import names_file
 from condyle.limb.dynamics import TwoLinkLimb
 
 __all__ = [
@@ -75,10 +76,17 @@ class SquatSubject:
             "height_m",
             "patellar_moment_arm_m",
             "contact_area_mm2",
+            "g_m_s2",
         ):
             v = getattr(self, f)
             if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
                 raise ValueError(f"squat: {f} must be a positive number, got {v!r}")
+        if self.body_mass_kg > 500.0 or self.g_m_s2 > 100.0 or self.contact_area_mm2 > 1e5:
+            raise ValueError(
+                "squat: body_mass_kg (<= 500), g_m_s2 (<= 100) and contact_area_mm2 "
+                f"(<= 1e5) out of range: {self.body_mass_kg!r}, {self.g_m_s2!r}, "
+                f"{self.contact_area_mm2!r}"
+            )
         if self.height_m > 3.0:
             raise ValueError(f"squat: height_m = {self.height_m} is not in metres")
         if self.patellar_moment_arm_m > 0.2:
@@ -227,10 +235,11 @@ def squat_motion(
     """A smooth squat: ``alpha = max (1 - cos(pi t / T)) / 2`` (``"descent"``, standing to
     the lowest point) or ``max (1 - cos(2 pi t / T)) / 2`` (``"cycle"``, down and up);
     zero velocity at the ends. Returns (time_s, alpha, alpha', alpha'')."""
-    if not (0 < max_angle_deg <= 150):
-        raise ValueError(f"squat: max_angle_deg must be in (0, 150], got {max_angle_deg}")
-    if not duration_s > 0 or int(frames) < 3:
-        raise ValueError("squat: need duration_s > 0 and frames >= 3")
+    from condyle.config import integer, number
+
+    number(max_angle_deg, "squat", "max_angle_deg", low=0.0, low_open=True, high=150.0)
+    number(duration_s, "squat", "duration_s", low=0.01, high=3600.0)
+    frames = integer(frames, "squat", "frames", low=3, high=1_000_000)
     if profile not in ("descent", "cycle"):
         raise ValueError(f"squat: profile must be 'descent' or 'cycle', got {profile!r}")
     t = np.linspace(0.0, duration_s, int(frames))
@@ -244,6 +253,7 @@ def squat_motion(
     )
 
 
+@names_file
 def load_squat(path):
     """Read a squat study file (``studies/squat.toml``): returns (name, subject, motion)."""
     from pathlib import Path

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from condyle.config import check_keys, number
+from condyle.io import names_file
 from condyle.limb.dynamics import TwoLinkLimb
 from condyle.limb.starting import (
     HALF_PI,
@@ -255,6 +256,7 @@ def starting_motion_from_dict(
     return setup, {"parameters": tuple(ident), "velocity_weight_s": vw}
 
 
+@names_file
 def load_starting_motion(path: str | Path) -> tuple[StartingMotion, dict]:
     """Read a starting-motion study file (``studies/starting_motion.toml``)."""
     from condyle.io import read_toml

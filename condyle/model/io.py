@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from condyle.config import ConfigError, check_keys
+from condyle.io import names_file
 from condyle.model.model import (
     HORN_NAMES,
     Cartilage,
@@ -224,6 +225,7 @@ def save_model(m: KneeModel, path: str | Path) -> Path:
     return p
 
 
+@names_file
 def load_model(path: str | Path) -> KneeModel:
     """Read a model file (TOML or JSON); a KneeGeometry JSON is converted."""
     from condyle.io import read_json, read_toml

@@ -2,8 +2,9 @@
 
 A key hashes every input that changes a stage's result (file contents, settings, the
 keys of the stages it depends on) together with :func:`condyle._provenance.code_version`
-(the package version and git revision), so a result computed by another version of the
-code is never reused: it is recomputed and overwritten.
+(the package version and git revision) and the kernels' mode, so a result computed by
+another version of the code, or by the interpreted kernels of a fresh installation, is
+never reused: it is recomputed and overwritten.
 """
 
 from __future__ import annotations
@@ -43,9 +44,14 @@ class StageCache:
 
     @staticmethod
     def key(*parts: Any) -> str:
-        """SHA-256 of the parts (a ``Path`` contributes its file's bytes) and the code
-        version."""
+        """SHA-256 of the parts (a ``Path`` contributes its file's bytes), the code
+        version and which kernel families run interpreted in this context (interpreted
+        kernels agree with the compiled ones to ~1e-13, not bit for bit: a value
+        computed on a fresh installation is not reused once they are compiled)."""
+        from condyle._numba import FAMILIES, mode
+
         h = hashlib.sha256(code_version().encode())
+        h.update(json.dumps({f: mode(f) for f in FAMILIES}, sort_keys=True).encode())
         for p in parts:
             if isinstance(p, Path):
                 h.update(p.read_bytes())

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from condyle.config import ConfigError, check_keys, integer, number, string, table
-from condyle.io import read_toml
+from condyle.io import names_file, read_toml
 
 __all__ = [
     "CALIBRATION_OUTPUTS",
@@ -290,6 +290,7 @@ def _scalars(tabs: dict, src: str) -> dict:
     }
 
 
+@names_file
 def load_paper_config(path: str | Path) -> PaperConfig:
     """Read and validate a paper-study file (``PaperStudyError`` names the problem)."""
     from condyle.model.model import parameter_names

@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from condyle.config import ConfigError, check_keys, integer, number, suggest
+from condyle.io import names_file
 from condyle.model.model import KneeModel
 
 __all__ = ["DESIGNS", "ParameterSpec", "StudyError", "StudySpec", "load_study"]
@@ -351,6 +352,7 @@ def _parameters(d, src, model: KneeModel, design: str):
     return tuple(out)
 
 
+@names_file
 def load_study(path: str | Path, *, output: str | Path | None = None) -> StudySpec:
     """Read and validate a study file (``StudyError`` names the key and the problem)."""
     from condyle.io import read_toml
