@@ -131,6 +131,8 @@ class KneeGeometry:
     @classmethod
     def from_dict(cls, d: dict) -> KneeGeometry:
         """Inverse of :meth:`to_dict` (validates the format and required keys)."""
+        if not isinstance(d, dict):
+            raise ValueError(f"not a condyle knee geometry (a JSON {type(d).__name__})")
         if d.get("format") != FORMAT:
             raise ValueError(
                 f"not a condyle knee geometry (format {d.get('format')!r}, "
@@ -166,7 +168,7 @@ class KneeGeometry:
                 registration=d.get("registration", {}),
                 inputs=d.get("inputs", {}),
             )
-        except (KeyError, TypeError) as exc:
+        except (KeyError, TypeError, AttributeError, IndexError) as exc:
             raise ValueError(
                 f"knee geometry is missing or has a malformed field: {exc}"
             ) from None

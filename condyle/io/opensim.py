@@ -103,7 +103,9 @@ def read_storage(path) -> tuple[object, bool]:
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"storage file not found: {p}")
-    lines = p.read_text().splitlines()
+    from condyle.io import read_text
+
+    lines = read_text(p, "storage file", malformed=OpenSimError).splitlines()
     try:
         end = next(i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader")
     except StopIteration:

@@ -85,6 +85,11 @@ HORN_NAMES = (
 DEFAULT_MENISCUS_STIFFNESS_N_PER_MM = 1000.0
 
 
+# the largest magnitude of any model number (mm, N, N/mm, N mm): squares and products
+# of model numbers stay far from overflow
+MAX_MAGNITUDE = 1e9
+
+
 def _finite(
     obj,
     name: str,
@@ -102,6 +107,11 @@ def _finite(
         ) from None
     if math.isnan(v) or (math.isinf(v) and not allow_inf):
         raise ValueError(f"{type(obj).__name__}.{name} must be finite, got {v}")
+    if math.isfinite(v) and abs(v) > MAX_MAGNITUDE:
+        raise ValueError(
+            f"{type(obj).__name__}.{name} = {v:g} is beyond {MAX_MAGNITUDE:g}: no knee "
+            "model holds such a number (a typo, or a wrong unit?)"
+        )
     if positive and not v > 0:
         raise ValueError(f"{type(obj).__name__}.{name} must be > 0, got {v}")
     if nonneg and v < 0:
@@ -121,6 +131,11 @@ def _vec3(obj, name: str) -> tuple[float, float, float]:
     if len(t) != 3 or not all(math.isfinite(x) for x in t):
         raise ValueError(
             f"{type(obj).__name__}.{name} must be 3 finite numbers, got {v!r}"
+        )
+    if max(abs(x) for x in t) > MAX_MAGNITUDE:
+        raise ValueError(
+            f"{type(obj).__name__}.{name} = {v!r} is beyond {MAX_MAGNITUDE:g}: no knee "
+            "model holds such a number (a typo, or a wrong unit?)"
         )
     object.__setattr__(obj, name, t)
     return t

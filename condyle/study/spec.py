@@ -124,6 +124,9 @@ def _err(src: str, key: str, msg: str) -> StudyError:
     return StudyError(f"{src}: {key}: {msg}")
 
 
+MAX_FRAMES = 100_000
+
+
 def _num(src, key, v) -> float:
     return number(v, src, key, error=StudyError)
 
@@ -136,7 +139,9 @@ def read_flexion_file(path: Path, column: str, time_column: str | None, src: str
         raise _err(src, "[flexion] file", f"file not found: {path}")
     in_degrees = True
     if path.suffix.lower() in (".mot", ".sto"):
-        lines = path.read_text().splitlines()
+        from condyle.io import read_text
+
+        lines = read_text(path, "flexion file", malformed=StudyError).splitlines()
         try:
             end = next(
                 i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader"
@@ -197,11 +202,15 @@ def _flexion(d, src, base_dir: Path):
         if not isinstance(r, list) or len(r) != 3:
             raise _err(src, "[flexion] range_deg", "expected [start, stop, step]")
         a, b, s = (_num(src, "[flexion] range_deg", v) for v in r)
-        if s == 0 or (b - a) / s < 0:
+        if max(abs(a), abs(b)) > 170.0:
+            raise _err(src, "[flexion] range_deg", "angles must be within -170..170 degrees")
+        if abs(s) < 1e-3 or (b - a) / s < 0:
             raise _err(
                 src, "[flexion] range_deg", f"step {s} does not go from {a} to {b}"
             )
         n = math.floor((b - a) / s + 1e-9) + 1
+        if n > MAX_FRAMES:
+            raise _err(src, "[flexion] range_deg", f"{n} frames: at most {MAX_FRAMES}")
         flex = a + s * np.arange(n)
         source = {"range_deg": [a, b, s]}
     elif "values_deg" in d:
