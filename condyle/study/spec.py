@@ -131,6 +131,11 @@ def _num(src, key, v) -> float:
     return number(v, src, key, error=StudyError)
 
 
+def _pnum(src, key, v) -> float:
+    """A parameter value: finite and within +-1e9 (the model's own bound)."""
+    return number(v, src, key, low=-1e9, high=1e9, error=StudyError)
+
+
 def read_flexion_file(path: Path, column: str, time_column: str | None, src: str):
     """Flexion (and time) from a CSV or an OpenSim .mot/.sto file."""
     import pandas as pd
@@ -328,11 +333,11 @@ def _parameters(d, src, model: KneeModel, design: str):
             r = spec["range"]
             if not isinstance(r, list) or len(r) != 2:
                 raise _err(src, key, "range must be [low, high]")
-            low, high = (_num(src, key, v) for v in r)
+            low, high = (_pnum(src, key, v) for v in r)
             if not low < high:
                 raise _err(src, key, f"range must have low < high, got {r}")
         if "delta" in spec:
-            dlt = _num(src, key, spec["delta"])
+            dlt = _pnum(src, key, spec["delta"])
             if dlt <= 0:
                 raise _err(src, key, "delta must be > 0")
             if low is not None:
@@ -341,16 +346,16 @@ def _parameters(d, src, model: KneeModel, design: str):
         if isinstance(levels_v, list):
             if not levels_v:
                 raise _err(src, key, "levels is empty")
-            levels = tuple(_num(src, key, v) for v in levels_v)
+            levels = tuple(_pnum(src, key, v) for v in levels_v)
             if low is None:
                 low, high = min(levels), max(levels)
         else:
             if low is None:
                 raise _err(src, key, "needs levels = [...], delta or range")
             n = 11 if levels_v is None else levels_v
-            if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+            if isinstance(n, bool) or not isinstance(n, int) or not 2 <= n <= 10_000:
                 raise _err(
-                    src, key, f"levels must be a list or an integer >= 2, got {n!r}"
+                    src, key, f"levels must be a list or an integer 2..10000, got {n!r}"
                 )
             levels = tuple(float(v) for v in np.linspace(low, high, n))
         if design in ("lhs", "sobol", "morris", "sobol_indices") and not low < high:
