@@ -31,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     from condyle import __version__
     from condyle.cli import (
         demo,
+        examples,
         export,
         extract,
         fit,
@@ -52,7 +53,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log each stage")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     parent = verbose_parent()
-    for module in (fit, extract, model, solve, study, paper, limb, export, demo, warmup):
+    for module in (
+        fit,
+        extract,
+        model,
+        solve,
+        study,
+        paper,
+        limb,
+        export,
+        demo,
+        examples,
+        warmup,
+    ):
         module.add_parsers(sub, parent)
     return parser
 

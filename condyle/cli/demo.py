@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from condyle.cli._common import inputs
+from condyle.cli._common import inputs, kernels
 
 
 def add_parsers(sub, parent) -> None:
@@ -20,7 +20,7 @@ def add_parsers(sub, parent) -> None:
 def run_demo(args: argparse.Namespace) -> int:
     from condyle.demo import run_demo
 
-    with inputs():
+    with inputs(), kernels("demo", "fitting", small=True):
         out = run_demo(Path(args.out), mesh=Path(args.mesh) if args.mesh else None)
     for line in out["summary"]:
         print(line)

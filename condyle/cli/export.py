@@ -124,6 +124,11 @@ def export_opensim(args: argparse.Namespace) -> int:
 
     src = Path(args.source)
     kin = None
+    if not src.exists() and src.suffix.lower() not in (".csv",):
+        from condyle.examples import resolve
+
+        with inputs(FileNotFoundError):
+            src = resolve(args.source, "model")
     if src.suffix.lower() in (".toml", ".json"):
         from condyle.cli.solve import parse_flexion
         from condyle.model import load_model

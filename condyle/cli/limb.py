@@ -8,7 +8,7 @@ import argparse
 import json
 from pathlib import Path
 
-from condyle.cli._common import CliError, inputs, strict_code
+from condyle.cli._common import CliError, inputs, kernels, strict_code
 
 
 def add_parsers(sub, parent) -> None:
@@ -104,8 +104,10 @@ def simulate(args: argparse.Namespace) -> int:
     )
     from condyle.limb.starting_file import load_starting_motion
 
-    with inputs(LimbStudyError):
-        setup, ident = load_starting_motion(args.study)
+    with inputs(LimbStudyError, FileNotFoundError):
+        from condyle.examples import resolve
+
+        setup, ident = load_starting_motion(resolve(args.study, "study"))
         result = None
         if ident["parameters"] and not args.no_identify:
             result = identify_hinges(
@@ -177,9 +179,11 @@ def squat(args: argparse.Namespace) -> int:
     )
     from condyle.limb.starting import LimbStudyError
 
-    with inputs(LimbStudyError, ValueError):
+    with inputs(LimbStudyError, ValueError, FileNotFoundError):
         if args.study:
-            name, subject, motion = load_squat(args.study)
+            from condyle.examples import resolve
+
+            name, subject, motion = load_squat(resolve(args.study, "study"))
         else:
             name, subject, motion = "squat", SquatSubject(), {}
         curve = squat_inverse_dynamics(subject, *squat_motion(**motion))
@@ -237,7 +241,11 @@ def drive(args: argparse.Namespace) -> int:
     if not p.is_file():
         raise CliError(f"limb result not found: {p}")
     with inputs():
-        model = load_model(args.model)
+        from condyle.examples import resolve
+
+        model = load_model(resolve(args.model, "model"))
+    fam = "sliding" if model.contact == "ligament" else "solver"
+    with inputs(), kernels("limb drive", fam, small=False):
         table = _limb_table(p, args) if p.suffix.lower() in (".mot", ".sto") else None
         df = drive_from_limb(
             model,

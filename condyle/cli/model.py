@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from condyle.cli._common import inputs
+from condyle.cli._common import inputs, kernels
 
 
 def add_parsers(sub, parent) -> None:
@@ -43,7 +43,7 @@ def from_geometry(args: argparse.Namespace) -> int:
     from condyle.anatomy import load_knee_geometry
     from condyle.model import model_from_geometry, save_model
 
-    with inputs():
+    with inputs(), kernels("model", "fitting", small=True):
         geo = load_knee_geometry(args.geometry)
         m = model_from_geometry(geo, contact=args.contact, name=args.name)
     save_model(m, args.out)
@@ -55,7 +55,7 @@ def lenhart2015(args: argparse.Namespace) -> int:
     from condyle.anatomy.lenhart import build_lenhart_model
     from condyle.model import save_model
 
-    with inputs():
+    with inputs(), kernels("model", "fitting", small=True):
         m = build_lenhart_model(
             args.meshes,
             wrap=not args.no_wrap,

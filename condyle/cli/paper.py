@@ -41,11 +41,15 @@ def add_parsers(sub, parent) -> None:
 
 
 def run_paper_study(args: argparse.Namespace) -> int:
+    from condyle.examples import resolve
     from condyle.paper import run_paper_study
 
     with inputs():
         res = run_paper_study(
-            args.study, output=args.out, progress=not args.quiet, cold_start="background"
+            resolve(args.study, "study"),
+            output=args.out,
+            progress=not args.quiet,
+            cold_start="background",
         )
     st = res["summary"]["stance"]
     print(
@@ -59,12 +63,13 @@ def run_paper_study(args: argparse.Namespace) -> int:
 
 def calibrate(args: argparse.Namespace) -> int:
     from condyle.calibration import calibrate, parse_bounds, read_target
+    from condyle.examples import resolve
     from condyle.model import load_model, save_model
     from condyle.plots.output import figure_session, save_figure
     from condyle.plots.paper import plot_calibration
 
     with inputs():
-        model = load_model(args.model)
+        model = load_model(resolve(args.model, "model"))
         flex, target = read_target(args.target)
         bounds = parse_bounds(args.parameters)
     outputs = ("internal_rotation_deg",) + (("adduction_deg",) if args.adduction else ())

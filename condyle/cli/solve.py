@@ -135,11 +135,12 @@ def _print_summary(model, flex, kin) -> None:
 
 
 def solve(args: argparse.Namespace) -> int:
+    from condyle.examples import resolve
     from condyle.model import load_model
     from condyle.solver import solve as solve_model
 
     with inputs():
-        model = _load_override(args, load_model(args.model))
+        model = _load_override(args, load_model(resolve(args.model, "model")))
     flex = _flexion_arg(args)
     fam = "sliding" if model.contact == "ligament" else "solver"
     with inputs(ValueError), kernels("solve", fam, small=True):

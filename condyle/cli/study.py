@@ -62,10 +62,11 @@ def add_parsers(sub, parent) -> None:
 
 
 def run_study(args: argparse.Namespace) -> int:
+    from condyle.examples import resolve
     from condyle.study import StudyError, load_study, plot_study, run_study, study_status
 
-    with inputs(StudyError):
-        spec = load_study(args.study, output=args.out)
+    with inputs(StudyError, FileNotFoundError):
+        spec = load_study(resolve(args.study, "study"), output=args.out)
     from condyle.study.designs import make_design
 
     fam = "sliding" if spec.base_model.contact == "ligament" else "solver"

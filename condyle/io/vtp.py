@@ -96,8 +96,16 @@ def read_vtp(path) -> tuple[np.ndarray, np.ndarray]:
         return _read(p)
     except VtpError:
         raise
-    except (ValueError, LookupError, zlib.error, struct.error, IndexError, OverflowError,
-            MemoryError, TypeError) as exc:
+    except (
+        ValueError,
+        LookupError,
+        zlib.error,
+        struct.error,
+        IndexError,
+        OverflowError,
+        MemoryError,
+        TypeError,
+    ) as exc:
         raise VtpError(f"{p}: malformed .vtp ({type(exc).__name__}: {exc})") from None
 
 
@@ -136,7 +144,9 @@ def _read(p: Path) -> tuple[np.ndarray, np.ndarray]:
         offs = _array(arrs["offsets"], "offsets", **kw).astype(np.int64)
         sizes = np.diff(np.r_[0, offs])
         if len(offs) and (np.any(sizes < 0) or offs[-1] > len(conn)):
-            raise VtpError(f"{p}: <Polys> offsets are not increasing within the connectivity")
+            raise VtpError(
+                f"{p}: <Polys> offsets are not increasing within the connectivity"
+            )
         if len(conn) and (conn.min() < 0 or conn.max() >= len(v)):
             raise VtpError(f"{p}: <Polys> refer to points that do not exist")
         starts = np.r_[0, offs[:-1]] if len(offs) else np.empty(0, np.int64)

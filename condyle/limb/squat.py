@@ -81,7 +81,11 @@ class SquatSubject:
             v = getattr(self, f)
             if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
                 raise ValueError(f"squat: {f} must be a positive number, got {v!r}")
-        if self.body_mass_kg > 500.0 or self.g_m_s2 > 100.0 or self.contact_area_mm2 > 1e5:
+        if (
+            self.body_mass_kg > 500.0
+            or self.g_m_s2 > 100.0
+            or self.contact_area_mm2 > 1e5
+        ):
             raise ValueError(
                 "squat: body_mass_kg (<= 500), g_m_s2 (<= 100) and contact_area_mm2 "
                 f"(<= 1e5) out of range: {self.body_mass_kg!r}, {self.g_m_s2!r}, "

@@ -208,7 +208,9 @@ def _flexion(d, src, base_dir: Path):
             raise _err(src, "[flexion] range_deg", "expected [start, stop, step]")
         a, b, s = (_num(src, "[flexion] range_deg", v) for v in r)
         if max(abs(a), abs(b)) > 170.0:
-            raise _err(src, "[flexion] range_deg", "angles must be within -170..170 degrees")
+            raise _err(
+                src, "[flexion] range_deg", "angles must be within -170..170 degrees"
+            )
         if abs(s) < 1e-3 or (b - a) / s < 0:
             raise _err(
                 src, "[flexion] range_deg", f"step {s} does not go from {a} to {b}"
