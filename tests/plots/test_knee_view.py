@@ -106,7 +106,9 @@ def test_html_is_self_contained(lenhart, tmp_path):
     assert not re.search(r"""(import|from)\s*\(?\s*["']https?:""", page)
     assert "Permission is hereby granted, free of charge" in page
     assert "Copyright © 2010-2023 three.js authors" in page
-    data = re.search(r'<script type="application/json" id="knee">(.*?)</script>', page, re.S)
+    data = re.search(
+        r'<script type="application/json" id="knee">(.*?)</script>', page, re.S
+    )
     assert json.loads(data.group(1))["poses"]
 
 
