@@ -78,6 +78,56 @@ class CalibrationResult:
             }
         )
 
+    def __repr__(self) -> str:
+        return (
+            f"<CalibrationResult: {', '.join(self.names)}; rms {self.rms_initial_deg:.3g}"
+            f" -> {self.rms_deg:.3g} deg; {self.message}>"
+        )
+
+    def _repr_html_(self) -> str:
+        from condyle._display import table
+
+        rows = [
+            (n, a, b, e, "at bound" if ab else "")
+            for n, a, b, e, ab in zip(
+                self.names,
+                self.initial,
+                self.fitted,
+                self.stderr,
+                self.at_bound,
+                strict=True,
+            )
+        ]
+        notes = [
+            f"rms {self.rms_initial_deg:.4g} deg before, {self.rms_deg:.4g} deg after "
+            f"({self.n_evaluations} evaluations): {self.message}"
+        ]
+        if not self.identifiable:
+            notes.append("not identifiable from these curves (see notes)")
+        notes += list(self.notes)
+        return table(
+            rows,
+            caption="calibration",
+            header=("parameter", "initial", "fitted", "standard error", ""),
+            notes=notes,
+        )
+
+    def plot(self):
+        """Target and model curves before and after, each minus its mean, one panel
+        per output. Returns the figure."""
+        from condyle.plots.paper import plot_calibration
+
+        outputs = tuple(self.target)
+        return plot_calibration(
+            self.flexion_deg,
+            self.target,
+            self.model_initial,
+            self.model_fitted,
+            outputs,
+            outputs=outputs,
+            target_label="target",
+        )
+
 
 def _curves(models, flex, outputs):
     batch = solve_batch(models, flex)

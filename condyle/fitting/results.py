@@ -250,6 +250,51 @@ class EllipseFit:
             )
         return "\n".join(lines)
 
+    def _repr_html_(self) -> str:
+        from condyle._display import table
+
+        if not self.success:
+            return table(
+                [], caption=f"ellipse fit failed ({self.method}): {self.message}"
+            )
+        se = self.stderr
+        rows = [
+            (n, v, e)
+            for n, v, e in zip(PARAM_NAMES[:4], self.params[:4], se[:4], strict=True)
+        ]
+        rows.append(("theta (deg)", math.degrees(self.theta), math.degrees(se[4])))
+        rows += [
+            ("rms (inliers / all)", f"{self.rms:.4g} / {self.rms_all:.4g}", ""),
+            ("points used", f"{self.n_inliers} of {self.n_points}", ""),
+            ("arc span (deg)", self.arc_span_deg, ""),
+        ]
+        notes = []
+        if self.capped:
+            notes.append(
+                "capped: no finite least-squares ellipse; the bound sets the size"
+            )
+        elif self.short_arc:
+            notes.append("short arc: a and b poorly determined individually")
+        return table(
+            rows,
+            caption=f"ellipse fit ({self.method}, loss={self.loss}): {self.message}",
+            header=("", "value", "standard error"),
+            notes=notes,
+        )
+
+    def plot(self, points: ArrayLike | None = None, *, residuals: bool = True):
+        """The fit in one call: the points (if given) with the fitted ellipse and, with
+        ``residuals``, the residuals along the arc. Returns the figure."""
+        from condyle.plots.fits import plot_ellipse_fit, plot_fit_figure
+
+        if points is not None and residuals:
+            return plot_fit_figure(points, self)
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(5.5, 4.2), layout="constrained")
+        plot_ellipse_fit(points, self, ax=ax)
+        return fig
+
 
 def _json_float(v: float) -> float | None:
     v = float(v)
@@ -387,6 +432,21 @@ class EllipseFitBatch(Sequence[EllipseFit]):
             }
         )
         return pd.DataFrame(data)
+
+    def __repr__(self) -> str:
+        ok = int(np.sum(self.success))
+        return f"<EllipseFitBatch: {len(self)} fits ({self.method}), {ok} succeeded>"
+
+    def _repr_html_(self) -> str:
+        from condyle._display import frame_html
+
+        cols = ["xc", "yc", "a", "b", "theta", "se_a", "se_b", "rms", "n_inliers"]
+        cols += ["n_points", "arc_span_deg", "message"]
+        ok = int(np.sum(self.success))
+        return frame_html(
+            self.to_dataframe()[cols],
+            f"{len(self)} ellipse fits ({self.method}), {ok} succeeded",
+        )
 
 
 def _validate_points(

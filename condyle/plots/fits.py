@@ -21,8 +21,9 @@ def plot_ellipse_fit(
 
     Parameters
     ----------
-    points : (n, 2) array_like
-        The fitted points (in-plane coordinates for a 3-D fit).
+    points : (n, 2) array_like or None
+        The fitted points (in-plane coordinates for a 3-D fit); None draws the ellipse
+        alone.
     fit : EllipseFit
     ax, ax_residuals : matplotlib Axes, optional
         Where to draw the curve and (if given) the residuals against the angle.
@@ -33,11 +34,32 @@ def plot_ellipse_fit(
     """
     import matplotlib.pyplot as plt
 
+    if ax is None:
+        _, ax = plt.subplots()
+    if points is None:
+        if fit.ellipse is not None:
+            e = fit.ellipse
+            full = e.points(np.linspace(0, 2 * np.pi, 400))
+            ax.plot(
+                full[:, 0],
+                full[:, 1],
+                "-",
+                color="#1f4e79",
+                label=f"fit: a={e.a:.2f}, b={e.b:.2f} {units}",
+            )
+            ax.plot([e.xc], [e.yc], "+", color="#1f4e79")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel(f"x ({units})")
+        ax.set_ylabel(f"y ({units})")
+        ax.set_title(
+            title or (f"{fit.method} fit" if fit else f"fit failed: {fit.message}")
+        )
+        if fit.ellipse is not None:
+            ax.legend(loc="best")
+        return ax
     p = np.asarray(points, dtype=float)
     if fit.plane is not None and p.shape[1] == 3:
         p = fit.plane.to_plane(p)
-    if ax is None:
-        _, ax = plt.subplots()
     inl = np.asarray(fit.inliers, dtype=bool)
     ax.plot(p[inl, 0], p[inl, 1], ".", ms=3, color="0.45", label="points")
     if (~inl).any():

@@ -275,6 +275,96 @@ class Kinematics:
         )
         return pd.DataFrame({"flexion_deg": self.flexion_deg, **cols})
 
+    # ------------------------------------------------------------------ display
+    def _ranges(self) -> list[tuple[str, float, float]]:
+        out = []
+        for name in (
+            "internal_rotation_deg",
+            "adduction_deg",
+            "anterior_drawer_mm",
+            "lateral_shift_mm",
+            "compression_mm",
+        ):
+            v = np.asarray(getattr(self, name), float)
+            ok = np.isfinite(v)
+            lo, hi = (
+                (float(v[ok].min()), float(v[ok].max())) if ok.any() else (np.nan,) * 2
+            )
+            out.append((name, lo, hi))
+        return out
+
+    def _headline(self) -> str:
+        f = np.asarray(self.flexion_deg, float)
+        n, ok = len(f), int(np.sum(self.converged))
+        span = f"{f.min():g} to {f.max():g} deg" if n else "no frames"
+        return (
+            f"{self.side} knee, {self.contact} contact: {n} frames ({span}), "
+            f"{ok} converged, {int(np.sum(self.converged & ~self.stable))} unstable"
+        )
+
+    def _failed_messages(self) -> list[str]:
+        msgs = self.messages
+        return sorted({msgs[i] for i in np.flatnonzero(~np.asarray(self.converged))})
+
+    def __repr__(self) -> str:
+        return f"<Kinematics: {self._headline()}>"
+
+    def summary(self) -> str:
+        """A few lines: frames, convergence, and each secondary motion's range."""
+        lines = [self._headline()]
+        for name, lo, hi in self._ranges():
+            lines.append(f"  {name:24s} {lo:9.3f} to {hi:9.3f}")
+        bad = self._failed_messages()
+        lines += [f"  failed frames: {m}" for m in bad]
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        from condyle._display import table
+
+        bad = self._failed_messages()
+        html = table(
+            self._ranges(),
+            caption=self._headline(),
+            header=("secondary motion", "min", "max"),
+            notes=[f"failed frames: {m}" for m in bad],
+        )
+        f = np.asarray(self.flexion_deg, float)
+        picks: list[int] = []
+        for a in (0.0, 30.0, 60.0, 90.0, 120.0) if f.size else ():
+            i = int(np.argmin(np.abs(f - a)))
+            if abs(f[i] - a) <= 2.5 and i not in picks:
+                picks.append(i)
+        if picks:
+            rows = [
+                (
+                    f[i],
+                    self.internal_rotation_deg[i],
+                    self.adduction_deg[i],
+                    self.anterior_drawer_mm[i],
+                    self.messages[i],
+                )
+                for i in picks
+            ]
+            html += table(
+                rows,
+                header=(
+                    "flexion (deg)",
+                    "internal rotation (deg)",
+                    "adduction (deg)",
+                    "anterior drawer (mm)",
+                    "status",
+                ),
+            )
+        return html
+
+    def plot(self, **kwargs):
+        """Rotations and translations against flexion in one call
+        (:func:`condyle.plots.plot_kinematics`; keyword arguments go to it). Returns
+        the figure."""
+        from condyle.plots.kinematics import plot_kinematics
+
+        return plot_kinematics(self, **kwargs)
+
 
 def _masked(a, bad) -> FloatArray:
     """A float copy of ``a`` with NaN in the rows of frames that failed."""
@@ -442,6 +532,36 @@ class KinematicsBatch(Sequence[Kinematics]):
     def status(self) -> np.ndarray:
         """(n_models, n_frames) status codes."""
         return self.raw["status"]
+
+    def __repr__(self) -> str:
+        st = np.asarray(self.raw["status"])
+        ok = int(np.sum(is_converged(st)))
+        return (
+            f"<KinematicsBatch: {len(self)} models x {st.shape[1]} frames, "
+            f"{self.contact} contact, {ok} of {st.size} frames converged>"
+        )
+
+    def _repr_html_(self) -> str:
+        from condyle._display import table
+
+        rows = []
+        for i, m in enumerate(self.models):
+            k = self[i]
+            ir = np.asarray(k.internal_rotation_deg, float)
+            fin = ir[np.isfinite(ir)]
+            rows.append(
+                (
+                    getattr(m, "name", "") or str(i),
+                    f"{int(np.sum(k.converged))} of {len(ir)}",
+                    float(fin.min()) if fin.size else np.nan,
+                    float(fin.max()) if fin.size else np.nan,
+                )
+            )
+        return table(
+            rows,
+            caption=repr(self)[1:-1],
+            header=("model", "converged", "internal rotation min", "max (deg)"),
+        )
 
 
 def solve_batch(

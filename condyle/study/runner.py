@@ -23,6 +23,7 @@ be built or solved; such a case never stops the study).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import json
 import logging
 import math
 import os
@@ -223,6 +224,50 @@ class StudyResult:
     def dataframe(self, columns: list[str] | None = None):
         """The full results table."""
         return load_results(self.folder, columns)
+
+    def manifest(self) -> dict:
+        """The study folder's manifest (design, parameters, the study file)."""
+        return json.loads((Path(self.folder) / "manifest.json").read_text())
+
+    def summary(self):
+        """One row per case: parameters, status, failed frames, ranges of internal
+        rotation and adduction (:func:`condyle.study.report.summary_table`)."""
+        from condyle.study.report import summary_table
+
+        return summary_table(self.dataframe(), self.manifest()["parameters"])
+
+    def plot(self, output: str = "internal_rotation_deg"):
+        """The study in one call: for a one-at-a-time study, ``output`` against flexion
+        with one curve per level and parameter; for the other designs, the
+        sensitivity indices against flexion. Returns the figure."""
+        from condyle.study import report
+
+        man = self.manifest()
+        df = self.dataframe()
+        if output not in report.ANGLES:
+            raise ValueError(f"output must be one of {sorted(report.ANGLES)}")
+        if man["design"] == "oat":
+            return report.plot_oat(df, man["parameters"], output)
+        sens = report.sensitivity_table(df, man)
+        if not len(sens) or not (sens["index"] != "incomplete").any():
+            raise ValueError(f"{self.folder}: too few finished cases for sensitivities")
+        return report.plot_sensitivity(sens)
+
+    def _repr_html_(self) -> str:
+        from condyle._display import frame_html, table
+
+        man = self.manifest()
+        st = study_status(self.folder)
+        rows = [
+            ("design", man["design"]),
+            ("parameters", ", ".join(man["parameters"])),
+            ("cases", f"{st['done']} of {st['n_cases']} done, {st['failed']} failed"),
+            ("batches", f"{self.batches_run} run, {self.batches_skipped} resumed"),
+            ("time (s)", self.seconds),
+            ("folder", str(self.folder)),
+        ]
+        head = table(rows, caption=f"study {man['name']}")
+        return head + frame_html(self.summary(), "cases", max_rows=10)
 
 
 def _pin_threads() -> None:
