@@ -72,8 +72,9 @@ def _run(venv, args, cwd, env=None):
     return p, time.perf_counter() - t
 
 
-def test_wheel_carries_the_data_and_its_notices(installed):
+def test_wheel_carries_the_data_and_its_notices(installed, record_property):
     wheel, _ = installed
+    record_property("wheel_bytes", wheel.stat().st_size)
     names = zipfile.ZipFile(wheel).namelist()
     for must in (
         "condyle/_shipped/meshes/mskt_kneeA_R_femur_bone.ply",
@@ -83,8 +84,16 @@ def test_wheel_carries_the_data_and_its_notices(installed):
         "condyle/_shipped/studies/paper.toml",
         "condyle/_shipped/studies/models/lenhart2015.toml",
         "condyle/_shipped/studies/data/gray2019_biplane_tibiofemoral_gait_mean_sd.csv",
+        "condyle/plots/knee3d.html",
+        "condyle/plots/_vendor/three.module.min.js",
+        "condyle/plots/_vendor/three.LICENSE",
+        "condyle/plots/_vendor/PROVENANCE.md",
     ):
         assert must in names, must
+    # the licence texts are also where packaging tools look for them
+    licences = {n.rsplit("/", 1)[-1] for n in names if ".dist-info/licenses/" in n}
+    assert {"LICENSE", "MPL-2.0.txt", "Apache-2.0.txt", "MIT-mskt.txt"} <= licences
+    assert "three.LICENSE" in licences
     assert wheel.stat().st_size < 8 * 2**20  # small: a few MB
 
 
@@ -115,5 +124,19 @@ def test_commands_from_an_empty_folder(installed, tmp_path, record_property):
         venv, ["study", "run", "mine.toml", "--out", "s2", "--no-plot"], cwd, cache
     )
     assert p.returncode == 0, p.stderr[-2000:]
+    # the 3-D view finds its embedded three.js in the installed package
+    q = subprocess.run(
+        [
+            str(venv / "bin" / "python"),
+            "-c",
+            "from condyle.plots.knee3d import _vendored;"
+            "print(len(_vendored('_vendor/three.module.min.js')))",
+        ],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert q.returncode == 0 and int(q.stdout) > 600_000, q.stderr[-2000:]
     record_property("seconds", {k: round(v, 2) for k, v in times.items()})
     assert times["demo"] < 60.0  # small work: interpreted, no minute-long compile

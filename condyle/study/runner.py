@@ -267,7 +267,12 @@ class StudyResult:
             ("folder", str(self.folder)),
         ]
         head = table(rows, caption=f"study {man['name']}")
-        return head + frame_html(self.summary(), "cases", max_rows=10)
+        s = self.summary()
+        keep = ["case_id", *[c for c in s.columns if c.startswith("param_")]]
+        keep += ["varied_parameter", "case_status", "frames_failed"]
+        keep += ["internal_rotation_range_deg", "adduction_range_deg", "error"]
+        s = s[[c for c in keep if c in s.columns]]
+        return head + frame_html(s, "cases", max_rows=10)
 
 
 def _pin_threads() -> None:
