@@ -83,12 +83,16 @@ def test_cohort_table_figure_and_pictures(lig_run):
             r'<script type="application/json" id="knee">(.*?)</script>', text, re.S
         ).group(1)
     )
-    assert [p["flexion_deg"] for p in data["poses"]] == [0.0, 30.0, 60.0, 90.0, 120.0]
-    assert len(data["poses"][0]["lines"]) == 55
+    # the slider's stops: 25 solved frames spread over 0-120 deg, both ends included
+    flex = [p["flexion_deg"] for p in data["poses"]]
+    assert len(flex) == 25 and flex[0] == 0.0 and flex[-1] == 120.0
+    assert np.all(np.diff(flex) > 0)
+    assert len(data["poses"][0]["ligaments"]) == 55
     # the colours follow the forces: the most loaded bundle at 120 deg is the reddest
     p = data["poses"][-1]
     i = int(np.argmax(p["forces_n"]))
-    assert (p["lines"][i][2] >> 16) == 255
+    assert (p["ligaments"][i][2] >> 16) == 255
+    assert len(data["condyles"]) == 2
 
 
 @pytest.mark.parametrize(
