@@ -1159,6 +1159,44 @@ def solve_frame(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, nws)
     return ST_ACTIVE_SET, total, rn
 
 
+# -------------------------------------------------------- loads that vary by frame
+# A load table gives each frame its own packed load (the 8 values at P_LOAD). Between
+# frames the load changes first, at the previous frame's flexion, by continuation in a
+# fraction s of the change (load_substeps equal steps, halved on failure), then the
+# flexion changes at the new load. Both contact modes use these two helpers.
+LOAD_STEP_N = 50.0  # largest force change per load substep (N)
+LOAD_STEP_MM = 2.0  # largest change of the load's point per substep (mm)
+LOAD_STEP_NMM = 1000.0  # largest moment change per substep (N mm)
+MIN_LOAD_FRACTION = 1.0 / 4096.0  # the smallest load substep, as a fraction
+
+
+@jit
+def load_substeps(loads, f0, f1):
+    """Equal substeps for the load change from frame ``f0`` to ``f1`` of ``loads``
+    (rows of 8 packed values); 0 when the rows are equal."""
+    n = 0.0
+    for i in range(8):
+        d = abs(loads[f1, i] - loads[f0, i])
+        if i < 3:
+            d /= LOAD_STEP_N
+        elif i < 6:
+            d /= LOAD_STEP_MM
+        else:
+            d /= LOAD_STEP_NMM
+        n = max(n, d)
+    if n == 0.0:
+        return 0
+    return max(1, int(math.ceil(n)))  # noqa: RUF046 (numba)
+
+
+@jit
+def set_frame_load(params, off, loads, f0, f1, s):
+    """Write the load a fraction ``s`` of the way from row ``f0`` to row ``f1`` of
+    ``loads`` into ``params[off : off + 8]``."""
+    for i in range(8):
+        params[off + i] = loads[f0, i] + s * (loads[f1, i] - loads[f0, i])
+
+
 @jit
 def _state_distance(q1, q2):
     return max(
@@ -1171,9 +1209,70 @@ def _state_distance(q1, q2):
 
 
 @jit
+def _load_phase(
+    params,
+    loads,
+    f,
+    n_sub,
+    alpha,
+    q,
+    lam,
+    mu,
+    delta,
+    active,
+    out,
+    n_iso,
+    nws,
+    state,
+    flags,
+    jump_mm,
+):
+    """Continue the equilibrium at flexion ``alpha`` while the load goes from frame
+    ``f - 1``'s row of ``loads`` to frame ``f``'s, in ``n_sub`` substeps (halved on a
+    failure or a jump, down to MIN_LOAD_FRACTION). Returns (status, Newton iterations,
+    residual, the new force scale)."""
+    sq, sl, sm, sd = state[4], state[5], state[6], state[7]
+    sa = flags[1]
+    s_cur = 0.0
+    hs = 1.0 / n_sub
+    iters = 0
+    rn = 0.0
+    fref = _scales(params, 1.0)
+    while s_cur < 1.0:
+        s_new = 1.0 if s_cur + hs >= 1.0 - 1e-12 else s_cur + hs
+        sq[:] = q
+        sl[:] = lam
+        sm[:n_iso] = mu[:n_iso]
+        sd[:, :] = delta
+        sa[:] = active
+        set_frame_load(params, P_LOAD, loads, f - 1, f, s_new)
+        fref = _scales(params, 1.0)
+        st, it, rn = solve_frame(
+            params, alpha, q, lam, mu, delta, active, out, n_iso, fref, nws
+        )
+        iters += it
+        if st == ST_OK and _state_distance(q, sq) <= jump_mm:
+            s_cur = s_new
+            hs = min(2.0 * hs, 1.0 / n_sub)
+            continue
+        q[:] = sq
+        lam[:] = sl
+        mu[:n_iso] = sm[:n_iso]
+        delta[:, :] = sd
+        active[:] = sa
+        if hs * 0.5 < MIN_LOAD_FRACTION:
+            if st == ST_OK or st == ST_NO_CONVERGENCE:
+                return ST_FOLD, iters, rn, fref
+            return st, iters, rn, fref
+        hs *= 0.5
+    return ST_OK, iters, rn, fref
+
+
+@jit
 def _path(
     params,
     alphas,
+    loads,
     max_step,
     min_step,
     jump_mm,
@@ -1204,8 +1303,16 @@ def _path(
     predictor, down to ``min_step``). A failure at the smallest step is a fold when the
     path was converging until then (no equilibrium on the continued branch: every later
     frame is reported as such), otherwise a failed frame.
+
+    ``loads`` (n_frames x 8, or no rows for the model's own load) gives each frame its
+    load: ``params`` is then a work copy whose load is rewritten, and the change
+    between frames is continued at the previous frame's flexion before the flexion
+    moves (``load_substeps``).
     """
     prepare_out(params, out)
+    varying = loads.shape[0] > 0
+    if varying:
+        set_frame_load(params, P_LOAD, loads, 0, 0, 0.0)
     fref = _scales(params, 1.0)
     n_frames = alphas.shape[0]
     # state (zeroed by the caller): current, saved (last converged) and the history of
@@ -1256,6 +1363,33 @@ def _path(
         status = ST_OK
         if f == 0:
             iters = it_start
+        n_sub = load_substeps(loads, f - 1, f) if varying and f > 0 else 0
+        if n_sub > 0:
+            status, it, rn, fref = _load_phase(
+                params,
+                loads,
+                f,
+                n_sub,
+                a_cur,
+                q,
+                lam,
+                mu,
+                delta,
+                active,
+                out,
+                n_iso,
+                nws,
+                state,
+                flags,
+                jump_mm,
+            )
+            iters += it
+            # the history belongs to the old load: restart it from this state
+            hist_a[0] = a_cur
+            hist_q[0] = q
+            hist_l[0] = lam
+            hist_d[0] = delta
+            n_hist = 1
         while a_cur != target and status == ST_OK:
             h = target - a_cur
             if abs(h) > max_step:
@@ -1389,6 +1523,7 @@ def _borrow_each_impl(t):
 def solve_path(
     params,
     alphas,
+    loads,
     max_step,
     min_step,
     jump_mm,
@@ -1432,9 +1567,11 @@ def solve_path(
         np.zeros(5),
     )
     fl = (np.ones(4, dtype=np.bool_), np.ones(4, dtype=np.bool_))
+    pw = params.copy()  # the work copy whose load a load table rewrites
     _path(
-        _borrow(params),
+        _borrow(pw),
         _borrow(alphas),
+        _borrow(loads),
         max_step,
         min_step,
         jump_mm,
@@ -1459,7 +1596,7 @@ def solve_path(
         (_borrow_bool(fl[0]), _borrow_bool(fl[1])),
     )
     # the owners stay referenced until here, after the borrowed views are done
-    _keep((out, nws, sws, st, fl, params, alphas))
+    _keep((out, nws, sws, st, fl, params, pw, alphas, loads))
     _keep((o_q, o_lam, o_mu, o_delta, o_x, o_g, o_active, o_status, o_iter, o_res))
     _keep((o_stable, o_kmin))
 
@@ -1474,6 +1611,7 @@ def _keep(owners):
 def solve_batch(
     params_all,
     alphas,
+    loads,
     max_step,
     min_step,
     jump_mm,
@@ -1491,11 +1629,13 @@ def solve_batch(
     o_stable,
     o_kmin,
 ):
-    """Every model of ``params_all`` along the same grid (sequential, one core)."""
+    """Every model of ``params_all`` along the same grid (sequential, one core);
+    ``loads[m]`` is model m's load table (n_frames x 8, or no rows)."""
     for m in range(params_all.shape[0]):
         solve_path(
             params_all[m],
             alphas,
+            loads[m],
             max_step,
             min_step,
             jump_mm,

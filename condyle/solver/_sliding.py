@@ -843,9 +843,44 @@ def _predict(hist_a, hist_q, n_hist, a_new, out):
 
 
 @jit
+def _load_phase(params, loads, f, n_sub, alpha, q, uw, qt, uwt, jump_mm, ws, nw):
+    """Continue the equilibrium at flexion ``alpha`` while the load goes from frame
+    ``f - 1``'s row of ``loads`` to frame ``f``'s, in ``n_sub`` substeps (halved on a
+    failure or a jump, down to ``_kernels.MIN_LOAD_FRACTION``). Updates ``q`` and
+    ``uw``; returns (0 when it got there, 1 when Newton failed at the smallest
+    substep, 2 when it converged there but jumped; Newton iterations, residual, the
+    new tolerance)."""
+    s_cur = 0.0
+    hs = 1.0 / n_sub
+    iters = 0
+    rn = 0.0
+    tol = _tolerance(params)
+    while s_cur < 1.0:
+        s_new = 1.0 if s_cur + hs >= 1.0 - 1e-12 else s_cur + hs
+        _kernels.set_frame_load(params, S_LOAD, loads, f - 1, f, s_new)
+        tol = _tolerance(params)
+        qt[:] = q
+        uwt[:, :] = uw
+        ok, it, rn = newton(params, alpha, qt, uwt, MAX_NEWTON, tol, ws, nw)
+        iters += it
+        jumped = ok and _jump(qt, q) > jump_mm
+        if ok and not jumped:
+            q[:] = qt
+            uw[:, :] = uwt
+            s_cur = s_new
+            hs = min(2.0 * hs, 1.0 / n_sub)
+            continue
+        if hs * 0.5 < _kernels.MIN_LOAD_FRACTION:
+            return (2 if jumped else 1), iters, rn, tol
+        hs *= 0.5
+    return 0, iters, rn, tol
+
+
+@jit
 def solve_path(
     params,
     alphas,
+    loads,
     max_step,
     min_step,
     jump_mm,
@@ -863,8 +898,15 @@ def solve_path(
     ligf,
 ):
     """One model's flexion path: continuation from the reference pose at zero
-    flexion through the frames in order; fills the output rows."""
+    flexion through the frames in order; fills the output rows. ``loads`` (n_f x 8,
+    or no rows for the model's own load) gives each frame its load, changed between
+    frames at the previous frame's flexion before the flexion moves (see
+    ``_kernels.load_substeps``)."""
     n_f = alphas.shape[0]
+    varying = loads.shape[0] > 0
+    if varying:
+        params = params.copy()  # a work copy: its load is rewritten frame by frame
+        _kernels.set_frame_load(params, S_LOAD, loads, 0, 0, 0.0)
     nl = int(params[S_NLIG])
     ws = make_ws(nl)
     nw = make_newton_ws()
@@ -897,6 +939,23 @@ def solve_path(
         h = max_step
         failed = 0
         total_it = 0
+        n_sub = _kernels.load_substeps(loads, fi - 1, fi) if varying and fi > 0 else 0
+        if n_sub > 0:
+            lp, it, rn, tol = _load_phase(
+                params, loads, fi, n_sub, a_cur, q, uw, qt, uwt, jump_mm, ws, nw
+            )
+            total_it += it
+            if lp != 0:
+                status[fi] = ST_FOLD if lp == 2 else ST_NO_CONVERGENCE
+                iters[fi] = total_it
+                res[fi] = rn
+                for j in range(fi + 1, n_f):
+                    status[j] = ST_AFTER_FOLD
+                return
+            # the history belongs to the old load: restart it from this state
+            hist_a[0] = a_cur
+            hist_q[0, :] = q
+            n_hist = 1
         while a_cur != target:
             d = target - a_cur
             stp = d if abs(d) <= h else math.copysign(h, d)
@@ -961,6 +1020,7 @@ def solve_path(
 def solve_batch(
     params_all,
     alphas,
+    loads,
     max_step,
     min_step,
     jump_mm,
@@ -977,11 +1037,13 @@ def solve_batch(
     menf,
     ligf,
 ):
-    """Every model's path (rows of ``params_all``), one after the other."""
+    """Every model's path (rows of ``params_all``), one after the other;
+    ``loads[m]`` is model m's load table (n_frames x 8, or no rows)."""
     for m in range(params_all.shape[0]):
         solve_path(
             params_all[m],
             alphas,
+            loads[m],
             max_step,
             min_step,
             jump_mm,

@@ -289,8 +289,11 @@ def pack_sliding(model: KneeModel) -> FloatArray:
     return p
 
 
-def run_sliding(params_all: FloatArray, alphas: FloatArray, n_lig: int, opts) -> dict:
-    """Solve packed ligament-knee models (rows) on one flexion grid; the raw arrays."""
+def run_sliding(
+    params_all: FloatArray, alphas: FloatArray, loads: FloatArray, n_lig: int, opts
+) -> dict:
+    """Solve packed ligament-knee models (rows) on one flexion grid, under their
+    per-frame ``loads`` ((n_models, n_frames or 0, 8)); the raw arrays."""
     from condyle.solver import _sliding as S
 
     n_m, n_f = params_all.shape[0], alphas.shape[0]
@@ -312,6 +315,7 @@ def run_sliding(params_all: FloatArray, alphas: FloatArray, n_lig: int, opts) ->
     kernels(S).solve_batch(
         np.ascontiguousarray(params_all),
         np.ascontiguousarray(alphas),
+        np.ascontiguousarray(loads),
         math.radians(opts.max_step_deg),
         math.radians(opts.min_step_deg),
         opts.jump_mm,

@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from condyle._numba import kernels
 from condyle._typing import ArrayLike, FloatArray
 from condyle.geometry.frames import jcs_from_rotation, jcs_rotation, side_sign
+from condyle.model.loads import LoadTable, as_load_table
 from condyle.model.model import HORN_NAMES, KneeModel
 from condyle.solver import _kernels as K
 from condyle.solver.outputs import (
@@ -147,7 +148,13 @@ class _Options:
     jump_mm_per_deg: float = 1.5
 
 
-def _run(params_all: FloatArray, alphas: FloatArray, n_iso_max: int, opts: _Options):
+def _run(
+    params_all: FloatArray,
+    alphas: FloatArray,
+    loads: FloatArray,
+    n_iso_max: int,
+    opts: _Options,
+):
     n_m, n_f = params_all.shape[0], alphas.shape[0]
     o = {
         "q": np.full((n_m, n_f, 5), np.nan),
@@ -166,6 +173,7 @@ def _run(params_all: FloatArray, alphas: FloatArray, n_iso_max: int, opts: _Opti
     kernels(K).solve_batch(
         params_all,
         alphas,
+        loads,
         math.radians(opts.max_step_deg),
         math.radians(opts.min_step_deg),
         opts.jump_mm,
@@ -224,6 +232,7 @@ class Kinematics:
     ligament_forces_n: FloatArray | None = None
     contact_depth_mm: FloatArray | None = None
     meniscus_forces_n: FloatArray | None = None
+    loads: LoadTable | None = None
 
     @property
     def messages(self) -> list[str]:
@@ -254,7 +263,9 @@ class Kinematics:
                 ffc_mm=np.broadcast_to(r["ffc"], (len(self.flexion_deg), 2, 3)),
                 plateau_fit=r["plateau_fit"],
             )
-            return pd.DataFrame({"flexion_deg": self.flexion_deg, **cols})
+            return self._with_loads(
+                pd.DataFrame({"flexion_deg": self.flexion_deg, **cols})
+            )
         cols = frame_columns(
             flexion_deg=self.flexion_deg,
             q=r["q"],
@@ -269,7 +280,17 @@ class Kinematics:
             contact_points_mm=r["x"],
             active=r["active"],
         )
-        return pd.DataFrame({"flexion_deg": self.flexion_deg, **cols})
+        return self._with_loads(pd.DataFrame({"flexion_deg": self.flexion_deg, **cols}))
+
+    def _with_loads(self, df):
+        """``df`` with the load table's columns (prefixed ``load_``) when the path
+        was solved under one."""
+        if self.loads is None:
+            return df
+        t = self.loads.to_dataframe().drop(columns=["flexion_deg"], errors="ignore")
+        for c in t.columns:
+            df[f"load_{c}"] = t[c].to_numpy()
+        return df
 
     # ------------------------------------------------------------------ display
     def _ranges(self) -> list[tuple[str, float, float]]:
@@ -472,6 +493,7 @@ def solve(
     model: KneeModel,
     flexion_deg: ArrayLike,
     *,
+    loads=None,
     max_step_deg: float = 2.0,
     min_step_deg: float = 1.0 / 64.0,
 ) -> Kinematics:
@@ -483,6 +505,10 @@ def solve(
     flexion_deg : sequence of float
         The flexion path (degrees), solved in the order given by continuation from the
         reference pose at zero flexion.
+    loads : LoadTable, path or sequence of JointLoad, optional
+        One load per frame (:mod:`condyle.model.loads`), in place of the model's own
+        load. The load changes at the previous frame's flexion, then the flexion
+        moves; a constant table gives the constant-load path.
     max_step_deg, min_step_deg : float
         Continuation step control (steps are halved on failure or on a jump).
 
@@ -502,7 +528,11 @@ def solve(
     if not isinstance(model, KneeModel):
         raise TypeError("solve() needs a KneeModel")
     batch = solve_batch(
-        [model], flexion_deg, max_step_deg=max_step_deg, min_step_deg=min_step_deg
+        [model],
+        flexion_deg,
+        loads=loads,
+        max_step_deg=max_step_deg,
+        min_step_deg=min_step_deg,
     )
     return batch[0]
 
@@ -511,12 +541,13 @@ class KinematicsBatch(Sequence[Kinematics]):
     """Results of :func:`solve_batch`: raw arrays (model, frame, ...) and per-model
     :class:`Kinematics` by indexing."""
 
-    def __init__(self, models, flexion_deg, raw, n_iso):
+    def __init__(self, models, flexion_deg, raw, n_iso, loads=None):
         self.contact = raw.get("contact", "paper")
         self.models = list(models)
         self.flexion_deg = flexion_deg
         self.raw = raw
         self.n_iso = n_iso
+        self.loads = loads
 
     def __len__(self) -> int:
         return len(self.models)
@@ -528,10 +559,12 @@ class KinematicsBatch(Sequence[Kinematics]):
         if i < 0:
             i += len(self)
         if self.contact == "ligament":
-            return _sliding_kinematics(self.models[i], self.flexion_deg, self.raw, i)
-        return _kinematics(
-            self.models[i].side, self.flexion_deg, self.raw, i, self.n_iso[i]
-        )
+            k = _sliding_kinematics(self.models[i], self.flexion_deg, self.raw, i)
+        else:
+            k = _kinematics(
+                self.models[i].side, self.flexion_deg, self.raw, i, self.n_iso[i]
+            )
+        return k if self.loads is None else replace(k, loads=self.loads)
 
     @property
     def status(self) -> np.ndarray:
@@ -573,13 +606,14 @@ def solve_batch(
     models: Sequence[KneeModel],
     flexion_deg: ArrayLike,
     *,
+    loads=None,
     max_step_deg: float = 2.0,
     min_step_deg: float = 1.0 / 64.0,
 ) -> KinematicsBatch:
     """Solve many models on the same flexion grid with the compiled batch kernel.
 
     Same answers as :func:`solve` one model at a time (the same kernel runs each
-    model's path).
+    model's path). ``loads``: one load table for every model (see :func:`solve`).
     """
     models = list(models)
     if not models:
@@ -596,6 +630,8 @@ def solve_batch(
     opts = _Options(max_step_deg, min_step_deg)
     # report the flexion angles exactly as given (not via radians and back)
     flex_deg = np.atleast_1d(np.asarray(flexion_deg, dtype=float)).copy()
+    table = None if loads is None else as_load_table(loads, len(alphas))
+    packed_loads = _packed_loads(models, table, len(alphas))
     if modes == {"ligament"}:
         from condyle.solver.sliding import pack_sliding, run_sliding
 
@@ -605,16 +641,27 @@ def solve_batch(
         for i, p in enumerate(packed):
             params[i, : len(p)] = p
         n_lig = max(len(m.ligaments) for m in models)
-        raw = run_sliding(params, alphas, n_lig, opts)
-        return KinematicsBatch(models, flex_deg, raw, [0] * len(models))
+        raw = run_sliding(params, alphas, packed_loads, n_lig, opts)
+        return KinematicsBatch(models, flex_deg, raw, [0] * len(models), table)
     packed = [pack_model(m) for m in models]
     width = max(len(p) for p in packed)
     params = np.zeros((len(models), width))
     for i, p in enumerate(packed):
         params[i, : len(p)] = p
     n_iso = [sum(1 for lg in m.ligaments if lg.isometric) for m in models]
-    raw = _run(params, alphas, max(n_iso), opts)
-    return KinematicsBatch(models, flex_deg, raw, n_iso)
+    raw = _run(params, alphas, packed_loads, max(n_iso), opts)
+    return KinematicsBatch(models, flex_deg, raw, n_iso, table)
+
+
+def _packed_loads(models, table: LoadTable | None, n_frames: int) -> FloatArray:
+    """(n_models, n_frames, 8) packed per-frame loads, mirrored per model's side, or
+    (n_models, 0, 8) when the models keep their own loads."""
+    if table is None:
+        return np.zeros((len(models), 0, 8))
+    out = np.empty((len(models), n_frames, 8))
+    for i, m in enumerate(models):
+        out[i] = table.packed(side_sign(m.side))
+    return out
 
 
 def pose_from_kinematics(kin: Kinematics, frame: int):
