@@ -15,8 +15,15 @@ def add_parsers(sub, parent) -> None:
     p.add_argument("model", help="model file (.toml or .json; a KneeGeometry JSON works)")
     p.add_argument(
         "--flexion",
-        default="0:120:1",
-        help="START:STOP:STEP, a,b,c (deg), or an OpenSim .mot/.sto file (with --column)",
+        default=None,
+        help="START:STOP:STEP, a,b,c (deg), or an OpenSim .mot/.sto file (with --column); "
+        "default 0:120:1, or the --loads file's flexion_deg column",
+    )
+    p.add_argument(
+        "--loads",
+        metavar="FILE.csv",
+        help="a load table: one load per frame (tibial frame, N, mm, N m; see "
+        "condyle.model.loads), in place of the model's load",
     )
     p.add_argument("--column", help="the flexion column of a .mot/.sto --flexion file")
     p.add_argument(
@@ -80,10 +87,15 @@ def _load_override(args, model):
     )
 
 
-def _flexion_arg(args):
-    """The --flexion argument: a range, a list, or a column of a .mot/.sto file."""
+def _flexion_arg(args, table=None):
+    """The --flexion argument: a range, a list, or a column of a .mot/.sto file; when
+    it is not given, the load table's flexion column or 0:120:1."""
 
     spec = args.flexion
+    if spec is None:
+        if table is not None and table.flexion_deg is not None:
+            return table.flexion_deg
+        spec = "0:120:1"
     if Path(spec).suffix.lower() in (".mot", ".sto"):
         from condyle.io.opensim import OpenSimError, read_flexion_column
 
@@ -176,10 +188,31 @@ def solve(args: argparse.Namespace) -> int:
 
     with inputs():
         model = _load_override(args, load_model(resolve(args.model, "model")))
-    flex = _flexion_arg(args)
+    table = None
+    if args.loads:
+        from condyle.model.loads import LoadTableError, read_load_table
+
+        if any(
+            v is not None
+            for v in (
+                args.compression_n,
+                args.drawer_n,
+                args.varus_nmm,
+                args.internal_nmm,
+            )
+        ):
+            raise CliError("--loads replaces the load: leave out --compression-n etc.")
+        with inputs(LoadTableError):
+            table = read_load_table(args.loads)
+    flex = _flexion_arg(args, table)
+    if table is not None and len(table) != len(flex):
+        raise CliError(
+            f"--loads {args.loads}: {len(table)} frames, but the flexion path has "
+            f"{len(flex)}: give one load per frame"
+        )
     fam = "sliding" if model.contact == "ligament" else "solver"
     with inputs(ValueError), kernels("solve", fam, small=True):
-        kin = solve_model(model, flex)
+        kin = solve_model(model, flex, loads=table)
     df = kin.to_dataframe()
     out = write_csv(args.out, df)
     if args.mot:

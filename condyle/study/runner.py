@@ -126,11 +126,21 @@ def _columns(case_ids, names, values, varied, level, seeds, flex, time_s, raw, n
 
 
 def solve_cases(
-    base_model: KneeModel, names, values, case_ids, varied, level, seeds, flex, time_s
+    base_model: KneeModel,
+    names,
+    values,
+    case_ids,
+    varied,
+    level,
+    seeds,
+    flex,
+    time_s,
+    loads=None,
 ):
     """Solve a batch of cases (a top-level, picklable task). Returns a DataFrame.
 
-    ``base_model`` is the study's base model (pickled to the worker as it is). A case whose model cannot be built (e.g. a
+    ``base_model`` is the study's base model (pickled to the worker as it is);
+    ``loads`` the study's load table, if any. A case whose model cannot be built (e.g. a
     non-positive semi-axis) or whose solve raises is recorded as ``case_status =
     "error"`` with the reason; the other cases of the batch are unaffected.
     """
@@ -153,7 +163,7 @@ def solve_cases(
     n_f = len(flex)
     if models:
         try:
-            batch = solve_batch(models, flex)
+            batch = solve_batch(models, flex, loads=loads)
             raw = {k: v for k, v in batch.raw.items()}
             raw["side_sign"] = np.array([side_sign(m.side) for m in models])
             raw["ligament_names"] = [lg.name for lg in base_model.ligaments]
@@ -349,6 +359,7 @@ class _Batches:
             d.seeds[lo:hi],
             self.flex,
             self.spec.time_s,
+            self.spec.loads,
         )
 
 

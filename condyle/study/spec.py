@@ -19,6 +19,9 @@ A study file::
     # file = "gait.csv"  column = "flexion_deg"  (CSV, or OpenSim .mot/.sto)
     # time_column = "time"  (optional, kept as time_s)
 
+    [loads]                        # optional: one load per frame, in place of the
+    file = "walking_loads.csv"     # model's (condyle.model.loads; frame, N, mm, N m)
+
     [design]
     kind = "oat"                   # oat | grid | lhs | sobol | morris | sobol_indices
     # n = 1000 (lhs, sobol; N of SALib's samplers), levels = 4 (morris)
@@ -46,6 +49,7 @@ import numpy as np
 
 from condyle.config import ConfigError, check_keys, integer, number, suggest
 from condyle.io import names_file
+from condyle.model.loads import LoadTable, LoadTableError, read_load_table
 from condyle.model.model import KneeModel
 
 __all__ = ["DESIGNS", "ParameterSpec", "StudyError", "StudySpec", "load_study"]
@@ -87,6 +91,8 @@ class StudySpec:
     output: Path | None
     report: dict = field(default_factory=dict)
     source_file: str = ""
+    loads: LoadTable | None = None
+    loads_source: dict | None = None
 
     def resolved(self) -> dict:
         """Plain-data form that identifies the study (hashed into the manifest)."""
@@ -106,6 +112,13 @@ class StudySpec:
                 for p in self.parameters
             ],
             "batch_size": self.batch_size,
+        } | ({} if self.loads is None else {"loads": self._loads_resolved()})
+
+    def _loads_resolved(self) -> dict:
+        t = self.loads
+        return {
+            "source": self.loads_source,
+            "rows": [[float(v) for v in row] for row in t.packed(1.0)],
         }
 
     def study_hash(self) -> str:
@@ -242,6 +255,30 @@ def _flexion(d, src, base_dir: Path):
     if np.any(np.abs(flex) > 170):
         raise _err(src, "[flexion]", "angles must be within -170..170 degrees")
     return flex.astype(float), t, source
+
+
+def _loads(d, src, base_dir: Path, n_frames: int):
+    """The [loads] table: a load-table file with one row per flexion frame."""
+    if not isinstance(d, dict):
+        raise _err(src, "[loads]", "must be a table")
+    check_keys(d, {"file"}, f"{src}: [loads]", required=("file",), error=StudyError)
+    if not isinstance(d["file"], str) or not d["file"]:
+        raise _err(src, "[loads] file", "expected the path of a load-table CSV")
+    path = Path(d["file"])
+    if not path.is_absolute() and not path.exists():
+        path = base_dir / path
+    try:
+        table = read_load_table(path)
+    except LoadTableError as exc:
+        raise _err(src, "[loads] file", str(exc)) from None
+    if len(table) != n_frames:
+        raise _err(
+            src,
+            "[loads] file",
+            f"{path}: {len(table)} frames, but [flexion] gives {n_frames}: one load "
+            "per frame",
+        )
+    return table, {"file": str(d["file"])}
 
 
 def _model(d, src, base_dir: Path):
@@ -442,6 +479,7 @@ def study_from_dict(
         "parameters",
         "run",
         "report",
+        "loads",
     }
     check_keys(
         d,
@@ -462,6 +500,9 @@ def study_from_dict(
     else:
         msrc = {"in_memory": model.name}
     flex, t, fsrc = _flexion(d["flexion"], src, base_dir)
+    loads, lsrc = (
+        _loads(d["loads"], src, base_dir, len(flex)) if "loads" in d else (None, None)
+    )
     params = _parameters(d["parameters"], src, model, kind)
     run = d.get("run", {})
     if not isinstance(run, dict):
@@ -499,4 +540,6 @@ def study_from_dict(
         output=Path(out) if out else None,
         report=report,
         source_file=src,
+        loads=loads,
+        loads_source=lsrc,
     )
