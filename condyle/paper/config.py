@@ -14,6 +14,8 @@
     [calibration]             # parameters = {name = half-width}, outputs = [...]
     [ligament]                # the ligament knee of the same knee: load_n (700),
                               # calibration_slack = {group = half-width of its scale}
+    [walking]                 # stance under walking loads: body_mass_kg (75),
+                              # morris_trajectories (8; 0: no Morris screening)
     [[cohort.knees]]          # name, femur, tibia, side, frames; or template = true
 
 Every key, number, range, parameter name and file is checked by :func:`load_paper_config`
@@ -38,6 +40,7 @@ __all__ = [
     "OatConfig",
     "PaperConfig",
     "PaperStudyError",
+    "WalkingConfig",
     "load_paper_config",
 ]
 
@@ -98,6 +101,15 @@ class PaperConfig:
     calibration: CalibrationConfig | None = None
     ligament: LigamentConfig | None = None
     cohort: tuple[CohortKnee, ...] = ()
+    walking: WalkingConfig | None = None
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class WalkingConfig:
+    """The stance stage under walking loads (:mod:`condyle.paper.walking_stage`)."""
+
+    body_mass_kg: float = 75.0
+    morris_trajectories: int = 8
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -131,6 +143,7 @@ _TABLES = {
     "calibration": {"parameters", "outputs"},
     "ligament": {"load_n", "calibration_slack"},
     "cohort": {"knees"},
+    "walking": {"body_mass_kg", "morris_trajectories"},
     "model": None,  # dotted parameter names, checked against the model's names
 }
 
@@ -326,6 +339,28 @@ def load_paper_config(path: str | Path) -> PaperConfig:
         else None,
         ligament=_ligament(tabs["ligament"], src) if "ligament" in cfg else None,
         cohort=_cohort(tabs["cohort"], src, p.parent),
+        walking=_walking(tabs["walking"], src) if "walking" in cfg else None,
+    )
+
+
+def _walking(d: dict, src: str) -> WalkingConfig:
+    w = f"{src}: [walking]"
+    return WalkingConfig(
+        body_mass_kg=number(
+            d.get("body_mass_kg", 75.0),
+            w,
+            "body_mass_kg",
+            low=20.0,
+            high=250.0,
+            error=PaperStudyError,
+        ),
+        morris_trajectories=integer(
+            d.get("morris_trajectories", 8),
+            w,
+            "morris_trajectories",
+            low=0,
+            error=PaperStudyError,
+        ),
     )
 
 

@@ -63,7 +63,9 @@ def load_gait(path: str | Path, stance_end_pct: float = 61.58):
 
 
 def _excursion(a: np.ndarray) -> float:
-    return float(np.nanmax(a) - np.nanmin(a))
+    a = np.asarray(a, float)
+    ok = np.isfinite(a)
+    return float(a[ok].max() - a[ok].min()) if ok.any() else float("nan")
 
 
 def _corr(a: np.ndarray, b: np.ndarray) -> float:
@@ -72,16 +74,19 @@ def _corr(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def _rms_change_diff(model: np.ndarray, meas: np.ndarray) -> float:
-    return float(np.sqrt(np.nanmean(((model - model[0]) - (meas - meas[0])) ** 2)))
+    d = ((model - model[0]) - (meas - meas[0])) ** 2
+    ok = np.isfinite(d)
+    return float(np.sqrt(d[ok].mean())) if ok.any() else float("nan")
 
 
 def stance_metrics(gait, kin) -> dict:
     """Model (``kin``, solved along the gait's flexion) against the in-vivo mean.
 
     Excursions (max - min over stance), the loading response (heel strike to peak
-    flexion in the first 25 % of the cycle), shape correlations and the RMS difference
-    of the change-from-heel-strike curves, for internal rotation (``ir``) and adduction
-    (``add``).
+    flexion in the first 25 % of the cycle), shape correlations, the RMS difference
+    of the change-from-heel-strike curves and the timing of each curve's peak (% of
+    the gait cycle), for internal rotation (``ir``) and adduction (``add``). Frames
+    that failed (NaN) are left out of each measure.
     """
     flex = gait["flexion_deg"].to_numpy()
     k_peak = int(np.argmax(flex[gait["gait_cycle_pct"].to_numpy() <= LOADING_END_PCT]))
@@ -106,5 +111,13 @@ def stance_metrics(gait, kin) -> dict:
         out[f"{k}_corr"] = _corr(mod, meas)
     for k, (mod, meas) in pairs.items():
         out[f"{k}_rms_excursion_diff_deg"] = _rms_change_diff(mod, meas)
+    pct = gait["gait_cycle_pct"].to_numpy()
+    for k, (mod, meas) in pairs.items():
+        # the timing of each curve's largest value over stance (% of the gait cycle)
+        ok = np.isfinite(mod)
+        out[f"{k}_peak_pct_model"] = (
+            float(pct[ok][np.argmax(mod[ok])]) if ok.any() else None
+        )
+        out[f"{k}_peak_pct_invivo"] = float(pct[np.argmax(meas)])
     out["ir_sd_mean_deg"] = float(np.mean(gait["sd_internal_rotation_deg"]))
     return out

@@ -7,6 +7,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from condyle.paper.walking_stage import section_walking
+
 __all__ = ["PaperSummary", "render_report"]
 
 
@@ -29,6 +31,7 @@ class PaperSummary:
     fig_calibration: str = "fig_calibration.png"
     ligament: object = None  # condyle.paper.ligament.LigamentStage
     cohort: object = None  # condyle.paper.ligament.CohortStage
+    walking: object = None  # condyle.paper.walking_stage.WalkingStage
 
 
 def _f(x, nd=2):
@@ -486,6 +489,7 @@ SECTIONS = (
     section_header,
     section_geometry,
     section_stance,
+    section_walking,
     section_oat,
     section_meniscus,
     section_calibration,

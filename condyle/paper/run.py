@@ -24,6 +24,7 @@ from condyle.paper.stages import (
     stage_stance,
     stage_uncertainty,
 )
+from condyle.paper.walking_stage import stage_walking
 
 __all__ = ["run_paper_study"]
 
@@ -71,6 +72,15 @@ def _summary_json(s: PaperSummary, reused: dict) -> dict:
             "registration": s.ligament.geometry.registration,
         },
         "cohort": None if s.cohort is None else s.cohort.table.to_dict(orient="records"),
+        "walking": None
+        if s.walking is None
+        else {
+            "comparison": s.walking.rows,
+            "required_moments": s.walking.required,
+            "morris": None
+            if s.walking.morris is None
+            else s.walking.morris.to_dict(orient="records"),
+        },
         "oat_cases": s.oat_result.n_cases,
         "oat_batches_skipped": s.oat_result.batches_skipped,
         "reused": reused,
@@ -89,6 +99,7 @@ class _Stages(NamedTuple):
     cohort: object
     reused_bands: object
     reused_cal: object
+    walk: object
 
 
 def _run_stages(cfg, out, cache, say, progress, cold_start) -> _Stages:
@@ -127,6 +138,12 @@ def _run_stages(cfg, out, cache, say, progress, cold_start) -> _Stages:
     with interpreted(fit):
         say("3/8 stance bands from the condyle fits' covariances")
         _, reused_bands = stage_uncertainty(cfg, geo, stance, out, cache)
+        walk = None
+        if cfg.walking is not None:
+            say("3/8 stance under walking loads, both contact modes")
+            walk = stage_walking(
+                cfg, geo.model, None if lig is None else lig.model, stance, out
+            )
         say("4/8 ten-parameter one-at-a-time study (figures 3-12)")
         oat = stage_oat(cfg, geo.model, out, progress)
         say("5/8 meniscus displacement at the paper's flexion (figure 13)")
@@ -137,7 +154,9 @@ def _run_stages(cfg, out, cache, say, progress, cold_start) -> _Stages:
         if cfg.cohort:
             say(f"6/8 cohort: {len(cfg.cohort)} knees in both contact modes")
             cohort = stage_cohort(cfg, out, cache)
-    return _Stages(geo, stance, lig, oat, men, cal, cohort, reused_bands, reused_cal)
+    return _Stages(
+        geo, stance, lig, oat, men, cal, cohort, reused_bands, reused_cal, walk
+    )
 
 
 def run_paper_study(
@@ -186,6 +205,7 @@ def run_paper_study(
         seconds=say.seconds,
         ligament=st.lig,
         cohort=st.cohort,
+        walking=st.walk,
     )
     oat_result = st.oat.result
     reused = {

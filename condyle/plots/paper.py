@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_calibration", "plot_stance_vs_in_vivo"]
+__all__ = ["plot_calibration", "plot_stance_vs_in_vivo", "plot_stance_walking"]
 
 _MODEL = "#c0392b"
 _LABELS = {
@@ -91,4 +91,61 @@ def plot_calibration(
             + o.replace("_deg", "").replace("_", " ")
         )
         ax.legend(fontsize=7)
+    return fig
+
+
+def plot_stance_walking(gait, curves: dict, loads):
+    """Stance rotation and adduction (changes from heel strike) against the gait
+    cycle under each load case, ``curves[(mode, loads)] = Kinematics``, with the
+    in-vivo mean +- SD; the bottom panel shows the walking loads."""
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(12, 8), layout="constrained")
+    axes = fig.subplots(2, 2)
+    pct = gait["gait_cycle_pct"].to_numpy()
+    styles = {"constant": "-", "walking": "--", "walking, peak = constant load": ":"}
+    colours = {"paper": _MODEL, "ligament": "#2471a3"}
+    for col, (name, label) in enumerate(_LABELS.items()):
+        ax = axes[0, col]
+        meas = gait[name].to_numpy()
+        sd = gait[f"sd_{name}"].to_numpy()
+        ax.fill_between(
+            pct,
+            meas - meas[0] - sd,
+            meas - meas[0] + sd,
+            alpha=0.2,
+            color="0.4",
+            label="in vivo mean +- SD (Gray et al. 2019)",
+        )
+        ax.plot(pct, meas - meas[0], "-", color="0.2", lw=1.2, label="in vivo mean")
+        for (mode, case), kin in curves.items():
+            y = np.asarray(getattr(kin, name), float)
+            ok = np.isfinite(y)
+            if not ok.any():
+                continue
+            ax.plot(
+                pct,
+                y - y[ok][0],
+                styles.get(case, "-"),
+                color=colours.get(mode, "k"),
+                lw=1.4,
+                label=f"{mode}, {case}",
+            )
+        ax.set_xlabel("gait cycle (%)")
+        ax.set_ylabel(f"{label}, change from heel strike (deg)")
+        ax.set_title(f"{label} during stance")
+        ax.legend(fontsize=7)
+    ax = axes[1, 0]
+    ax.plot(pct, np.asarray(loads.force_n)[:, 1], color="k", label="compression (N)")
+    ax.set_xlabel("gait cycle (%)")
+    ax.set_ylabel("compressive force (N)")
+    ax.set_title("constructed walking load (condyle.paper.walking)")
+    ax2 = axes[1, 1]
+    ax2.plot(pct, loads.adduction_moment_nm, color="k", label="adduction moment")
+    ax2.plot(
+        pct, loads.internal_rotation_moment_nm, "--", color="0.5", label="rotation moment"
+    )
+    ax2.set_xlabel("gait cycle (%)")
+    ax2.set_ylabel("moment (N m)")
+    ax2.legend(fontsize=7)
     return fig

@@ -117,3 +117,23 @@ def test_config_defaults_and_paths(tmp_path):
     assert cfg.calibration.half_widths == {"lateral.xc_mm": 2.0}
     assert cfg.calibration.outputs == ("internal_rotation_deg",)
     assert cfg.meniscus_flexion_deg == 11.459 and cfg.stance_end_pct == 61.58
+
+
+def test_walking_table(tmp_path):
+    p = write_study(tmp_path)
+    text = p.read_text()
+    assert load_paper_config(p).walking is None  # opt-in
+    p.write_text(text + "\n[walking]\n")
+    w = load_paper_config(p).walking
+    assert (w.body_mass_kg, w.morris_trajectories) == (75.0, 8)
+    p.write_text(text + "\n[walking]\nbody_mass_kg = 60\nmorris_trajectories = 0\n")
+    w = load_paper_config(p).walking
+    assert (w.body_mass_kg, w.morris_trajectories) == (60.0, 0)
+    for bad, match in (
+        ("body_mass_kg = 0.06", r"\[walking\].*body_mass_kg"),
+        ("morris_trajectories = -1", r"\[walking\].*morris_trajectories"),
+        ("body_weight = 700", r"unknown key 'body_weight'"),
+    ):
+        p.write_text(text + f"\n[walking]\n{bad}\n")
+        with pytest.raises(PaperStudyError, match=match):
+            load_paper_config(p)

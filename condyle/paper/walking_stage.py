@@ -1,0 +1,408 @@
+"""The stance stage under walking loads: both contact modes, with and without the
+loads of walking (:mod:`condyle.paper.walking`), against Gray et al. 2019.
+
+Three analyses, each written to the results folder and summarised in the report:
+
+* **The comparison.** Each mode is solved along the in-vivo stance flexion three
+  times: under its constant load (today's stance run); under the walking loads
+  (peak 2.61 BW); and under the same time course scaled so that its peak is the
+  constant load. The third separates the effect of the load's time course from the
+  effect of its size. The metrics are those of :func:`condyle.paper.gait.stance_metrics`.
+* **What would have to differ.** The internal-rotation moment that would make each
+  mode follow the in-vivo rotation (its change from heel strike), frame by frame.
+  Each mode is solved under its base load (the ligament mode: the walking loads;
+  the paper mode, which folds under them: its constant load) plus a constant extra
+  moment at 31 levels, -15..15 N m; each frame's rotation is then interpolated for the moment that
+  gives the in-vivo change. Equilibria here are unique along the path, so a frame's
+  answer depends only on its own load. The same is done for the adduction moment.
+  Set beside the 10.5 N m peak stem torque of walking (Bergmann 2014).
+* **What the answer depends on.** A Morris screening (r trajectories, 4 levels) over
+  the load components and four condyle semi-axes, for the rotation's correlation
+  with the in-vivo curve and its excursion (:func:`condyle.paper.walking.morris_effects`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from condyle.model.loads import LoadTable
+from condyle.paper.gait import stance_metrics
+from condyle.paper.walking import (
+    WALKING,
+    morris_effects,
+    morris_trajectories,
+    walking_loads,
+)
+
+__all__ = ["WalkingStage", "section_walking", "stage_walking"]
+
+log = logging.getLogger(__name__)
+EXTRA_MOMENT_NM = np.linspace(-15.0, 15.0, 31)
+MORRIS_LEVELS = 4
+SEMI_AXES = ("lateral.a_mm", "lateral.b_mm", "medial.a_mm", "medial.b_mm")
+SEMI_AXIS_DELTA_MM = 2.0
+# The paper mode's Morris bounds stay within what it can carry: its peak force below
+# its limit point (knee A folds near 1.5 kN at full extension), and its adduction
+# moment below lift-off of a lateral horn (near 14 N m at 830 N of compression; the
+# four-horn mode has no equilibrium on one compartment's two horns alone).
+PEAK_BOUNDS_BW = {"paper": (0.6, 1.9), "ligament": (1.5, 3.2)}
+ADDUCTION_BOUNDS_PCT_BWM = {"paper": (0.0, 1.0), "ligament": (0.0, 2.91 * 1.5)}
+
+
+@dataclass(frozen=True)
+class WalkingStage:
+    """Rows of the comparison, the required moments and the Morris indices."""
+
+    rows: list  # dicts: mode, loads, frames, metrics
+    required: dict  # mode -> {"ir": ..., "add": ...}
+    morris: object  # DataFrame, or None without the screening
+    morris_trajectories: int
+    body_weight_n: float
+    peak_n: float
+
+
+def _shape_loads(pct, bw_n: float, peak_n: float):
+    """The walking loads at ``pct`` scaled (every component) so that their
+    compressive peak is ``peak_n``."""
+    sh = WALKING
+    if peak_n is not None:
+        scale = peak_n / (sh.peak_bw * bw_n)
+        sh = replace(
+            sh,
+            peak_bw=sh.peak_bw * scale,
+            end_bw=sh.end_bw * scale,
+            adduction_peak_pct_bwm=sh.adduction_peak_pct_bwm * scale,
+        )
+    return walking_loads(pct, shape=sh, body_weight_n=bw_n)
+
+
+def _with_extra(table, ir_nm: float = 0.0, add_nm: float = 0.0):
+    return replace(
+        table,
+        internal_rotation_moment_nm=np.asarray(table.internal_rotation_moment_nm) + ir_nm,
+        adduction_moment_nm=np.asarray(table.adduction_moment_nm) + add_nm,
+    )
+
+
+def required_moments(model, gait, table) -> dict:
+    """Per frame, the extra internal-rotation moment (and, separately, adduction
+    moment), N m, under which ``model`` follows the in-vivo change from heel strike
+    (NaN where no level in -15..15 N m gets there, or the frames failed)."""
+    from condyle.solver import solve_batch
+
+    flex = gait["flexion_deg"].to_numpy()
+    out = {}
+    for key, col, vivo in (
+        ("ir", "internal_rotation_deg", gait["internal_rotation_deg"].to_numpy()),
+        ("add", "adduction_deg", gait["adduction_deg"].to_numpy()),
+    ):
+        tables = [
+            _with_extra(table, **({"ir_nm": m} if key == "ir" else {"add_nm": m}))
+            for m in EXTRA_MOMENT_NM
+        ]
+        ang = np.empty((len(EXTRA_MOMENT_NM), len(flex)))
+        for j, t in enumerate(tables):  # one table per level: a batch per level
+            ang[j] = getattr(solve_batch([model], flex, loads=t)[0], col)
+        i0 = int(np.argmin(np.abs(EXTRA_MOMENT_NM)))  # no extra moment at heel strike
+        target = ang[i0, 0] + (vivo - vivo[0])
+        req = np.full(len(flex), np.nan)
+        for f in range(len(flex)):
+            a = ang[:, f]
+            ok = np.isfinite(a)
+            if ok.sum() < 2 or not np.all(np.diff(a[ok]) > 0):
+                continue
+            if a[ok][0] <= target[f] <= a[ok][-1]:
+                req[f] = float(np.interp(target[f], a[ok], EXTRA_MOMENT_NM[ok]))
+        fin = req[np.isfinite(req)]
+        # the knee's stiffness against this moment about the unloaded path (N m/deg)
+        da = ang[i0 + 1] - ang[i0 - 1]
+        dm = EXTRA_MOMENT_NM[i0 + 1] - EXTRA_MOMENT_NM[i0 - 1]
+        stiff = dm / da[np.isfinite(da) & (np.abs(da) > 0)]
+        out[key] = {
+            "stiffness_nm_per_deg": float(np.median(stiff)) if stiff.size else None,
+            "moment_nm": req,
+            "frames_found": int(fin.size),
+            "peak_abs_nm": float(np.max(np.abs(fin))) if fin.size else None,
+            "range_nm": [float(fin.min()), float(fin.max())] if fin.size else None,
+        }
+    return out
+
+
+def _morris(model, mode: str, gait, seed: int, r: int, bw_n: float):
+    """Morris screening of the stance answer over the load components and the four
+    semi-axes; a DataFrame of mu*, mu, sigma per parameter and output."""
+    import pandas as pd
+
+    from condyle.solver import solve
+
+    flex = gait["flexion_deg"].to_numpy()
+    pct = gait["gait_cycle_pct"].to_numpy()
+    lo_bw, hi_bw = PEAK_BOUNDS_BW[mode]
+    lo_add, hi_add = ADDUCTION_BOUNDS_PCT_BWM[mode]
+    names = [
+        "peak_bw",
+        "valley_ratio",
+        "adduction_peak_pct_bwm",
+        "rotation_peak_nm",
+        "drawer_peak_bw",
+        *SEMI_AXES,
+    ]
+    base = [
+        (lo_bw, hi_bw),
+        (0.4, 0.8),
+        (lo_add, hi_add),
+        (-10.5, 10.5),  # Bergmann 2014: peak stem torque in walking
+        (-0.26, 0.26),  # Kutzner 2010: shear ~1/10 of the axial force, or less
+    ]
+    axes = [
+        (v - SEMI_AXIS_DELTA_MM, v + SEMI_AXIS_DELTA_MM)
+        for v in (float(model.to_flat_dict()[n]) for n in SEMI_AXES)
+    ]
+    bounds = np.array(base + axes)
+    x = morris_trajectories(bounds, r, MORRIS_LEVELS, seed)
+    ys = {"ir_corr": [], "ir_excursion_model_deg": [], "add_corr": []}
+    for row in x:
+        kw = dict(zip(names[:5], row[:5], strict=True))
+        table = walking_loads(pct, shape=replace(WALKING, **kw), body_weight_n=bw_n)
+        try:
+            m = model.with_params(**dict(zip(SEMI_AXES, row[5:], strict=True)))
+            st = stance_metrics(gait, solve(m, flex, loads=table))
+            ok = st["frames_converged"] == len(flex)
+        except ValueError:
+            ok = False
+        for k in ys:
+            ys[k].append(st[k] if ok else np.nan)
+    rows = []
+    for k, y in ys.items():
+        eff = morris_effects(x, np.array(y, float), bounds, r)
+        for i, n in enumerate(names):
+            rows.append(
+                {
+                    "mode": mode,
+                    "output": k,
+                    "parameter": n,
+                    "low": bounds[i, 0],
+                    "high": bounds[i, 1],
+                    "mu_star": eff["mu_star"][i],
+                    "mu": eff["mu"][i],
+                    "sigma": eff["sigma"][i],
+                    "effects": int(eff["n"][i]),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def stage_walking(cfg, paper_model, ligament_model, stance, out: Path) -> WalkingStage:
+    """See the module docstring; writes ``walking_loads.csv``,
+    ``stance_walking_comparison.csv``, ``stance_kinematics_walking*.csv``,
+    ``stance_walking_required_moments.csv``, ``stance_walking_morris.csv`` and
+    ``fig_stance_walking``."""
+    import pandas as pd
+
+    from condyle.plots.output import figure_session
+    from condyle.solver import solve
+
+    wc = cfg.walking
+    bw_n = wc.body_mass_kg * 9.81
+    gait = stance.gait
+    flex = gait["flexion_deg"].to_numpy()
+    pct = gait["gait_cycle_pct"].to_numpy()
+    walk = walking_loads(pct, flexion_deg=flex, body_weight_n=bw_n)
+    walk.write(
+        out / "walking_loads.csv",
+        notes=["constructed walking loads (condyle.paper.walking): see its docstring"],
+    )
+    models = {"paper": paper_model}
+    if ligament_model is not None:
+        models["ligament"] = ligament_model
+    rows, curves, required, morris = [], {}, {}, []
+    for mode, model in models.items():
+        const_n = float(model.load.force_n[1])
+        cases = {
+            "constant": None,
+            "walking": walk,
+            "walking, peak = constant load": _shape_loads(pct, bw_n, const_n),
+        }
+        for label, table in cases.items():
+            kin = stance.kinematics if mode == "paper" and table is None else None
+            kin = kin or solve(model, flex, loads=table)
+            if table is not None:
+                stem = "stance_kinematics_walking" + ("" if mode == "paper" else "_lig")
+                stem += "" if label == "walking" else "_scaled"
+                kin.to_dataframe().assign(gait_cycle_pct=pct).to_csv(
+                    out / f"{stem}.csv", index=False
+                )
+            st = stance_metrics(gait, kin)
+            peak = const_n if table is None else float(np.max(table.force_n[:, 1]))
+            rows.append({"mode": mode, "loads": label, "peak_n": peak, **st})
+            curves[(mode, label)] = kin
+        # the paper mode folds under the full walking force, and its scaled walking
+        # load (80 N at heel strike) holds no extra moment: its required moments are
+        # those on top of its constant load
+        base_table = (
+            walk if mode == "ligament" else LoadTable.constant(model.load, len(flex))
+        )
+        required[mode] = required_moments(model, gait, base_table)
+        if wc.morris_trajectories > 0:
+            morris.append(
+                _morris(model, mode, gait, cfg.seed, wc.morris_trajectories, bw_n)
+            )
+    comp = pd.DataFrame(rows)
+    comp.drop(columns=["flexion_range_deg"]).to_csv(
+        out / "stance_walking_comparison.csv", index=False
+    )
+    req = pd.DataFrame({"gait_cycle_pct": pct, "flexion_deg": flex})
+    for mode, r in required.items():
+        req[f"{mode}_internal_rotation_moment_nm"] = r["ir"]["moment_nm"]
+        req[f"{mode}_adduction_moment_nm"] = r["add"]["moment_nm"]
+    req.to_csv(out / "stance_walking_required_moments.csv", index=False)
+    mor = pd.concat(morris, ignore_index=True) if morris else None
+    if mor is not None:
+        mor.to_csv(out / "stance_walking_morris.csv", index=False)
+    with figure_session():
+        from condyle.paper.stages import _save
+        from condyle.plots.paper import plot_stance_walking
+
+        fig = plot_stance_walking(gait, curves, walk)
+        _save(fig, out, "fig_stance_walking")
+    for r in rows:
+        if r["frames_converged"] < r["frames"]:
+            log.warning(
+                "stance under %s loads, %s mode: %d of %d frames converged",
+                r["loads"],
+                r["mode"],
+                r["frames_converged"],
+                r["frames"],
+            )
+    return WalkingStage(
+        rows=rows,
+        required={
+            m: {
+                k: {kk: vv for kk, vv in v.items() if kk != "moment_nm"}
+                for k, v in r.items()
+            }
+            for m, r in required.items()
+        },
+        morris=mor,
+        morris_trajectories=wc.morris_trajectories,
+        body_weight_n=bw_n,
+        peak_n=float(np.max(walk.force_n[:, 1])),
+    )
+
+
+def _f(x, n: int = 2) -> str:
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "n/a"
+    return f"{x:.{n}f}"
+
+
+def section_walking(s) -> list[str]:
+    """The report's section on the stance under walking loads."""
+    w = getattr(s, "walking", None)
+    if w is None:
+        return []
+    L = ["## 2b. Stance under the loads of walking\n"]
+    L.append(
+        "Paper 001's knee sat in a gait model, so its secondary motions came from "
+        "walking loads; the stance run above bears one constant force. Here both modes "
+        "are also solved under walking loads: a double-hump compression with the "
+        f"measured implant peak of walking (2.61 BW, Kutzner et al. 2010; "
+        f"{w.peak_n:.0f} N for {w.body_weight_n / 9.81:.0f} kg) and an adduction moment with its peak of 2.91 % "
+        "BW m (Kutzner 2010), and under the same time course scaled to the constant "
+        "load. The curves' time course is constructed, not measured: the OrthoLoad "
+        "curves (Bergmann et al. 2014) are not available here and their licence "
+        "(non-commercial) would not let this repository ship them. The shape's "
+        "assumptions are in `condyle.paper.walking` and in the Morris study below. "
+        "The implant loads come from replaced knees, which walk with other contact "
+        "and soft tissues than Gray's healthy knees.\n"
+    )
+    L.append(
+        "| mode | loads | peak (N) | frames ok | IR excursion (in vivo 7.37) | IR corr | "
+        "IR peak at (% cycle) | add excursion (in vivo 1.68) | add corr |"
+    )
+    L.append("|---|---|---|---|---|---|---|---|---|")
+    for r in w.rows:
+        L.append(
+            f"| {r['mode']} | {r['loads']} | {r['peak_n']:.0f} | "
+            f"{r['frames_converged']}/{r['frames']} | "
+            f"{_f(r['ir_excursion_model_deg'])} | {_f(r['ir_corr'])} | "
+            f"{_f(r['ir_peak_pct_model'], 1)} (in vivo {_f(r['ir_peak_pct_invivo'], 1)}) | "
+            f"{_f(r['add_excursion_model_deg'])} | {_f(r['add_corr'])} |"
+        )
+    sd = w.rows[0]["ir_sd_mean_deg"]
+    goal = [
+        r
+        for r in w.rows
+        if r["loads"] == "walking"
+        and r["frames_converged"] == r["frames"]
+        and r["ir_corr"] >= 0.6
+        and abs(r["ir_excursion_model_deg"] - r["ir_excursion_invivo_deg"]) <= sd
+    ]
+    L.append(
+        f"\nThe goal (a rotation correlation of at least 0.6 and an excursion within "
+        f"one SD, {sd:.2f} deg, under the walking loads) is "
+        + (
+            "met by the " + ", ".join(r["mode"] for r in goal) + " mode."
+            if goal
+            else "**not met by either mode**."
+        )
+    )
+    paper_walk = [r for r in w.rows if r["mode"] == "paper" and r["loads"] == "walking"]
+    if paper_walk and paper_walk[0]["frames_converged"] < paper_walk[0]["frames"]:
+        L.append(
+            " The paper mode has no equilibrium under the full walking force: its "
+            "four-horn knee reaches a limit point (its smallest stiffness falls to zero) "
+            "near 1.5 kN at full extension, so the frames past the first that exceeds "
+            "it are reported as folds; its other analyses use the walking time course "
+            "at its constant load."
+        )
+    L.append("\n\nWhat would have to differ (`stance_walking_required_moments.csv`):\n")
+    for mode, r in w.required.items():
+        ir, ad = r["ir"], r["add"]
+        base = "the walking loads" if mode == "ligament" else "its constant load"
+        L.append(
+            f"- {mode} mode, on top of {base}: an extra internal-rotation moment between "
+            f"{_f((ir['range_nm'] or [None])[0], 1)} and "
+            f"{_f((ir['range_nm'] or [None, None])[-1], 1)} N m (found at "
+            f"{ir['frames_found']} of {w.rows[0]['frames']} frames within +-15 N m) "
+            "would make its rotation follow the in-vivo change from heel strike; the "
+            "measured peak stem torque of walking is 10.5 N m (Bergmann et al. 2014). "
+            f"Its rotational stiffness about that path is "
+            f"{_f(ir['stiffness_nm_per_deg'])} N m/deg (median over stance), so the "
+            f"in-vivo 7.37 deg excursion would take about "
+            f"{_f(abs(ir['stiffness_nm_per_deg'] or np.nan) * 7.37, 0)} N m. "
+            f"For the adduction: {_f((ad['range_nm'] or [None])[0], 1)} to "
+            f"{_f((ad['range_nm'] or [None, None])[-1], 1)} N m ({ad['frames_found']} "
+            "frames)."
+        )
+    mor = w.morris
+    if mor is None:
+        L.append("\n![stance under walking loads](fig_stance_walking.png)\n")
+        return L
+    L.append(
+        f"\nMorris screening ({w.morris_trajectories} trajectories, {MORRIS_LEVELS} "
+        "levels; mu*: the mean absolute change of the output over each parameter's "
+        "whole range, for the rotation's correlation with the in-vivo curve and its "
+        "excursion in deg; `stance_walking_morris.csv`). The paper mode's ranges of "
+        "peak force and adduction moment are narrower: what it can carry.\n"
+    )
+    modes = list(dict.fromkeys(mor["mode"]))
+    head = " | ".join(f"{m}: range, corr mu*, excursion mu*" for m in modes)
+    L.append(f"| parameter | {head} |")
+    L.append("|---|" + "---|" * len(modes))
+    for p in dict.fromkeys(mor["parameter"]):
+        cells = []
+        for m in modes:
+            q = mor[(mor["mode"] == m) & (mor["parameter"] == p)].set_index("output")
+            cells.append(
+                f"{q['low'].iloc[0]:.3g}..{q['high'].iloc[0]:.3g}, "
+                f"{_f(float(q.loc['ir_corr', 'mu_star']), 3)}, "
+                f"{_f(float(q.loc['ir_excursion_model_deg', 'mu_star']), 2)}"
+            )
+        L.append(f"| {p} | " + " | ".join(cells) + " |")
+    L.append("\n![stance under walking loads](fig_stance_walking.png)\n")
+    return L
