@@ -145,7 +145,12 @@ def section_stance(s: PaperSummary) -> list[str]:
         )
         + ". The paper's statement that its model 'approximated the average secondary "
         "motion patterns' is checked here against different in-vivo data and a "
-        "different knee; the numbers above are what this model gives.\n"
+        "different knee; the numbers above are what this model gives"
+        + (
+            " under a constant load; section 2b answers it under walking loads.\n"
+            if s.walking is not None
+            else ".\n"
+        )
     )
     L.append(f"![figure 2]({s.fig_stance})\n")
     return L

@@ -300,6 +300,78 @@ def _f(x, n: int = 2) -> str:
     return f"{x:.{n}f}"
 
 
+def _goal_met(w) -> list[str]:
+    """The modes whose stance under the full walking loads converges everywhere and
+    reaches the issue's goal: rotation correlation >= 0.6, excursion within one SD."""
+    sd = w.rows[0]["ir_sd_mean_deg"]
+    return [
+        r["mode"]
+        for r in w.rows
+        if r["loads"] == "walking"
+        and r["frames_converged"] == r["frames"]
+        and r["ir_corr"] >= 0.6
+        and abs(r["ir_excursion_model_deg"] - r["ir_excursion_invivo_deg"]) <= sd
+    ]
+
+
+def _row(w, mode: str, loads: str) -> dict | None:
+    return next((r for r in w.rows if r["mode"] == mode and r["loads"] == loads), None)
+
+
+def _claim(w) -> str:
+    """Paper 001's stance claim answered from the walking-load numbers."""
+    parts = [
+        "**Paper 001's claim, that its model 'approximated the average secondary "
+        "motion patterns' of stance, under the loads its gait model had, in plain "
+        "words.**"
+    ]
+    for mode in ("paper", "ligament"):
+        c, wk = _row(w, mode, "constant"), _row(w, mode, "walking")
+        if c is None or wk is None:
+            continue
+        full = wk["frames_converged"] == wk["frames"]
+        if not full:
+            sc = _row(w, mode, "walking, peak = constant load")
+            parts.append(
+                f"The {mode} mode cannot carry the walking force (it converges at "
+                f"{wk['frames_converged']} of {wk['frames']} frames); under the same "
+                f"time course at its own load its rotation correlates "
+                f"{_f(sc['ir_corr'])} with the in-vivo curve (constant load: "
+                f"{_f(c['ir_corr'])}), excursion {_f(sc['ir_excursion_model_deg'])} deg "
+                f"against {_f(c['ir_excursion_invivo_deg'])}."
+            )
+        else:
+            parts.append(
+                f"The {mode} mode carries the walking loads at every frame; its "
+                f"rotation correlates {_f(wk['ir_corr'])} with the in-vivo curve "
+                f"(constant load: {_f(c['ir_corr'])}) and its excursion is "
+                f"{_f(wk['ir_excursion_model_deg'])} deg (constant load: "
+                f"{_f(c['ir_excursion_model_deg'])}; in vivo "
+                f"{_f(c['ir_excursion_invivo_deg'])})."
+            )
+    lig = w.required.get("ligament", {}).get("ir")
+    met = _goal_met(w)
+    verdict = (
+        f"Under the walking loads the {', '.join(met)} mode follows the in-vivo "
+        "rotation (correlation at least 0.6, excursion within one SD): the loads were "
+        "what the constant-load run lacked."
+        if met
+        else "So the constant load was not what kept the models from the in-vivo "
+        "pattern: with walking loads of the measured size the rotation still does "
+        "not follow the in-vivo curve."
+    )
+    if lig and lig["range_nm"]:
+        verdict += (
+            f" What the ligament mode lacks is a moment that turns the tibia "
+            f"internally, up to {_f(lig['range_nm'][1], 1)} N m over stance; that is "
+            "within the 10.5 N m peak torque the implants measured in walking "
+            "(Bergmann 2014), but its time course and sign are not available here, so "
+            "whether walking's own torque supplies it stays open."
+        )
+    parts.append(verdict)
+    return " ".join(parts)
+
+
 def section_walking(s) -> list[str]:
     """The report's section on the stance under walking loads."""
     w = getattr(s, "walking", None)
@@ -334,19 +406,12 @@ def section_walking(s) -> list[str]:
             f"{_f(r['add_excursion_model_deg'])} | {_f(r['add_corr'])} |"
         )
     sd = w.rows[0]["ir_sd_mean_deg"]
-    goal = [
-        r
-        for r in w.rows
-        if r["loads"] == "walking"
-        and r["frames_converged"] == r["frames"]
-        and r["ir_corr"] >= 0.6
-        and abs(r["ir_excursion_model_deg"] - r["ir_excursion_invivo_deg"]) <= sd
-    ]
+    goal = _goal_met(w)
     L.append(
         f"\nThe goal (a rotation correlation of at least 0.6 and an excursion within "
         f"one SD, {sd:.2f} deg, under the walking loads) is "
         + (
-            "met by the " + ", ".join(r["mode"] for r in goal) + " mode."
+            "met by the " + ", ".join(goal) + " mode."
             if goal
             else "**not met by either mode**."
         )
@@ -360,7 +425,8 @@ def section_walking(s) -> list[str]:
             "it are reported as folds; its other analyses use the walking time course "
             "at its constant load."
         )
-    L.append("\n\nWhat would have to differ (`stance_walking_required_moments.csv`):\n")
+    L.append("\n\n" + _claim(w) + "\n")
+    L.append("\nWhat would have to differ (`stance_walking_required_moments.csv`):\n")
     for mode, r in w.required.items():
         ir, ad = r["ir"], r["add"]
         base = "the walking loads" if mode == "ligament" else "its constant load"

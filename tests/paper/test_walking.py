@@ -191,3 +191,37 @@ def test_stage_writes_the_comparison_and_renders(gait, tmp_path):
     assert re.search(r"\| ligament \| walking \| 19\d\d \| 31/31 \|", text)
     assert "Morris screening (2 trajectories" in text
     assert "n/a" not in text.split("Morris")[0].split("| paper | walking |")[0]
+
+
+def test_the_claims_verdict_follows_the_numbers():
+    from condyle.paper.walking_stage import _claim, _goal_met
+
+    def row(mode, loads, corr, exc, conv=124):
+        return {
+            "mode": mode,
+            "loads": loads,
+            "frames": 124,
+            "frames_converged": conv,
+            "ir_corr": corr,
+            "ir_excursion_model_deg": exc,
+            "ir_excursion_invivo_deg": 7.37,
+            "ir_sd_mean_deg": 5.79,
+        }
+
+    rows = [
+        row("paper", "constant", -0.8, 3.0),
+        row("paper", "walking", -1.0, 2.3, conv=22),
+        row("paper", "walking, peak = constant load", -0.8, 2.8),
+        row("ligament", "constant", -0.8, 3.2),
+        row("ligament", "walking", 0.7, 6.0),
+    ]
+    w = types.SimpleNamespace(rows=rows, required={})
+    assert _goal_met(w) == ["ligament"]
+    text = _claim(w)
+    assert "ligament mode follows the in-vivo rotation" in text
+    assert "cannot carry the walking force (it converges at 22 of 124" in text
+    rows[4]["ir_corr"] = 0.5  # below the goal's correlation
+    assert _goal_met(w) == []
+    assert "still does not follow" in _claim(w)
+    rows[4]["ir_corr"], rows[4]["ir_excursion_model_deg"] = 0.7, 0.5  # outside 1 SD
+    assert _goal_met(w) == []
