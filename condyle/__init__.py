@@ -6,7 +6,8 @@ numba, trimesh or matplotlib until a name is used)::
     condyle.fit_ellipse, condyle.fit_ellipses          # condyle.fitting
     condyle.extract_knee, condyle.load_knee_geometry   # condyle.anatomy
     condyle.KneeModel, condyle.load_model, condyle.save_model,
-    condyle.model_from_geometry                         # condyle.model
+    condyle.model_from_geometry, condyle.LoadTable,
+    condyle.read_load_table                             # condyle.model
     condyle.solve, condyle.solve_batch, condyle.laxity_envelope   # condyle.solver
     condyle.load_study, condyle.run_study, condyle.load_results   # condyle.study
     condyle.calibrate, condyle.propagate_fit_uncertainty          # condyle.calibration
@@ -31,6 +32,8 @@ _API = {
     "load_model": "condyle.model",
     "save_model": "condyle.model",
     "model_from_geometry": "condyle.model",
+    "LoadTable": "condyle.model",
+    "read_load_table": "condyle.model",
     "solve": "condyle.solver",
     "solve_batch": "condyle.solver",
     "laxity_envelope": "condyle.solver",

@@ -8,6 +8,7 @@ from condyle.model.io import (
     paper_model_from_ligament,
     save_model,
 )
+from condyle.model.loads import LoadTable, LoadTableError, read_load_table
 from condyle.model.model import (
     DEFAULT_LOAD_N,
     HORN_NAMES,
@@ -35,6 +36,8 @@ __all__ = [
     "KneeModel",
     "Ligament",
     "LigamentGroup",
+    "LoadTable",
+    "LoadTableError",
     "MLRestraint",
     "Meniscus",
     "Plateau",
@@ -43,5 +46,6 @@ __all__ = [
     "model_from_geometry",
     "model_to_dict",
     "paper_model_from_ligament",
+    "read_load_table",
     "save_model",
 ]
