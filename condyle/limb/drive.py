@@ -6,13 +6,16 @@ femur puts on the tibia. :func:`drive_knee` imposes that flexion on a
 (compression along the tibial axis), giving the secondary rotations, translations and
 contact forces over time.
 
-The quasi-static knee solver takes one load per model. The frames' loads are therefore
-bracketed by ``levels`` load levels between their minimum and maximum; every level is
+With the model's springs as they are (``stiffening="none"``) the frames' forces are a
+load table (:func:`limb_load_table`, :mod:`condyle.model.loads`): one solve follows the
+flexion and the load together, frame by frame. With proportional stiffening every
+frame's springs differ too, which a load table cannot carry: the frames' loads are then
+bracketed by ``levels`` load levels between their minimum and maximum, every level is
 solved along the whole flexion trajectory in one batch (continuation in time order), and
-each frame's outputs are interpolated linearly in load between its two bracketing levels.
-The interpolation error is checked by the tests against direct solves. Four point
-contacts need compression: a frame whose limb force is below ``min_load_n`` (a swinging
-leg pulls its shank away from the femur) is solved at ``min_load_n`` and flagged
+each frame's outputs are interpolated linearly in load between its two bracketing
+levels (exact here, since that pose does not depend on the load). Four point contacts
+need compression: a frame whose limb force is below ``min_load_n`` (a swinging leg
+pulls its shank away from the femur) is solved at ``min_load_n`` and flagged
 ``load_clamped``.
 
 Soft tissue under load (``stiffening``)
@@ -31,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["drive_from_limb", "drive_knee"]
+__all__ = ["drive_from_limb", "drive_knee", "limb_load_table"]
 
 
 def _stiffened(model, factor: float):
@@ -109,17 +112,24 @@ def drive_knee(
     lo, hi = float(load.min()), float(load.max())
     if hi - lo < 1e-9 * max(1.0, hi):
         hi = lo * (1.0 + 1e-6) + 1e-6
-    grid = np.linspace(lo, hi, levels)
-    models = [
-        (_stiffened(model, f / f_ref) if stiffening == "proportional" else model).replace(
-            load=JointLoad.compressive(float(f))
-        )
-        for f in grid
-    ]
-    batch = solve_batch(models, flex)
-    kin = [batch[i] for i in range(levels)]
-    j = np.clip(np.searchsorted(grid, load, side="right") - 1, 0, levels - 2)
-    w = (load - grid[j]) / (grid[j + 1] - grid[j])
+    if stiffening == "none":
+        from condyle.model.loads import LoadTable
+
+        table = LoadTable.from_loads([JointLoad.compressive(float(f)) for f in load])
+        # one path under the frames' own loads: the "interpolation" below is the
+        # identity (both brackets are this path, weight 0)
+        kin = [solve_batch([model], flex, loads=table)[0]] * 2
+        j, w = np.zeros(len(t), int), np.zeros(len(t))
+    else:
+        grid = np.linspace(lo, hi, levels)
+        models = [
+            _stiffened(model, f / f_ref).replace(load=JointLoad.compressive(float(f)))
+            for f in grid
+        ]
+        batch = solve_batch(models, flex)
+        kin = [batch[i] for i in range(levels)]
+        j = np.clip(np.searchsorted(grid, load, side="right") - 1, 0, levels - 2)
+        w = (load - grid[j]) / (grid[j + 1] - grid[j])
     frames = np.arange(len(t))
 
     def interp(get):
@@ -162,6 +172,35 @@ def drive_from_limb(model, limb_df, **kw):
     """:func:`drive_knee` on a limb result table: flexion from ``knee_angle_rad``
     (paper 000's simulation), ``squat_angle_deg`` (a squat) or ``flexion_deg``; the knee
     force from ``tibiofemoral_force_n``, ``knee_compression_n`` or ``compression_n``."""
+    t, flex, force = _limb_columns(limb_df)
+    return drive_knee(model, t, flex, force, **kw)
+
+
+def limb_load_table(limb_df):
+    """A limb result table as a :class:`~condyle.model.loads.LoadTable`: its knee
+    force as compression along the tibial axis, frame by frame, with the flexion and
+    ``time_s`` (columns as :func:`drive_from_limb`). ``condyle solve --loads`` and
+    study files take it once written (``LoadTable.write``)."""
+    from condyle.model.loads import LoadTable
+
+    t, flex, force = _limb_columns(limb_df)
+    n = len(t)
+    f = np.zeros((n, 3))
+    f[:, 1] = force
+    return LoadTable(
+        force_n=f,
+        point_mm=np.zeros((n, 3)),
+        adduction_moment_nm=np.zeros(n),
+        internal_rotation_moment_nm=np.zeros(n),
+        flexion_deg=flex,
+        time=t,
+        time_column="time_s",
+        source="condyle.limb (knee compression)",
+    )
+
+
+def _limb_columns(limb_df):
+    """(time, flexion deg, knee force N) of a limb result table."""
     cols = set(limb_df.columns)
     if "time_s" not in cols:
         raise ValueError("limb table: needs a time_s column")
@@ -183,4 +222,4 @@ def drive_from_limb(model, limb_df, **kw):
         raise ValueError(
             "limb table: needs tibiofemoral_force_n, knee_compression_n or compression_n"
         )
-    return drive_knee(model, limb_df["time_s"].to_numpy(float), flex, force, **kw)
+    return limb_df["time_s"].to_numpy(float), flex, force

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from condyle.cli import main
-from condyle.limb.drive import _stiffened, drive_from_limb, drive_knee
+from condyle.limb.drive import _stiffened, drive_from_limb, drive_knee, limb_load_table
 from condyle.model import load_model
 from condyle.model.model import JointLoad
 from condyle.solver import solve
@@ -27,7 +27,9 @@ def _motion():
     return t, flex, load
 
 
-def test_interpolated_frames_match_direct_solves(knee):
+def test_frames_match_direct_solves(knee):
+    """Without stiffening the frames' loads are a load table: each frame is the
+    equilibrium under its own load (to the solver's tolerance, no interpolation)."""
     t, flex, load = _motion()
     d = drive_knee(knee, t, flex, load, stiffening="none", levels=12)
     assert d["converged"].all()
@@ -35,9 +37,9 @@ def test_interpolated_frames_match_direct_solves(knee):
         k = solve(knee.replace(load=JointLoad.compressive(load[i])), flex[: i + 1])
         assert k.converged[-1]
         assert d["internal_rotation_deg"][i] == pytest.approx(
-            k.internal_rotation_deg[-1], abs=0.01
+            k.internal_rotation_deg[-1], abs=1e-8
         )
-        assert d["adduction_deg"][i] == pytest.approx(k.adduction_deg[-1], abs=0.01)
+        assert d["adduction_deg"][i] == pytest.approx(k.adduction_deg[-1], abs=1e-8)
         np.testing.assert_allclose(
             [
                 d[f"force_{h}_n"][i]
@@ -49,8 +51,8 @@ def test_interpolated_frames_match_direct_solves(knee):
                 )
             ],
             k.contact_forces_n[-1],
-            rtol=0.01,
-            atol=0.5,
+            rtol=1e-7,
+            atol=1e-6,
         )
 
 
@@ -120,3 +122,22 @@ def test_cli_drive_from_a_squat(knee, tmp_path, capsys):
     assert df["converged"].all() and len(df) == len(pd.read_csv(sq))
     assert (tmp_path / "k.png").is_file()
     assert "0 frames failed" in capsys.readouterr().out
+
+
+def test_a_limb_table_is_a_load_table(knee, tmp_path):
+    """The limb's knee force as a load table: written, read back and solved, it gives
+    drive_knee's frames (stiffening="none")."""
+    from condyle.model.loads import read_load_table
+
+    t, flex, load = _motion()
+    limb = pd.DataFrame({"time_s": t, "flexion_deg": flex, "knee_compression_n": load})
+    table = limb_load_table(limb)
+    np.testing.assert_array_equal(table.force_n[:, 1], load)
+    np.testing.assert_array_equal(table.flexion_deg, flex)
+    back = read_load_table(table.write(tmp_path / "limb_loads.csv"))
+    assert back.time_column == "time_s"
+    k = solve(knee, back.flexion_deg, loads=back)
+    d = drive_knee(knee, t, flex, load, stiffening="none")
+    np.testing.assert_allclose(
+        k.internal_rotation_deg, d["internal_rotation_deg"], atol=1e-5
+    )
