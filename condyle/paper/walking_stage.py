@@ -394,17 +394,26 @@ def section_walking(s) -> list[str]:
     )
     L.append(
         "| mode | loads | peak (N) | frames ok | IR excursion (in vivo 7.37) | IR corr | "
-        "IR peak at (% cycle) | add excursion (in vivo 1.68) | add corr |"
+        "IR RMS | IR peak at (% cycle) | add excursion (in vivo 1.68) | add corr | "
+        "add RMS | add peak at |"
     )
-    L.append("|---|---|---|---|---|---|---|---|---|")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in w.rows:
         L.append(
             f"| {r['mode']} | {r['loads']} | {r['peak_n']:.0f} | "
             f"{r['frames_converged']}/{r['frames']} | "
             f"{_f(r['ir_excursion_model_deg'])} | {_f(r['ir_corr'])} | "
+            f"{_f(r['ir_rms_excursion_diff_deg'])} | "
             f"{_f(r['ir_peak_pct_model'], 1)} (in vivo {_f(r['ir_peak_pct_invivo'], 1)}) | "
-            f"{_f(r['add_excursion_model_deg'])} | {_f(r['add_corr'])} |"
+            f"{_f(r['add_excursion_model_deg'])} | {_f(r['add_corr'])} | "
+            f"{_f(r['add_rms_excursion_diff_deg'])} | "
+            f"{_f(r['add_peak_pct_model'], 1)} (in vivo {_f(r['add_peak_pct_invivo'], 1)}) |"
         )
+    L.append(
+        "\n(RMS: of the difference between the model's and the in-vivo changes from "
+        "heel strike, deg; peaks: where each curve is largest over stance, % of the "
+        "gait cycle.)\n"
+    )
     sd = w.rows[0]["ir_sd_mean_deg"]
     goal = _goal_met(w)
     L.append(
