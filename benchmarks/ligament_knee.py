@@ -116,7 +116,7 @@ def _against_opensim(variants) -> None:
 def _paths_effect(model) -> dict:
     """The soft tissues of the source, one choice at a time: wraps vs via points vs
     straight lines, with and without the ITB; passive and 700 N."""
-    from condyle.anatomy.lenhart import build_lenhart_model
+    from condyle.anatomy.lenhart_model import build_lenhart_model
 
     variants = [
         ("wraps + ITB (the model)", model),

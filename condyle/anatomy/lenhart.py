@@ -54,12 +54,8 @@ import numpy as np
 from condyle._paths import repo_root
 from condyle.model.model import (
     PASSIVE_LOAD_N,
-    Cartilage,
-    Condyle,
-    JointLoad,
     KneeModel,
     Ligament,
-    MLRestraint,
 )
 
 __all__ = [
@@ -68,7 +64,6 @@ __all__ = [
     "PASSIVE_LOAD_N",
     "TIBIOFEMORAL_GROUPS",
     "WRAPS",
-    "build_lenhart_model",
     "path_errors_vs_opensim",
     "read_lenhart_ligaments",
 ]
@@ -248,57 +243,6 @@ def read_lenhart_ligaments(
     return out
 
 
-def build_lenhart_model(
-    meshes: str | Path | None = None,
-    ligaments_csv: str | Path | None = None,
-    *,
-    femoral_cartilage_mm: float = 2.0,
-    wrap: bool | str = True,
-    itb: bool = True,
-    hip_flexion_deg: float = 0.0,
-    load: JointLoad | None = None,
-) -> KneeModel:
-    """The ligament knee of the Lenhart 2015 model (module docstring: every choice)."""
-    from condyle.anatomy.extract import extract_knee
-    from condyle.anatomy.mesh import load_mesh
-    from condyle.anatomy.plateau import plateaus_from_mesh
-
-    d = Path(meshes) if meshes is not None else repo_root() / "meshes"
-    fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply", units="mm")
-    tc = load_mesh(d / "jam_lenhart2015_R_tibia_cartilage.ply", units="mm")
-    geo = extract_knee(fm, tc, side="right", frames="given")
-    conds = {}
-    for k, cg in geo.condyles.items():
-        t = femoral_cartilage_mm
-        conds[k] = Condyle(
-            a_mm=cg.a_mm + t,
-            b_mm=cg.b_mm + t,
-            xc_mm=cg.xc_mm,
-            yc_mm=cg.yc_mm,
-            theta_deg=cg.theta_deg,
-            z_mm=cg.plane_z_mm,
-            c_mm=(cg.c_mm if math.isfinite(cg.c_mm) else 20.0) + t,
-        )
-    plats = plateaus_from_mesh(tc.vertices_mm, tc.faces, side="right")
-    return KneeModel(
-        name="OpenSim JAM lenhart2015 right knee, ligament contact",
-        side="right",
-        contact="ligament",
-        medial=conds["medial"],
-        lateral=conds["lateral"],
-        plateaus=plats,
-        cartilage=Cartilage(modulus_mpa=5.0, poisson=0.45, thickness_mm=3.0 + 2.0),
-        ligaments=tuple(
-            read_lenhart_ligaments(
-                ligaments_csv, wrap=wrap, itb=itb, hip_flexion_deg=hip_flexion_deg
-            )
-        ),
-        ml_restraint=MLRestraint(stiffness_n_per_mm=0.0),
-        load=load or JointLoad.compressive(PASSIVE_LOAD_N),
-        reference_translation_mm=(0.0, 0.0, 0.0),
-    )
-
-
 def path_errors_vs_opensim(model: KneeModel, path: str | Path | None = None) -> dict:
     """Per bundle group, the largest |strain error| of ``model``'s paths against
     OpenSim 4.6's paths of the source model at the poses of ``OSIM_PATHS_CSV``
@@ -342,7 +286,7 @@ def _template() -> dict:
         return _TEMPLATE
     from condyle.anatomy.frames import _compartments, given_frames
     from condyle.anatomy.mesh import load_mesh
-    from condyle.solver.sliding import ligament_layout, reference_length_mm
+    from condyle.solver.sliding import bundle_layout, reference_length_mm
 
     d = repo_root() / "meshes"
     fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply", units="mm")
@@ -354,8 +298,10 @@ def _template() -> dict:
     comps, _, _ = _compartments(cen, nrm, area, "right")
     top = float(tb.vertices_mm[:, 1].max())
     prox = tb.vertices_mm[tb.vertices_mm[:, 1] > top - 30.0]
-    model = build_lenhart_model()
-    lay = ligament_layout(model)
+    # the template's bundles, as build_lenhart_model gives them (right knee, tibial
+    # origin at the femoral origin in the reference pose)
+    ligaments = tuple(read_lenhart_ligaments())
+    lay = bundle_layout(ligaments, "right", (0.0, 0.0, 0.0))
     l_ref = (
         np.array(
             [
@@ -373,7 +319,7 @@ def _template() -> dict:
         "femur_width": abs(ff.plane_z_mm["lateral"] - ff.plane_z_mm["medial"]),
         "tibia_centre": 0.5 * (comps["medial"] + comps["lateral"]),
         "tibia_width": abs(comps["lateral"][2] - comps["medial"][2]),
-        "ligaments": model.ligaments,
+        "ligaments": ligaments,
         "reference_strain": l_ref / lay["slack_mm"] - 1.0,
     }
     return _TEMPLATE

@@ -63,7 +63,7 @@ def from_geometry(args: argparse.Namespace) -> int:
 
 
 def lenhart2015(args: argparse.Namespace) -> int:
-    from condyle.anatomy.lenhart import build_lenhart_model
+    from condyle.anatomy.lenhart_model import build_lenhart_model
     from condyle.model import save_model
 
     with inputs(), kernels("model", "fitting", small=True):

@@ -152,7 +152,7 @@ class LoadTable:
 
     def packed(self, zs: float) -> FloatArray:
         """(n, 8) rows as the kernels read the load (moments in N mm), z mirrored by
-        ``zs`` (-1 for a left knee): the values ``solver.solve.load_rows`` packs."""
+        ``zs`` (-1 for a left knee): the values ``solver._pack.load_rows`` packs."""
         f = np.asarray(self.force_n, float)
         a = np.asarray(self.point_mm, float)
         out = np.empty((len(self), 8))

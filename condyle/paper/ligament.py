@@ -192,7 +192,7 @@ def _cohort_models(k, cache: StageCache, load_n: float):
     """(paper model, ligament model, bones ((v, f) femur, (v, f) tibia) in their
     frames, registration dict)."""
     from condyle.anatomy.bone import load_bone
-    from condyle.anatomy.lenhart import build_lenhart_model
+    from condyle.anatomy.lenhart_model import build_lenhart_model
     from condyle.anatomy.mesh import load_mesh
     from condyle.geometry.frames import RigidTransform
     from condyle.model import JointLoad, model_from_geometry, paper_model_from_ligament

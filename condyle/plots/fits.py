@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from condyle._typing import ArrayLike
-from condyle.fitting import EllipseFit
+
+if TYPE_CHECKING:  # the fitting package draws with this module: no runtime import
+    from condyle.fitting import EllipseFit
 
 
 def plot_ellipse_fit(

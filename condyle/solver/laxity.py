@@ -70,7 +70,7 @@ def laxity_envelope(
     the seven paths converged at that angle; a failed one leaves NaN in its columns)."""
     import pandas as pd
 
-    from condyle.solver import solve_batch
+    from condyle.solver.solve import solve_batch
 
     for name, v in (
         ("ie_moment_nm", ie_moment_nm),

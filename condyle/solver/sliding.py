@@ -66,11 +66,22 @@ def ligament_layout(model: KneeModel) -> dict[str, np.ndarray]:
     replaces the end of its bone), ``extra_mm`` (via point to insertion, constant),
     ``stiffness_n``, ``transition_strain`` and ``slack_mm`` with the group scales
     applied."""
-    ligs = model.ligaments
+    return bundle_layout(
+        model.ligaments,
+        model.side,
+        model.reference_translation_mm,
+        model.ligament_groups,
+    )
+
+
+def bundle_layout(ligs, side: str, reference_translation_mm, groups=None) -> dict:
+    """:func:`ligament_layout` of bundles ``ligs`` in a knee of ``side`` whose tibial
+    origin sits at ``reference_translation_mm`` in the reference pose (no model
+    needed: the bundles, their side and their pose make the layout)."""
     n = len(ligs)
-    zs = side_sign(model.side)
+    zs = side_sign(side)
     mz = np.array([1.0, 1.0, zs])
-    t0 = np.array(model.reference_translation_mm) * mz
+    t0 = np.array(reference_translation_mm) * mz
     fm = np.array([lg.femur_mm for lg in ligs], float).reshape(n, 3) * mz
     tb = np.array([lg.tibia_mm for lg in ligs], float).reshape(n, 3) * mz
     extra = np.zeros(n)
@@ -78,7 +89,7 @@ def ligament_layout(model: KneeModel) -> dict[str, np.ndarray]:
     s_k = np.ones(n)
     slack = np.full(n, np.nan)
     for i, lg in enumerate(ligs):
-        grp = model.ligament_groups.get(lg.group) if model.ligament_groups else None
+        grp = groups.get(lg.group) if groups else None
         if grp is not None:
             s_slack[i], s_k[i] = grp.slack_scale, grp.stiffness_scale
         if lg.slack_length_mm is not None:
@@ -233,7 +244,7 @@ def bundle_lengths_mm(model: KneeModel, flexion_deg: float, q) -> dict[str, floa
 def pack_sliding(model: KneeModel) -> FloatArray:
     """The packed parameter vector of :mod:`condyle.solver._sliding`."""
     from condyle.solver import _sliding as S
-    from condyle.solver.solve import condyle_row, load_rows
+    from condyle.solver._pack import condyle_row, load_rows
 
     if model.contact != "ligament":
         raise ValueError(f"model {model.name!r} has contact = {model.contact!r}")

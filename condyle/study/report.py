@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from condyle.model.model import HORN_NAMES
-from condyle.study.runner import load_results
+from condyle.study.store import load_results
 
 __all__ = ["meniscus_table", "plot_study", "sensitivity_table", "summary_table"]
 

@@ -47,7 +47,7 @@ LOCAL = ("file:", "blob:", "data:", "about:")
 @pytest.fixture(scope="module")
 def lenhart():
     from condyle._paths import repo_root
-    from condyle.anatomy.lenhart import build_lenhart_model
+    from condyle.anatomy.lenhart_model import build_lenhart_model
     from condyle.anatomy.mesh import load_mesh
     from condyle.model import JointLoad
     from condyle.solver import solve

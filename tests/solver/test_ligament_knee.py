@@ -211,7 +211,7 @@ def test_batch_equals_single_and_modes_do_not_mix(lenhart):
 
 
 def test_lenhart_toml_is_the_build(lenhart, tmp_path):
-    from condyle.anatomy.lenhart import build_lenhart_model
+    from condyle.anatomy.lenhart_model import build_lenhart_model
 
     built = build_lenhart_model()
     a, b = built.to_flat_dict(), lenhart.to_flat_dict()

@@ -267,11 +267,8 @@ def test_lenhart_paths_match_opensim():
     import pandas as pd
 
     from condyle._paths import repo_root
-    from condyle.anatomy.lenhart import (
-        OSIM_PATHS_CSV,
-        build_lenhart_model,
-        path_errors_vs_opensim,
-    )
+    from condyle.anatomy.lenhart import OSIM_PATHS_CSV, path_errors_vs_opensim
+    from condyle.anatomy.lenhart_model import build_lenhart_model
     from condyle.model import load_model
 
     ref = pd.read_csv(repo_root() / OSIM_PATHS_CSV, comment="#")

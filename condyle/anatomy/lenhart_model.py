@@ -1,0 +1,77 @@
+"""The Lenhart 2015 ligament knee, built: :func:`build_lenhart_model`.
+
+The choices it makes are written down in :mod:`condyle.anatomy.lenhart`, which holds
+the source's bundles and their transfer to other knees. The builder sits above both
+that module and :mod:`condyle.anatomy.extract`: it fits the condyles with
+``extract_knee``, while ``extract_knee`` transfers the Lenhart bundles for a subject's
+ligament knee. Kept apart, neither module imports the other's importer.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from condyle._paths import repo_root
+from condyle.anatomy.extract import extract_knee
+from condyle.anatomy.lenhart import read_lenhart_ligaments
+from condyle.anatomy.mesh import load_mesh
+from condyle.anatomy.plateau import plateaus_from_mesh
+from condyle.model.model import (
+    PASSIVE_LOAD_N,
+    Cartilage,
+    Condyle,
+    JointLoad,
+    KneeModel,
+    MLRestraint,
+)
+
+__all__ = ["build_lenhart_model"]
+
+
+def build_lenhart_model(
+    meshes: str | Path | None = None,
+    ligaments_csv: str | Path | None = None,
+    *,
+    femoral_cartilage_mm: float = 2.0,
+    wrap: bool | str = True,
+    itb: bool = True,
+    hip_flexion_deg: float = 0.0,
+    load: JointLoad | None = None,
+) -> KneeModel:
+    """The ligament knee of the Lenhart 2015 model (every choice:
+    :mod:`condyle.anatomy.lenhart`)."""
+    d = Path(meshes) if meshes is not None else repo_root() / "meshes"
+    fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply", units="mm")
+    tc = load_mesh(d / "jam_lenhart2015_R_tibia_cartilage.ply", units="mm")
+    geo = extract_knee(fm, tc, side="right", frames="given")
+    conds = {}
+    for k, cg in geo.condyles.items():
+        t = femoral_cartilage_mm
+        conds[k] = Condyle(
+            a_mm=cg.a_mm + t,
+            b_mm=cg.b_mm + t,
+            xc_mm=cg.xc_mm,
+            yc_mm=cg.yc_mm,
+            theta_deg=cg.theta_deg,
+            z_mm=cg.plane_z_mm,
+            c_mm=(cg.c_mm if math.isfinite(cg.c_mm) else 20.0) + t,
+        )
+    plats = plateaus_from_mesh(tc.vertices_mm, tc.faces, side="right")
+    return KneeModel(
+        name="OpenSim JAM lenhart2015 right knee, ligament contact",
+        side="right",
+        contact="ligament",
+        medial=conds["medial"],
+        lateral=conds["lateral"],
+        plateaus=plats,
+        cartilage=Cartilage(modulus_mpa=5.0, poisson=0.45, thickness_mm=3.0 + 2.0),
+        ligaments=tuple(
+            read_lenhart_ligaments(
+                ligaments_csv, wrap=wrap, itb=itb, hip_flexion_deg=hip_flexion_deg
+            )
+        ),
+        ml_restraint=MLRestraint(stiffness_n_per_mm=0.0),
+        load=load or JointLoad.compressive(PASSIVE_LOAD_N),
+        reference_translation_mm=(0.0, 0.0, 0.0),
+    )
