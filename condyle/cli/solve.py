@@ -16,8 +16,9 @@ def add_parsers(sub, parent) -> None:
     p.add_argument(
         "--flexion",
         default=None,
-        help="START:STOP:STEP, a,b,c (deg), or an OpenSim .mot/.sto file (with --column); "
-        "default 0:120:1, or the --loads file's flexion_deg column",
+        help="START:STOP:STEP, a,b,c (deg), a CSV (its flexion_deg column, or "
+        "--column), or an OpenSim .mot/.sto file (with --column); default 0:120:1, or "
+        "the --loads file's flexion_deg column",
     )
     p.add_argument(
         "--loads",
@@ -25,7 +26,9 @@ def add_parsers(sub, parent) -> None:
         help="a load table: one load per frame (tibial frame, N, mm, N m; see "
         "condyle.model.loads), in place of the model's load",
     )
-    p.add_argument("--column", help="the flexion column of a .mot/.sto --flexion file")
+    p.add_argument(
+        "--column", help="the flexion column of a CSV or .mot/.sto --flexion file"
+    )
     p.add_argument(
         "--flexion-sign",
         type=float,
@@ -96,6 +99,14 @@ def _flexion_arg(args, table=None):
         if table is not None and table.flexion_deg is not None:
             return table.flexion_deg
         spec = "0:120:1"
+    if Path(spec).suffix.lower() == ".csv":
+        from condyle.study.spec import StudyError, read_flexion_file
+
+        with inputs(StudyError):
+            flex, _ = read_flexion_file(
+                Path(spec), args.column or "flexion_deg", None, "--flexion"
+            )
+        return flex
     if Path(spec).suffix.lower() in (".mot", ".sto"):
         from condyle.io.opensim import OpenSimError, read_flexion_column
 

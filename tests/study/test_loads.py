@@ -87,3 +87,24 @@ def test_cli_solve_with_loads(tmp_path, capsys):
     bad.write_text("force_x_n,force_y_n,force_z_n\n0,700,0\n")
     assert main(["solve", MODEL, "--loads", str(bad), "--out", str(out)]) == 1
     assert "# frame: tibia" in capsys.readouterr().err
+
+
+def test_cli_flexion_from_a_csv_column(tmp_path, capsys):
+    import pandas as pd
+
+    from condyle._paths import repo_root
+
+    gray = repo_root() / "studies/data/gray2019_biplane_tibiofemoral_gait_mean_sd.csv"
+    out = tmp_path / "k.csv"
+    args = ["solve", MODEL, "--flexion", str(gray), "--out", str(out)]
+    assert main([*args, "--column", "mean_flexion_deg"]) == 0
+    df = pd.read_csv(out)
+    ref = pd.read_csv(gray, comment="#")["mean_flexion_deg"].to_numpy()
+    np.testing.assert_allclose(df["flexion_deg"], ref)
+    capsys.readouterr()
+    assert main(args) == 1  # no flexion_deg column in that file: named
+    assert "'flexion_deg' is not a column" in capsys.readouterr().err
+    # the shipped walking table carries its own flexion, so --flexion can be left out
+    walk = repo_root() / "studies/data/walking_loads_constructed.csv"
+    assert main(["solve", MODEL, "--loads", str(walk), "--out", str(out)]) == 0
+    assert len(pd.read_csv(out)) == 124
