@@ -27,10 +27,11 @@ import numpy as np
 
 from condyle._typing import FloatArray
 from condyle.anatomy.frames import AnatomyError, TibiaFrame, surface_height
+from condyle.model.model import HORN_NAMES
 
 __all__ = ["HORN_RULE", "HornPoints", "horns_from_menisci", "horns_from_rule"]
 
-HORNS = ("medial_anterior", "medial_posterior", "lateral_anterior", "lateral_posterior")
+HORNS = HORN_NAMES  # the model's horn order, defined once in condyle.model.model
 
 #: Horn positions relative to the compartment: fraction of the anterior (posterior)
 #: half-extent of the compartment along x, and height above the plateau under the horn

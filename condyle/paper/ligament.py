@@ -69,10 +69,10 @@ def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, 
     from condyle.calibration import calibrate
     from condyle.model import JointLoad, model_from_geometry, save_model
     from condyle.paper.gait import stance_metrics
-    from condyle.paper.stages import _calibration_record, oat_effects
+    from condyle.paper.stages import _calibration_record, study_oat_effects
     from condyle.plots.paper import plot_calibration, plot_stance_vs_in_vivo
     from condyle.solver import solve
-    from condyle.study import load_results, run_study
+    from condyle.study import run_study
 
     lc = cfg.ligament
     try:
@@ -117,11 +117,7 @@ def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, 
     folder = out / "oat_ligament"
     _fresh_study_folder(folder, spec)
     run_study(spec, output=folder, progress=progress)
-    params = list(cfg.oat.parameters)
-    cols = ["case_id", "varied_parameter", "level", "flexion_deg"]
-    cols += ["internal_rotation_deg", "adduction_deg", "converged", "status"]
-    df = load_results(folder, columns=cols + [f"param_{p}" for p in params])
-    effects = oat_effects(df, params)
+    effects = study_oat_effects(folder, cfg.oat.parameters)
     effects.to_csv(out / "oat_effects_ligament.csv", index=False)
     # calibrations
     gait = stance.gait

@@ -292,7 +292,7 @@ def oat_effects(df, params) -> object:
 def stage_oat(cfg: PaperConfig, model, out: Path, progress: bool) -> OatStage:
     """The ten-parameter one-at-a-time study (figures 3-12, ``oat_effects.csv``), built in
     memory from the model and run (or resumed) in ``out/oat``."""
-    from condyle.study import load_results, plot_study, run_study
+    from condyle.study import plot_study, run_study
 
     spec = _oat_spec(cfg, model)
     folder = out / "oat"
@@ -304,13 +304,22 @@ def stage_oat(cfg: PaperConfig, model, out: Path, progress: bool) -> OatStage:
             if k in OAT_FIGURES:
                 for src in paths:
                     (out / ("fig03_12_" + src.name)).write_bytes(src.read_bytes())
-    params = list(cfg.oat.parameters)
-    cols = ["case_id", "varied_parameter", "level", "flexion_deg"]
-    cols += ["internal_rotation_deg", "adduction_deg", "converged", "status"]
-    df = load_results(folder, columns=cols + [f"param_{p}" for p in params])
-    effects = oat_effects(df, params)
+    effects = study_oat_effects(folder, cfg.oat.parameters)
     effects.to_csv(out / "oat_effects.csv", index=False)
     return OatStage(spec, res, effects)
+
+
+OAT_COLUMNS = ("case_id", "varied_parameter", "level", "flexion_deg")
+OAT_COLUMNS += ("internal_rotation_deg", "adduction_deg", "converged", "status")
+
+
+def study_oat_effects(folder: Path, parameters) -> object:
+    """:func:`oat_effects` of the one-at-a-time study in ``folder`` (either mode)."""
+    from condyle.study import load_results
+
+    params = list(parameters)
+    cols = [*OAT_COLUMNS, *(f"param_{p}" for p in params)]
+    return oat_effects(load_results(folder, columns=cols), params)
 
 
 # ---------------------------------------------------------------------- 4. meniscus

@@ -100,10 +100,11 @@ L_WRAP = 10
 WRAP_NONE, WRAP_CYLINDER, WRAP_ELLIPSOID = 0, 1, 2
 LIG_SIZE = 28
 
-L_SCALE = 20.0  # mm: rotations scaled to arc lengths at this radius
-MAX_NEWTON = 40
+# shared with the paper mode's kernels (defined there once)
+L_SCALE = _kernels.L_SCALE  # mm: rotations scaled to arc lengths at this radius
+MAX_NEWTON = _kernels.MAX_NEWTON
 MAX_NEWTON_START = 200
-N_HIST = 4  # accepted states of the predictor (cubic Lagrange extrapolation)
+N_HIST = _kernels.N_HIST  # accepted states of the predictor (cubic Lagrange)
 TOL_GRAD = 2e-5  # N (scaled gradient), plus the relative part below
 H_ROT = 1e-7  # rad: forward-difference step of the contact Hessian's rotation columns
 H_TRANS = 1e-6  # mm: the same for its translation columns
@@ -112,16 +113,10 @@ H_TRANS = 1e-6  # mm: the same for its translation columns
 # ------------------------------------------------------------------ elements
 @jit
 def _blankevoort(eps, k, et):
-    """(force, d force / d strain, energy / L0) of the Lenhart 2015 form of the law."""
-    if eps <= 0.0:
-        return 0.0, 0.0, 0.0
-    if eps < et:
-        return 0.5 * k * eps * eps / et, k * eps / et, k * eps**3 / (6.0 * et)
-    return (
-        k * (eps - 0.5 * et),
-        k,
-        k * et * et / 6.0 + k * (0.5 * (eps * eps - et * et) - 0.5 * et * (eps - et)),
-    )
+    """(force, d force / d strain, energy / L0) of the Blankevoort law in the Lenhart
+    2015 form: transition strain ``et``, twice the linear strain of the paper mode's
+    ``_kernels._blankevoort`` (the one definition of the law)."""
+    return _kernels._blankevoort(eps, k, 0.5 * et)
 
 
 @jit
