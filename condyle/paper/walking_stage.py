@@ -12,8 +12,8 @@ Three analyses, each written to the results folder and summarised in the report:
   mode follow the in-vivo rotation (its change from heel strike), frame by frame.
   Each mode is solved under its base load (the ligament mode: the walking loads;
   the paper mode, which folds under them: its constant load) plus a constant extra
-  moment at 31 levels, -15..15 N m; each frame's rotation is then interpolated for the moment that
-  gives the in-vivo change. Equilibria here are unique along the path, so a frame's
+  moment at 15 levels, -14..14 N m; each frame's moment that gives the in-vivo
+  change is then interpolated (a monotone cubic through the levels). Equilibria here are unique along the path, so a frame's
   answer depends only on its own load. The same is done for the adduction moment.
   Set beside the 10.5 N m peak stem torque of walking (Bergmann 2014).
 * **What the answer depends on.** A Morris screening (r trajectories, 4 levels) over
@@ -41,7 +41,7 @@ from condyle.paper.walking import (
 __all__ = ["WalkingStage", "section_walking", "stage_walking"]
 
 log = logging.getLogger(__name__)
-EXTRA_MOMENT_NM = np.linspace(-15.0, 15.0, 31)
+EXTRA_MOMENT_NM = np.arange(-14.0, 14.01, 2.0)  # every 2 N m, zero included
 MORRIS_LEVELS = 4
 SEMI_AXES = ("lateral.a_mm", "lateral.b_mm", "medial.a_mm", "medial.b_mm")
 SEMI_AXIS_DELTA_MM = 2.0
@@ -91,7 +91,9 @@ def _with_extra(table, ir_nm: float = 0.0, add_nm: float = 0.0):
 def required_moments(model, gait, table) -> dict:
     """Per frame, the extra internal-rotation moment (and, separately, adduction
     moment), N m, under which ``model`` follows the in-vivo change from heel strike
-    (NaN where no level in -15..15 N m gets there, or the frames failed)."""
+    (NaN where no level in -14..14 N m gets there, or the frames failed)."""
+    from scipy.interpolate import PchipInterpolator
+
     from condyle.solver import solve_batch
 
     flex = gait["flexion_deg"].to_numpy()
@@ -104,11 +106,11 @@ def required_moments(model, gait, table) -> dict:
             _with_extra(table, **({"ir_nm": m} if key == "ir" else {"add_nm": m}))
             for m in EXTRA_MOMENT_NM
         ]
-        ang = np.empty((len(EXTRA_MOMENT_NM), len(flex)))
-        for j, t in enumerate(tables):  # one table per level: a batch per level
-            ang[j] = getattr(solve_batch([model], flex, loads=t)[0], col)
-        i0 = int(np.argmin(np.abs(EXTRA_MOMENT_NM)))  # no extra moment at heel strike
-        target = ang[i0, 0] + (vivo - vivo[0])
+        # one batch: the same model once per level, each under its own table
+        batch = solve_batch([model] * len(tables), flex, loads=tables)
+        ang = np.array([getattr(batch[j], col) for j in range(len(tables))])
+        i0 = int(np.flatnonzero(EXTRA_MOMENT_NM == 0.0)[0])  # the base load
+        target = ang[i0, 0] + (vivo - vivo[0])  # no extra moment at heel strike
         req = np.full(len(flex), np.nan)
         for f in range(len(flex)):
             a = ang[:, f]
@@ -116,9 +118,11 @@ def required_moments(model, gait, table) -> dict:
             if ok.sum() < 2 or not np.all(np.diff(a[ok]) > 0):
                 continue
             if a[ok][0] <= target[f] <= a[ok][-1]:
-                req[f] = float(np.interp(target[f], a[ok], EXTRA_MOMENT_NM[ok]))
+                # the moment as a monotone cubic of the angle through the levels
+                req[f] = float(PchipInterpolator(a[ok], EXTRA_MOMENT_NM[ok])(target[f]))
         fin = req[np.isfinite(req)]
-        # the knee's stiffness against this moment about the unloaded path (N m/deg)
+        # the knee's stiffness against this moment about the base path (N m/deg),
+        # from the two levels either side of zero
         da = ang[i0 + 1] - ang[i0 - 1]
         dm = EXTRA_MOMENT_NM[i0 + 1] - EXTRA_MOMENT_NM[i0 - 1]
         stiff = dm / da[np.isfinite(da) & (np.abs(da) > 0)]
@@ -137,7 +141,7 @@ def _morris(model, mode: str, gait, seed: int, r: int, bw_n: float):
     semi-axes; a DataFrame of mu*, mu, sigma per parameter and output."""
     import pandas as pd
 
-    from condyle.solver import solve
+    from condyle.solver import solve_batch
 
     flex = gait["flexion_deg"].to_numpy()
     pct = gait["gait_cycle_pct"].to_numpy()
@@ -165,15 +169,24 @@ def _morris(model, mode: str, gait, seed: int, r: int, bw_n: float):
     bounds = np.array(base + axes)
     x = morris_trajectories(bounds, r, MORRIS_LEVELS, seed)
     ys = {"ir_corr": [], "ir_excursion_model_deg": [], "add_corr": []}
-    for row in x:
+    models, tables, built = [], [], []
+    for i, row in enumerate(x):
         kw = dict(zip(names[:5], row[:5], strict=True))
-        table = walking_loads(pct, shape=replace(WALKING, **kw), body_weight_n=bw_n)
         try:
-            m = model.with_params(**dict(zip(SEMI_AXES, row[5:], strict=True)))
-            st = stance_metrics(gait, solve(m, flex, loads=table))
-            ok = st["frames_converged"] == len(flex)
-        except ValueError:
-            ok = False
+            models.append(model.with_params(**dict(zip(SEMI_AXES, row[5:], strict=True))))
+        except ValueError:  # a semi-axis the model refuses: a failed point
+            continue
+        tables.append(
+            walking_loads(pct, shape=replace(WALKING, **kw), body_weight_n=bw_n)
+        )
+        built.append(i)
+    # every point in one batch, each model under its own loads
+    batch = solve_batch(models, flex, loads=tables) if models else []
+    res = {i: batch[j] for j, i in enumerate(built)}
+    for i in range(len(x)):
+        kin = res.get(i)
+        ok = kin is not None and bool(kin.converged.all())
+        st = stance_metrics(gait, kin) if ok else {}
         for k in ys:
             ys[k].append(st[k] if ok else np.nan)
     rows = []
@@ -443,7 +456,7 @@ def section_walking(s) -> list[str]:
             f"- {mode} mode, on top of {base}: an extra internal-rotation moment between "
             f"{_f((ir['range_nm'] or [None])[0], 1)} and "
             f"{_f((ir['range_nm'] or [None, None])[-1], 1)} N m (found at "
-            f"{ir['frames_found']} of {w.rows[0]['frames']} frames within +-15 N m) "
+            f"{ir['frames_found']} of {w.rows[0]['frames']} frames within +-14 N m) "
             "would make its rotation follow the in-vivo change from heel strike; the "
             "measured peak stem torque of walking is 10.5 N m (Bergmann et al. 2014). "
             f"Its rotational stiffness about that path is "

@@ -478,7 +478,7 @@ class KinematicsBatch(Sequence[Kinematics]):
             k = _kinematics(
                 self.models[i].side, self.flexion_deg, self.raw, i, self.n_iso[i]
             )
-        return k if self.loads is None else replace(k, loads=self.loads)
+        return k if self.loads is None else replace(k, loads=self.loads[i])
 
     @property
     def status(self) -> np.ndarray:
@@ -527,7 +527,8 @@ def solve_batch(
     """Solve many models on the same flexion grid with the compiled batch kernel.
 
     Same answers as :func:`solve` one model at a time (the same kernel runs each
-    model's path). ``loads``: one load table for every model (see :func:`solve`).
+    model's path). ``loads``: one load table for every model (see :func:`solve`), or
+    a list of :class:`LoadTable`, one per model.
     """
     models = list(models)
     if not models:
@@ -544,8 +545,8 @@ def solve_batch(
     opts = _Options(max_step_deg, min_step_deg)
     # report the flexion angles exactly as given (not via radians and back)
     flex_deg = np.atleast_1d(np.asarray(flexion_deg, dtype=float)).copy()
-    table = None if loads is None else as_load_table(loads, len(alphas))
-    packed_loads = _packed_loads(models, table, len(alphas))
+    tables = _tables(loads, len(models), len(alphas))
+    packed_loads = _packed_loads(models, tables, len(alphas))
     if modes == {"ligament"}:
         from condyle.solver.sliding import pack_sliding, run_sliding
 
@@ -556,7 +557,7 @@ def solve_batch(
             params[i, : len(p)] = p
         n_lig = max(len(m.ligaments) for m in models)
         raw = run_sliding(params, alphas, packed_loads, n_lig, opts)
-        return KinematicsBatch(models, flex_deg, raw, [0] * len(models), table)
+        return KinematicsBatch(models, flex_deg, raw, [0] * len(models), tables)
     packed = [pack_model(m) for m in models]
     width = max(len(p) for p in packed)
     params = np.zeros((len(models), width))
@@ -564,17 +565,31 @@ def solve_batch(
         params[i, : len(p)] = p
     n_iso = [sum(1 for lg in m.ligaments if lg.isometric) for m in models]
     raw = _run(params, alphas, packed_loads, max(n_iso), opts)
-    return KinematicsBatch(models, flex_deg, raw, n_iso, table)
+    return KinematicsBatch(models, flex_deg, raw, n_iso, tables)
 
 
-def _packed_loads(models, table: LoadTable | None, n_frames: int) -> FloatArray:
+def _tables(loads, n_models: int, n_frames: int) -> list[LoadTable] | None:
+    """``loads`` of :func:`solve_batch` as one table per model (None: none)."""
+    if loads is None:
+        return None
+    if isinstance(loads, (list, tuple)) and loads and isinstance(loads[0], LoadTable):
+        if len(loads) != n_models:
+            raise ValueError(
+                f"solve_batch: {len(loads)} load tables for {n_models} models: give "
+                "one table for all, or one per model"
+            )
+        return [as_load_table(t, n_frames) for t in loads]
+    return [as_load_table(loads, n_frames)] * n_models
+
+
+def _packed_loads(models, tables: list | None, n_frames: int) -> FloatArray:
     """(n_models, n_frames, 8) packed per-frame loads, mirrored per model's side, or
     (n_models, 0, 8) when the models keep their own loads."""
-    if table is None:
+    if tables is None:
         return np.zeros((len(models), 0, 8))
     out = np.empty((len(models), n_frames, 8))
-    for i, m in enumerate(models):
-        out[i] = table.packed(side_sign(m.side))
+    for i, (m, t) in enumerate(zip(models, tables, strict=True)):
+        out[i] = t.packed(side_sign(m.side))
     return out
 
 

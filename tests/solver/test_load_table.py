@@ -168,3 +168,23 @@ def test_batch_solves_every_model_under_the_table(paper):
     assert not np.array_equal(
         batch[0].internal_rotation_deg, batch[1].internal_rotation_deg
     )
+
+
+def test_batch_with_one_table_per_model(paper, lenhart):
+    flex = np.array([0.0, 15.0, 30.0])
+    t1 = LoadTable.from_loads(
+        [JointLoad.compressive(700.0 + 100.0 * i) for i in range(3)]
+    )
+    t2 = LoadTable.from_loads(
+        [
+            JointLoad(force_n=(0, 700, 0), internal_rotation_moment_nmm=500.0 * i)
+            for i in range(3)
+        ]
+    )
+    for m in (paper, lenhart):
+        batch = solve_batch([m, m], flex, loads=[t1, t2])
+        _same(batch[0], solve(m, flex, loads=t1))
+        _same(batch[1], solve(m, flex, loads=t2))
+        assert batch[1].loads is t2
+    with pytest.raises(ValueError, match="2 load tables for 3 models"):
+        solve_batch([paper] * 3, flex, loads=[t1, t2])
