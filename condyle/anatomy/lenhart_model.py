@@ -9,7 +9,6 @@ ligament knee. Kept apart, neither module imports the other's importer.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 from condyle._paths import repo_root
@@ -17,10 +16,10 @@ from condyle.anatomy.extract import extract_knee
 from condyle.anatomy.lenhart import read_lenhart_ligaments
 from condyle.anatomy.mesh import load_mesh
 from condyle.anatomy.plateau import plateaus_from_mesh
+from condyle.model.io import condyle_with_cartilage
 from condyle.model.model import (
     PASSIVE_LOAD_N,
     Cartilage,
-    Condyle,
     JointLoad,
     KneeModel,
     MLRestraint,
@@ -45,18 +44,10 @@ def build_lenhart_model(
     fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply", units="mm")
     tc = load_mesh(d / "jam_lenhart2015_R_tibia_cartilage.ply", units="mm")
     geo = extract_knee(fm, tc, side="right", frames="given")
-    conds = {}
-    for k, cg in geo.condyles.items():
-        t = femoral_cartilage_mm
-        conds[k] = Condyle(
-            a_mm=cg.a_mm + t,
-            b_mm=cg.b_mm + t,
-            xc_mm=cg.xc_mm,
-            yc_mm=cg.yc_mm,
-            theta_deg=cg.theta_deg,
-            z_mm=cg.plane_z_mm,
-            c_mm=(cg.c_mm if math.isfinite(cg.c_mm) else 20.0) + t,
-        )
+    conds = {
+        k: condyle_with_cartilage(cg, femoral_cartilage_mm)
+        for k, cg in geo.condyles.items()
+    }
     plats = plateaus_from_mesh(tc.vertices_mm, tc.faces, side="right")
     return KneeModel(
         name="OpenSim JAM lenhart2015 right knee, ligament contact",

@@ -251,6 +251,23 @@ def load_model(path: str | Path) -> KneeModel:
     return model_from_dict(d, source=str(p))
 
 
+def condyle_with_cartilage(c, thickness_mm: float) -> Condyle:
+    """The articular condyle of a fitted bone condyle ``c`` (a ``CondyleGeometry``):
+    every semi-axis grown by the cartilage ``thickness_mm``; a missing or non-positive
+    mediolateral semi-axis taken as 20 mm."""
+    c_mm = c.c_mm if math.isfinite(c.c_mm) and c.c_mm > 0 else 20.0
+    t = thickness_mm
+    return Condyle(
+        a_mm=c.a_mm + t,
+        b_mm=c.b_mm + t,
+        xc_mm=c.xc_mm,
+        yc_mm=c.yc_mm,
+        theta_deg=c.theta_deg,
+        z_mm=c.plane_z_mm,
+        c_mm=c_mm + t,
+    )
+
+
 def model_from_geometry(
     geometry,
     *,
@@ -417,20 +434,10 @@ def _ligament_model_from_geometry(
             "geometry: extract it with ligaments='lenhart2015' "
             "(condyle extract ... --ligaments lenhart2015)"
         )
-    t = femoral_cartilage_mm
-    conds = {}
-    for n in ("medial", "lateral"):
-        c = geometry.condyles[n]
-        c_mm = c.c_mm if math.isfinite(c.c_mm) and c.c_mm > 0 else 20.0
-        conds[n] = Condyle(
-            a_mm=c.a_mm + t,
-            b_mm=c.b_mm + t,
-            xc_mm=c.xc_mm,
-            yc_mm=c.yc_mm,
-            theta_deg=c.theta_deg,
-            z_mm=c.plane_z_mm,
-            c_mm=c_mm + t,
-        )
+    conds = {
+        n: condyle_with_cartilage(geometry.condyles[n], femoral_cartilage_mm)
+        for n in ("medial", "lateral")
+    }
     lift = tibial_cartilage_mm if geometry.plateau_surface == "bone" else 0.0
     plats = {}
     for n in ("medial", "lateral"):

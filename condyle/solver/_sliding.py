@@ -872,6 +872,17 @@ def _load_phase(params, loads, f, n_sub, alpha, q, uw, qt, uwt, jump_mm, ws, nw)
 
 
 @jit
+def _path_ends(status, iters, res, fi, jumped, total_it, rn):
+    """Record that the path cannot continue past frame ``fi``: a fold when the last
+    try converged but jumped, else no convergence; later frames are not reached."""
+    status[fi] = ST_FOLD if jumped else ST_NO_CONVERGENCE
+    iters[fi] = total_it
+    res[fi] = rn
+    for j in range(fi + 1, status.shape[0]):
+        status[j] = ST_AFTER_FOLD
+
+
+@jit
 def solve_path(
     params,
     alphas,
@@ -941,11 +952,7 @@ def solve_path(
             )
             total_it += it
             if lp != 0:
-                status[fi] = ST_FOLD if lp == 2 else ST_NO_CONVERGENCE
-                iters[fi] = total_it
-                res[fi] = rn
-                for j in range(fi + 1, n_f):
-                    status[j] = ST_AFTER_FOLD
+                _path_ends(status, iters, res, fi, lp == 2, total_it, rn)
                 return
             # the history belongs to the old load: restart it from this state
             hist_a[0] = a_cur
@@ -986,11 +993,7 @@ def solve_path(
             else:
                 h *= 0.5
                 if h < min_step:
-                    status[fi] = ST_FOLD if failed == 2 else ST_NO_CONVERGENCE
-                    iters[fi] = total_it
-                    res[fi] = rn
-                    for j in range(fi + 1, n_f):
-                        status[j] = ST_AFTER_FOLD
+                    _path_ends(status, iters, res, fi, failed == 2, total_it, rn)
                     return
         # the last Newton call (this frame's, or an earlier one when the path did not
         # move) left the outputs of the converged state in ws and its Hessian in nw
