@@ -14,6 +14,7 @@ from condyle.model.model import DEFAULT_LOAD_N
 
 __all__ = [
     "ellipse_strategy",
+    "mirrored_paper_model",
     "noisy_arc",
 ]
 
@@ -208,4 +209,27 @@ def symmetric_model(
         load=JointLoad.compressive(load_n),
         reference_translation_mm=(0.0, -17.0, 0.0),
         name="symmetric toy",
+    )
+
+
+def mirrored_paper_model(model):
+    """The left knee that is the mirror image (z -> -z) of the right paper-mode knee
+    ``model``: condyles and horns mirrored, springs, restraint and load kept. Its
+    anatomical answers are ``model``'s, its z translations negated."""
+    from dataclasses import replace
+
+    from condyle.model import KneeModel
+
+    if model.side != "right" or model.contact != "paper" or model.ligaments:
+        raise ValueError(
+            "mirrored_paper_model takes a right paper-mode knee without ligaments"
+        )
+    return KneeModel(
+        side="left",
+        medial=replace(model.medial, z_mm=-model.medial.z_mm),
+        lateral=replace(model.lateral, z_mm=-model.lateral.z_mm),
+        horns={h: replace(p, z_mm=-p.z_mm) for h, p in model.horns.items()},
+        ml_restraint=model.ml_restraint,
+        load=model.load,
+        reference_translation_mm=model.reference_translation_mm,
     )

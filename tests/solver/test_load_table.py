@@ -91,24 +91,9 @@ def test_left_knee_mirrors_the_table(paper):
     """The mirror image of the right knee under the mirror image of its table (z
     negated: every table is in its knee's own frame, z to the right) gives the right
     knee's angles, and its translations mirrored."""
-    from condyle.model import Condyle, ContactPoint, KneeModel
+    from condyle.testing import mirrored_paper_model
 
-    def mirror_condyle(c):
-        return replace(c, z_mm=-c.z_mm)
-
-    left = KneeModel(
-        side="left",
-        medial=mirror_condyle(paper.medial),
-        lateral=mirror_condyle(paper.lateral),
-        horns={
-            h: ContactPoint(x_mm=p.x_mm, y_mm=p.y_mm, z_mm=-p.z_mm)
-            for h, p in paper.horns.items()
-        },
-        ml_restraint=paper.ml_restraint,
-        load=paper.load,
-        reference_translation_mm=paper.reference_translation_mm,
-    )
-    assert isinstance(left.medial, Condyle)
+    left = mirrored_paper_model(paper)
     flex = np.array([10.0, 20.0, 20.0])
     loads = [
         JointLoad(force_n=(0, 700, 0)),

@@ -9,9 +9,7 @@ import pytest
 from condyle._paths import repo_root
 from condyle.model import (
     HORN_NAMES,
-    Condyle,
     ContactPoint,
-    KneeModel,
     MLRestraint,
     model_from_geometry,
 )
@@ -215,29 +213,9 @@ def test_continuous_path_on_the_real_knee(knee_a):
 
 
 def test_left_knee_mirrors_right(knee_a):
-    def mirror_condyle(c):
-        return Condyle(
-            a_mm=c.a_mm,
-            b_mm=c.b_mm,
-            xc_mm=c.xc_mm,
-            yc_mm=c.yc_mm,
-            theta_deg=c.theta_deg,
-            z_mm=-c.z_mm,
-            c_mm=c.c_mm,
-        )
+    from condyle.testing import mirrored_paper_model
 
-    left = KneeModel(
-        side="left",
-        medial=mirror_condyle(knee_a.medial),
-        lateral=mirror_condyle(knee_a.lateral),
-        horns={
-            h: ContactPoint(x_mm=p.x_mm, y_mm=p.y_mm, z_mm=-p.z_mm)
-            for h, p in knee_a.horns.items()
-        },
-        ml_restraint=knee_a.ml_restraint,
-        load=knee_a.load,
-        reference_translation_mm=knee_a.reference_translation_mm,
-    )
+    left = mirrored_paper_model(knee_a)
     flex = np.arange(0, 121, 15.0)
     r, lk = solve(knee_a, flex), solve(left, flex)
     assert lk.converged.all()
