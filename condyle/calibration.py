@@ -458,7 +458,7 @@ def read_target(target: str):
     from condyle.config import ConfigError
 
     if target == "gray2019":
-        from condyle.paper.gait import load_gait
+        from condyle.invivo import load_gait
 
         try:
             gait = load_gait(find_shipped(GRAY2019))

@@ -87,3 +87,18 @@ def test_no_import_circles():
 def test_the_kernel_mechanism_imports_nothing_of_condyle():
     g = _graph()
     assert list(g.successors("condyle._numba")) == []
+
+
+def test_the_model_and_the_calibration_do_not_reach_up():
+    """The two arrows issue 27 found running back up are gone: the model package reads
+    the knee geometry record from itself (not from anatomy), and the calibration reads
+    the in-vivo reference from condyle.invivo (not from the paper study)."""
+    g = _graph()
+    up = [
+        (a, b)
+        for a, b in g.edges()
+        if (a.startswith("condyle.model") and b.startswith("condyle.anatomy"))
+        or (a == "condyle.calibration" and b.startswith("condyle.paper"))
+    ]
+    assert up == []
+    assert g.has_edge("condyle.calibration", "condyle.invivo")

@@ -243,7 +243,7 @@ def load_model(path: str | Path) -> KneeModel:
         if isinstance(d, dict) and str(d.get("format", "")).startswith(
             "condyle.KneeGeometry"
         ):
-            from condyle.anatomy.extract import KneeGeometry
+            from condyle.model.geometry import KneeGeometry
 
             return model_from_geometry(KneeGeometry.from_dict(d))
     else:
