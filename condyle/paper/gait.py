@@ -1,14 +1,6 @@
-"""The in-vivo reference of the paper study and the comparison metrics
-(:mod:`condyle.invivo`, with the paper study's error for a malformed gait file).
-
-Paper 001 compared its model with Lafortune et al.'s bone-pin data (1992), which are not
-available here. The study uses the mean and SD of healthy adults walking, measured with
-mobile biplane X-ray by Gray et al. (2019, J Orthop Res, doi:10.1002/jor.24226;
-``studies/data/gray2019_*.csv``, Supplementary Data S1). Internal rotation = -external
-rotation and adduction = -abduction of that table. Model and measurement use different
-anatomical frames, so their zeros differ: curves are compared as changes from heel strike
-(excursions), as the data's README asks.
-"""
+"""The in-vivo reference of the paper study and the comparison metrics: those of
+:mod:`condyle.invivo` (Gray et al. 2019, compared as changes from heel strike), with
+the paper study's error (``PaperStudyError``) for a malformed gait file."""
 
 from __future__ import annotations
 
