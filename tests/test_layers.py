@@ -1,8 +1,8 @@
 """The package's import graph has no circles (issue 27's first rule).
 
-Every ``import`` and ``from ... import`` in every module counts, at module level or
-inside a function (a lazy import is still an arrow); ``if TYPE_CHECKING:`` blocks do
-not (they never run). ``from package import submodule`` is an arrow to the submodule,
+Every ``import`` and ``from ... import`` in every module counts, at module level, inside
+a function (a lazy import is still an arrow) or under ``if TYPE_CHECKING:`` (a type's
+home is a dependency too). ``from package import submodule`` is an arrow to the submodule,
 not to the package's ``__init__``."""
 
 from __future__ import annotations
@@ -39,13 +39,7 @@ def _graph() -> nx.DiGraph:
         g.add_node(name)
         tree = ast.parse(p.read_text(encoding="utf-8"))
         pkg = name if p.name == "__init__.py" else name.rpartition(".")[0]
-        skip = set()
         for node in ast.walk(tree):
-            if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-                skip.update(id(n) for b in node.body for n in ast.walk(b))
-        for node in ast.walk(tree):
-            if id(node) in skip:
-                continue
             targets: list[str] = []
             if isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
@@ -74,7 +68,8 @@ def test_the_graph_sees_the_imports():
     assert g.has_edge("condyle.solver.solve", "condyle.solver._pack")
     assert g.has_edge("condyle.solver.solve", "condyle.solver.sliding")  # lazy
     assert g.has_edge("condyle.anatomy.lenhart_model", "condyle.anatomy.extract")
-    assert not g.has_edge("condyle.plots.fits", "condyle.fitting")  # TYPE_CHECKING
+    assert not g.has_edge("condyle.plots.fits", "condyle.fitting")  # duck-typed
+    assert g.has_edge("condyle.paper.report", "condyle.paper.summary")
     assert len(g) > 100
 
 

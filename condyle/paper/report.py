@@ -3,35 +3,11 @@ the :class:`PaperSummary` of the run."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from pathlib import Path
-
 from condyle.paper.report_ligament import _f, section_cohort, section_ligament
+from condyle.paper.summary import PaperSummary
 from condyle.paper.walking_stage import section_walking
 
 __all__ = ["PaperSummary", "render_report"]
-
-
-@dataclass(frozen=True, kw_only=True)
-class PaperSummary:
-    """Everything the report shows, from one run."""
-
-    name: str
-    source: Path
-    geometry: object  # KneeGeometry
-    stance: dict  # condyle.paper.gait.stance_metrics + band widths
-    effects: object  # DataFrame (condyle.paper.stages.oat_effects)
-    meniscus: object  # DataFrame
-    calibration: dict | None
-    oat_spec: object  # StudySpec
-    oat_result: object  # StudyResult
-    seconds: float
-    fig_stance: str = "fig02_stance_vs_in_vivo.png"
-    fig_meniscus: str = "fig13_meniscus.png"
-    fig_calibration: str = "fig_calibration.png"
-    ligament: object = None  # condyle.paper.ligament.LigamentStage
-    cohort: object = None  # condyle.paper.ligament.CohortStage
-    walking: object = None  # condyle.paper.walking_stage.WalkingStage
 
 
 def section_header(s: PaperSummary) -> list[str]:

@@ -6,10 +6,8 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:  # the report's summary record; report.py imports these sections
-    from condyle.paper.report import PaperSummary
+from condyle.paper.summary import PaperSummary
 
 
 def _f(x, nd=2):

@@ -2,19 +2,14 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from condyle._typing import ArrayLike
 
-if TYPE_CHECKING:  # the fitting package draws with this module: no runtime import
-    from condyle.fitting import EllipseFit
-
 
 def plot_ellipse_fit(
     points: ArrayLike,
-    fit: EllipseFit,
+    fit,  # an EllipseFit (not imported: the fitting package draws with this module)
     *,
     ax=None,
     ax_residuals=None,
