@@ -68,15 +68,13 @@ class WalkingStage:
 def _shape_loads(pct, bw_n: float, peak_n: float):
     """The walking loads at ``pct`` scaled (every component) so that their
     compressive peak is ``peak_n``."""
-    sh = WALKING
-    if peak_n is not None:
-        scale = peak_n / (sh.peak_bw * bw_n)
-        sh = replace(
-            sh,
-            peak_bw=sh.peak_bw * scale,
-            end_bw=sh.end_bw * scale,
-            adduction_peak_pct_bwm=sh.adduction_peak_pct_bwm * scale,
-        )
+    scale = peak_n / (WALKING.peak_bw * bw_n)
+    sh = replace(
+        WALKING,
+        peak_bw=WALKING.peak_bw * scale,
+        end_bw=WALKING.end_bw * scale,
+        adduction_peak_pct_bwm=WALKING.adduction_peak_pct_bwm * scale,
+    )
     return walking_loads(pct, shape=sh, body_weight_n=bw_n)
 
 

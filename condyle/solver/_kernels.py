@@ -1209,30 +1209,15 @@ def _state_distance(q1, q2):
 
 
 @jit
-def _load_phase(
-    params,
-    loads,
-    f,
-    n_sub,
-    alpha,
-    q,
-    lam,
-    mu,
-    delta,
-    active,
-    out,
-    n_iso,
-    nws,
-    state,
-    flags,
-    jump_mm,
-):
+def _load_phase(params, loads, f, n_sub, alpha, out, n_iso, nws, state, flags, jump_mm):
     """Continue the equilibrium at flexion ``alpha`` while the load goes from frame
     ``f - 1``'s row of ``loads`` to frame ``f``'s, in ``n_sub`` substeps (halved on a
     failure or a jump, down to MIN_LOAD_FRACTION). Returns (status, Newton iterations,
     residual, the new force scale)."""
+    # the current state (updated in place) and its saved copy: ``_path``'s work arrays
+    q, lam, mu, delta = state[0], state[1], state[2], state[3]
     sq, sl, sm, sd = state[4], state[5], state[6], state[7]
-    sa = flags[1]
+    active, sa = flags
     s_cur = 0.0
     hs = 1.0 / n_sub
     iters = 0
@@ -1366,22 +1351,7 @@ def _path(
         n_sub = load_substeps(loads, f - 1, f) if varying and f > 0 else 0
         if n_sub > 0:
             status, it, rn, fref = _load_phase(
-                params,
-                loads,
-                f,
-                n_sub,
-                a_cur,
-                q,
-                lam,
-                mu,
-                delta,
-                active,
-                out,
-                n_iso,
-                nws,
-                state,
-                flags,
-                jump_mm,
+                params, loads, f, n_sub, a_cur, out, n_iso, nws, state, flags, jump_mm
             )
             iters += it
             # the history belongs to the old load: restart it from this state
