@@ -91,8 +91,8 @@ def _load_override(args, model):
 
 
 def _flexion_arg(args, table=None):
-    """The --flexion argument: a range, a list, or a column of a .mot/.sto file; when
-    it is not given, the load table's flexion column or 0:120:1."""
+    """The --flexion argument: a range, a list, or a column of a CSV or .mot/.sto
+    file; when it is not given, the load table's flexion column or 0:120:1."""
 
     spec = args.flexion
     if spec is None:

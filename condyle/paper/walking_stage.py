@@ -239,8 +239,10 @@ def stage_walking(cfg, paper_model, ligament_model, stance, out: Path) -> Walkin
             "walking, peak = constant load": _shape_loads(pct, bw_n, const_n),
         }
         for label, table in cases.items():
-            kin = stance.kinematics if mode == "paper" and table is None else None
-            kin = kin or solve(model, flex, loads=table)
+            if mode == "paper" and table is None:
+                kin = stance.kinematics  # the stance stage's own solve
+            else:
+                kin = solve(model, flex, loads=table)
             if table is not None:
                 stem = "stance_kinematics_walking" + ("" if mode == "paper" else "_lig")
                 stem += "" if label == "walking" else "_scaled"
