@@ -59,7 +59,12 @@ FAMILIES = {
     ),
     "solver": (("solver/_kernels.py",), "paper-mode knee solver"),
     "sliding": (
-        ("solver/_kernels.py", "solver/_wrap.py", "solver/_sliding.py"),
+        (
+            "solver/_kernels.py",
+            "solver/_wrap.py",
+            "solver/_patella.py",
+            "solver/_sliding.py",
+        ),
         "ligament-knee solver",
     ),
 }
@@ -70,6 +75,7 @@ KERNEL_FAMILY = {
     "condyle.fitting._kernels": "fitting",
     "condyle.solver._kernels": "solver",
     "condyle.solver._wrap": "sliding",
+    "condyle.solver._patella": "sliding",
     "condyle.solver._sliding": "sliding",
 }
 

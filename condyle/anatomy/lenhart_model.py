@@ -14,6 +14,7 @@ from pathlib import Path
 from condyle._paths import repo_root
 from condyle.anatomy.extract import extract_knee
 from condyle.anatomy.lenhart import read_lenhart_ligaments
+from condyle.anatomy.lenhart_patella import build_lenhart_patella
 from condyle.anatomy.mesh import load_mesh
 from condyle.anatomy.plateau import plateaus_from_mesh
 from condyle.model.io import condyle_with_cartilage
@@ -24,6 +25,7 @@ from condyle.model.model import (
     KneeModel,
     MLRestraint,
 )
+from condyle.model.patella import DEFAULT_QUADRICEPS_FORCE_N
 
 __all__ = ["build_lenhart_model"]
 
@@ -37,9 +39,12 @@ def build_lenhart_model(
     itb: bool = True,
     hip_flexion_deg: float = 0.0,
     load: JointLoad | None = None,
+    patella: bool = False,
+    quadriceps_force_n: float = DEFAULT_QUADRICEPS_FORCE_N,
 ) -> KneeModel:
     """The ligament knee of the Lenhart 2015 model (every choice:
-    :mod:`condyle.anatomy.lenhart`)."""
+    :mod:`condyle.anatomy.lenhart`), with its patella when ``patella`` is true
+    (:mod:`condyle.anatomy.lenhart_patella`)."""
     d = Path(meshes) if meshes is not None else repo_root() / "meshes"
     fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply", units="mm")
     tc = load_mesh(d / "jam_lenhart2015_R_tibia_cartilage.ply", units="mm")
@@ -65,4 +70,14 @@ def build_lenhart_model(
         ml_restraint=MLRestraint(stiffness_n_per_mm=0.0),
         load=load or JointLoad.compressive(PASSIVE_LOAD_N),
         reference_translation_mm=(0.0, 0.0, 0.0),
+        patella=(
+            build_lenhart_patella(
+                d,
+                femoral_cartilage_mm=femoral_cartilage_mm,
+                hip_flexion_deg=hip_flexion_deg,
+                quadriceps_force_n=quadriceps_force_n,
+            )
+            if patella
+            else None
+        ),
     )

@@ -25,6 +25,7 @@ from condyle.model.model import (
     MLRestraint,
     Plateau,
 )
+from condyle.model.patella import Patella
 
 __all__ = [
     "load_model",
@@ -80,6 +81,8 @@ def model_to_dict(m: KneeModel) -> dict:
             d["menisci"] = {k: _plain(v) for k, v in m.menisci.items()}
         if m.ligament_groups:
             d["ligament_groups"] = {k: _plain(v) for k, v in m.ligament_groups.items()}
+        if m.patella is not None:
+            d["patella"] = m.patella.to_dict()
     return d
 
 
@@ -106,6 +109,7 @@ def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
         "cartilage",
         "menisci",
         "ligament_groups",
+        "patella",
     }
     contact = d.get("contact", "paper")
     required = ("side", "medial", "lateral")
@@ -151,10 +155,22 @@ def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
             cartilage=build(Cartilage, "cartilage", d.get("cartilage", {})),
             menisci=tables("menisci", Meniscus),
             ligament_groups=tables("ligament_groups", LigamentGroup),
+            patella=_patella(d.get("patella"), source),
         )
     except ValueError as exc:
         msg = str(exc)
         raise ConfigError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+
+
+def _patella(d, source: str) -> Patella | None:
+    if d is None:
+        return None
+    if not isinstance(d, dict):
+        raise ConfigError(f"{source}: [patella] must be a table")
+    try:
+        return Patella.from_dict(d)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{source}: [patella]: {exc}") from None
 
 
 def _toml_value(v) -> str:

@@ -56,6 +56,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from condyle._typing import FloatArray
+from condyle.model.patella import Patella
 
 __all__ = [
     "COMPARTMENTS",
@@ -495,6 +496,7 @@ class KneeModel:
     cartilage: Cartilage = field(default_factory=Cartilage)
     menisci: dict[str, Meniscus] = field(default_factory=dict)
     ligament_groups: dict[str, LigamentGroup] = field(default_factory=dict)
+    patella: Patella | None = None
 
     def __post_init__(self) -> None:
         if self.side not in ("right", "left"):
@@ -572,7 +574,7 @@ class KneeModel:
     def _check_mode(self) -> None:
         """The tables each contact mode needs, and none of the other mode's."""
         if self.contact == "paper":
-            for n in ("plateaus", "menisci"):
+            for n in ("plateaus", "menisci", "patella"):
                 if getattr(self, n):
                     raise ValueError(
                         f"KneeModel: [{n}] belongs to contact = 'ligament' but this "
@@ -601,6 +603,8 @@ class KneeModel:
                 raise ValueError(f"KneeModel.menisci[{k!r}] must be a Meniscus")
         if not isinstance(self.cartilage, Cartilage):
             raise ValueError("KneeModel.cartilage must be a Cartilage")
+        if self.patella is not None and not isinstance(self.patella, Patella):
+            raise ValueError("KneeModel.patella must be a Patella (or None)")
         iso = [lg.name for lg in self.ligaments if lg.isometric]
         if iso:
             raise ValueError(
@@ -650,6 +654,9 @@ class KneeModel:
                 lgp = self.ligament_groups.get(g, LigamentGroup())
                 for f in fields(LigamentGroup):
                     d[f"ligament_groups.{g}.{f.name}"] = getattr(lgp, f.name)
+            if self.patella is not None:
+                for n in PATELLA_SCALARS:
+                    d[f"patella.{n}"] = getattr(self.patella, n)
         return d
 
     @classmethod
@@ -686,6 +693,11 @@ class KneeModel:
                 ligs.setdefault(parts[1], {})[parts[2]] = val
             elif len(parts) == 1 and key == "reference_translation_mm":
                 top[key] = val
+            elif parts[0] == "patella":
+                raise ValueError(
+                    f"{key!r}: a patella's geometry is not carried by flat parameters; "
+                    "build the model from its model file and change it with with_params"
+                )
             else:
                 raise ValueError(f"unknown model parameter {key!r}")
         try:
@@ -740,6 +752,9 @@ class KneeModel:
                 )
                 ok = parts[1] in known and parts[2] in _FIELDS[cls]
                 nested.setdefault(parts[0], {}).setdefault(parts[1], {})[parts[2]] = val
+            elif len(parts) == 2 and parts[0] == "patella":
+                ok = self.patella is not None and parts[1] in PATELLA_SCALARS
+                top.setdefault("patella", {})[parts[1]] = val
             else:
                 ok = key in ("reference_translation_mm", "name", "side")
                 top[key] = val
@@ -749,6 +764,8 @@ class KneeModel:
                 flat = [k for k in self.to_flat_dict() if "." in k]
                 raise ValueError(f"unknown model parameter {key!r}{suggest(key, flat)}")
         kw: dict[str, object] = dict(top)
+        if "patella" in kw:
+            kw["patella"] = replace(self.patella, **kw["patella"])
         for g, ch in groups.items():
             kw[g] = replace(getattr(self, g), **ch)
         if horns:
@@ -793,6 +810,8 @@ _FIELDS = {
     cls: frozenset(f.name for f in fields(cls))
     for cls in (Plateau, Meniscus, LigamentGroup)
 }
+# the patella's numbers a study may vary (its geometry stays with the model file)
+PATELLA_SCALARS = ("quadriceps_force_n", "foundation_modulus_n_per_mm3")
 _HORN_FIELDS = frozenset(f.name for f in fields(ContactPoint))
 _LIG_FIELDS = frozenset(f.name for f in fields(Ligament)) - {"name"}
 

@@ -60,7 +60,7 @@ import math
 import numpy as np
 
 from condyle._numba import jit
-from condyle.solver import _kernels, _wrap
+from condyle.solver import _kernels, _patella, _wrap
 from condyle.solver.outputs import (
     ST_AFTER_FOLD,
     ST_BAD_START,
@@ -91,8 +91,9 @@ S_ML = 46  # [k, neutral]
 S_REF = 48  # [tx0, ty0, tz0]
 S_FFC = 51  # 2 x [x, y, z]: flexion-facet centres (femoral frame; the menisci's point)
 S_FIT = 57  # 2 x [half length, half width]: the plateaus' fitted regions (outputs only)
-S_NLIG = 61
-S_LIG = 62  # n x [fx, fy, fz, tx, ty, tz, k, eps_t, L0, L_extra, wrap (18)]
+S_PAT = 61  # offset of the patella's block (:mod:`condyle.solver._patella`), 0: none
+S_NLIG = 62
+S_LIG = 63  # n x [fx, fy, fz, tx, ty, tz, k, eps_t, L0, L_extra, wrap (18)]
 # the wrap: kind (0 none, 1 cylinder, 2 ellipsoid), body (0 femur, 1 tibia), centre (3),
 # axes W (9, row-major: x_body = c + W x_local), radii (3; a cylinder's in the first) and
 # the geodesic's Runge-Kutta steps (an ellipsoid's; chosen at packing)
@@ -108,6 +109,10 @@ N_HIST = _kernels.N_HIST  # accepted states of the predictor (cubic Lagrange)
 TOL_GRAD = 2e-5  # N (scaled gradient), plus the relative part below
 H_ROT = 1e-7  # rad: forward-difference step of the contact Hessian's rotation columns
 H_TRANS = 1e-6  # mm: the same for its translation columns
+# the inner states carried with the pose (``uw``): the contacts' foot points (x, z)
+# in rows 0-1, the patella's pose (rotation vector, translation) in rows 2-4
+UW_PATELLA = 2
+UW_ROWS = UW_PATELLA + _patella.STATE_SIZE // 2
 
 
 # ------------------------------------------------------------------ elements
@@ -585,7 +590,7 @@ def evaluate(params, alpha, q, uw, g, h, want, ws):
     (want >= 2). ``ws`` is the tuple of per-frame output arrays (contact points,
     depths, contact forces, meniscus forces, ligament forces). Returns V (NaN when a
     contact point cannot be found)."""
-    pt, dep, frc, menf, ligf, sc, wr = ws
+    pt, dep, frc, menf, ligf, sc, wr, pw = ws
     rt = sc[0]
     rz, r, rb, rg, rbb, rbg, rgg = rt[0], rt[1], rt[2], rt[3], rt[4], rt[5], rt[6]
     rotations(alpha, q[0], q[1], rz, r, rb, rg, rbb, rbg, rgg)
@@ -597,6 +602,15 @@ def evaluate(params, alpha, q, uw, g, h, want, ws):
     e = _load(params, rz, r, rb, rg, rbb, rbg, rgg, q, g, h, want, sc)
     e += _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, ligf, sc, wr)
     e += _menisci(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, menf, sc)
+    op = int(params[S_PAT])
+    if op > 0:
+        st = pw[1]
+        _patella.load_state(uw, UW_PATELLA, st)
+        tib = (r, rb, rg, rbb, rbg, rgg, t)
+        e += _patella.reduce(params, op, alpha, st, tib, g, h, want, pw[0])
+        _patella.store_state(st, uw, UW_PATELLA)
+        if not math.isfinite(e):
+            return math.nan
     v5 = sc[5]
     gc = v5[1]
     for j in range(5):
@@ -651,7 +665,7 @@ def make_ws(n_lig):
         np.zeros((3, 3)),
         np.zeros((8, 5)),
         np.zeros((3, 3, 3)),
-        np.zeros((2, 2)),
+        np.zeros((UW_ROWS, 2)),
         np.zeros((2, 3)),
         np.zeros((2, 2)),
         np.zeros((5, 5)),
@@ -675,6 +689,7 @@ def make_ws(n_lig):
         np.zeros(nl),
         sc,
         wr,
+        (_patella.make_ws(), np.zeros(_patella.STATE_SIZE)),
     )
 
 
@@ -722,7 +737,7 @@ def make_newton_ws():
     (h, hs, hn, lo), and a copy of the contact directions."""
     v = np.zeros((7, 5))
     v[6, :] = (L_SCALE, L_SCALE, 1.0, 1.0, 1.0)
-    return v, np.zeros((4, 5, 5)), np.zeros((2, 2))
+    return v, np.zeros((4, 5, 5)), np.zeros((UW_ROWS, 2))
 
 
 @jit
@@ -902,6 +917,7 @@ def solve_path(
     cforce,
     menf,
     ligf,
+    patf,
 ):
     """One model's flexion path: continuation from the reference pose at zero
     flexion through the frames in order; fills the output rows. ``loads`` (n_f x 8,
@@ -920,11 +936,13 @@ def solve_path(
     tol = _tolerance(params)
     q = np.zeros(5)
     q[2], q[3], q[4] = params[S_REF], params[S_REF + 1], params[S_REF + 2]
-    uw = np.zeros((2, 2))  # the contacts' foot points, from the plateau centres
+    uw = np.zeros((UW_ROWS, 2))  # the contacts' foot points, from the plateau centres
     uw[0, 0] = params[S_PLAT]
     uw[0, 1] = params[S_PLAT + 1]
     uw[1, 0] = params[S_PLAT + PLAT_SIZE]
     uw[1, 1] = params[S_PLAT + PLAT_SIZE + 1]
+    if params[S_PAT] > 0:
+        _patella.start_state(params, int(params[S_PAT]), uw, UW_PATELLA)
     ok, _, rn = newton(params, 0.0, q, uw, MAX_NEWTON_START, tol, ws, nw)
     if not ok:
         for i in range(n_f):
@@ -938,7 +956,7 @@ def solve_path(
     n_hist = 1
     qt = np.empty(5)
     pred = np.empty(5)
-    uwt = np.empty((2, 2))
+    uwt = np.empty((UW_ROWS, 2))
     hs = np.empty((5, 5))
     for fi in range(n_f):
         target = alphas[fi]
@@ -1008,6 +1026,8 @@ def solve_path(
                 pts[fi, k, j] = pt[k, j]
         for j in range(nl):
             ligf[fi, j] = lf[j]
+        if params[S_PAT] > 0:
+            patf[fi, :] = ws[7][0][4]
         km = _stiffness_min(nw[1][0], hs)
         kmin[fi] = km
         stable[fi] = km > 0.0
@@ -1034,6 +1054,7 @@ def solve_batch(
     cforce,
     menf,
     ligf,
+    patf,
 ):
     """Every model's path (rows of ``params_all``), one after the other;
     ``loads[m]`` is model m's load table (n_frames x 8, or no rows)."""
@@ -1057,4 +1078,5 @@ def solve_batch(
             cforce[m],
             menf[m],
             ligf[m],
+            patf[m],
         )

@@ -251,6 +251,11 @@ def pack_sliding(model: KneeModel) -> FloatArray:
     zs = side_sign(model.side)
     ligs = ligament_layout(model)
     p = np.zeros(S.S_LIG + S.LIG_SIZE * len(model.ligaments))
+    if getattr(model, "patella", None) is not None:
+        from condyle.solver.patella import pack_patella
+
+        p[S.S_PAT] = len(p)
+        p = np.concatenate([p, pack_patella(model.patella, zs)])
     kc = contact_stiffness(model)
     for k, n in enumerate(COMPARTMENTS):
         c = getattr(model, n)
@@ -305,6 +310,7 @@ def run_sliding(
 ) -> dict:
     """Solve packed ligament-knee models (rows) on one flexion grid, under their
     per-frame ``loads`` ((n_models, n_frames or 0, 8)); the raw arrays."""
+    from condyle.solver import _patella as P
     from condyle.solver import _sliding as S
 
     n_m, n_f = params_all.shape[0], alphas.shape[0]
@@ -320,6 +326,7 @@ def run_sliding(
         "lam": np.full((n_m, n_f, 2), np.nan),
         "meniscus": np.full((n_m, n_f, 2), np.nan),
         "ligament": np.full((n_m, n_f, max(n_lig, 1)), np.nan),
+        "patella": np.full((n_m, n_f, P.OUT_SIZE), np.nan),
     }
     from condyle._numba import kernels
 
@@ -342,6 +349,7 @@ def run_sliding(
         o["lam"],
         o["meniscus"],
         o["ligament"],
+        o["patella"],
     )
     o["contact"] = "ligament"
     o["ffc"] = params_all[:, S.S_FFC : S.S_FFC + 6].reshape(n_m, 2, 3).copy()

@@ -176,6 +176,7 @@ class Kinematics:
                 residual=self.residual_norm,
                 ffc_mm=np.broadcast_to(r["ffc"], (len(self.flexion_deg), 2, 3)),
                 plateau_fit=r["plateau_fit"],
+                patella=r.get("patella"),
             )
             return self._with_loads(
                 pd.DataFrame({"flexion_deg": self.flexion_deg, **cols})
@@ -351,7 +352,8 @@ def _sliding_kinematics(model, flexion_deg: FloatArray, o: dict, m: int) -> Kine
                 "ffc",
                 "plateau_fit",
             )
-        },
+        }
+        | ({"patella": o["patella"][m]} if model.patella is not None else {}),
         contact="ligament",
         ligament_names=tuple(lg.name for lg in model.ligaments),
         ligament_forces_n=mask(o["ligament"][m][:, :n_lig]),
