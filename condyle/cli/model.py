@@ -37,6 +37,18 @@ def add_parsers(sub, parent) -> None:
         default=2.0,
         help="femoral cartilage added to the subchondral condyles (default 2.0)",
     )
+    b.add_argument(
+        "--patella",
+        action="store_true",
+        help="add the source's patella: its tendon, patellofemoral ligaments, "
+        "quadriceps lines and patellofemoral contact",
+    )
+    b.add_argument(
+        "--quadriceps-n",
+        type=float,
+        help="the quadriceps force that holds the patella, N (default: the passive "
+        "tone condyle.model.patella.DEFAULT_QUADRICEPS_FORCE_N)",
+    )
     b.set_defaults(func=lenhart2015)
     g = msub.add_parser(
         "from-geometry",
@@ -65,6 +77,9 @@ def from_geometry(args: argparse.Namespace) -> int:
 def lenhart2015(args: argparse.Namespace) -> int:
     from condyle.anatomy.lenhart_model import build_lenhart_model
     from condyle.model import save_model
+    from condyle.model.patella import DEFAULT_QUADRICEPS_FORCE_N
+
+    quad = DEFAULT_QUADRICEPS_FORCE_N if args.quadriceps_n is None else args.quadriceps_n
 
     with inputs(), kernels("model", "fitting", small=True):
         m = build_lenhart_model(
@@ -73,12 +88,21 @@ def lenhart2015(args: argparse.Namespace) -> int:
             itb=not args.no_itb,
             hip_flexion_deg=args.hip_flexion_deg,
             femoral_cartilage_mm=args.femoral_cartilage_mm,
+            patella=args.patella,
+            quadriceps_force_n=quad,
         )
     save_model(m, args.out)
     for k, pl in m.plateaus.items():
         print(
             f"{k} plateau: sagittal curvature {pl.curvature_sagittal_per_mm:+.4f}/mm, "
             f"frontal {pl.curvature_frontal_per_mm:+.4f}/mm, fit RMS {pl.rms_mm:.2f} mm"
+        )
+    if m.patella is not None:
+        print(
+            f"patella: {len(m.patella.bundles)} bundles, {len(m.patella.quadriceps)} "
+            f"quadriceps lines at {m.patella.quadriceps_force_n:g} N, "
+            f"{len(m.patella.femoral_points_mm)} femoral surface points, surface fit "
+            f"RMS {m.patella.surface_rms_mm:.2f} mm"
         )
     print(f"{len(m.ligaments)} ligament bundles; wrote {args.out}")
     return 0
