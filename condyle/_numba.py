@@ -63,6 +63,7 @@ FAMILIES = {
             "solver/_kernels.py",
             "solver/_wrap.py",
             "solver/_patella.py",
+            "solver/_meniscus.py",
             "solver/_sliding.py",
         ),
         "ligament-knee solver",
@@ -76,6 +77,7 @@ KERNEL_FAMILY = {
     "condyle.solver._kernels": "solver",
     "condyle.solver._wrap": "sliding",
     "condyle.solver._patella": "sliding",
+    "condyle.solver._meniscus": "sliding",
     "condyle.solver._sliding": "sliding",
 }
 

@@ -15,6 +15,7 @@ from condyle._paths import repo_root
 from condyle.anatomy.extract import extract_knee
 from condyle.anatomy.lenhart import read_lenhart_ligaments
 from condyle.anatomy.lenhart_patella import build_lenhart_patella
+from condyle.anatomy.menisci import meniscus_wedges
 from condyle.anatomy.mesh import load_mesh
 from condyle.anatomy.plateau import plateaus_from_mesh
 from condyle.model.io import condyle_with_cartilage
@@ -41,10 +42,13 @@ def build_lenhart_model(
     load: JointLoad | None = None,
     patella: bool = False,
     quadriceps_force_n: float = DEFAULT_QUADRICEPS_FORCE_N,
+    menisci: bool = False,
+    meniscus_modulus_mpa: float = 5.0,
 ) -> KneeModel:
     """The ligament knee of the Lenhart 2015 model (every choice:
     :mod:`condyle.anatomy.lenhart`), with its patella when ``patella`` is true
-    (:mod:`condyle.anatomy.lenhart_patella`)."""
+    (:mod:`condyle.anatomy.lenhart_patella`), with load-bearing menisci when
+    ``menisci`` is true (:mod:`condyle.anatomy.menisci`; the source has none)."""
     d = Path(meshes) if meshes is not None else repo_root() / "meshes"
     fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply", units="mm")
     tc = load_mesh(d / "jam_lenhart2015_R_tibia_cartilage.ply", units="mm")
@@ -54,7 +58,7 @@ def build_lenhart_model(
         for k, cg in geo.condyles.items()
     }
     plats = plateaus_from_mesh(tc.vertices_mm, tc.faces, side="right")
-    return KneeModel(
+    model = KneeModel(
         name="OpenSim JAM lenhart2015 right knee, ligament contact",
         side="right",
         contact="ligament",
@@ -81,3 +85,8 @@ def build_lenhart_model(
             else None
         ),
     )
+    if menisci:
+        tb = load_mesh(d / "jam_lenhart2015_R_tibia_bone.ply", units="mm")
+        wedges, _ = meniscus_wedges(model, tb, modulus_mpa=meniscus_modulus_mpa)
+        model = model.replace(wedges=wedges)
+    return model

@@ -26,6 +26,7 @@ from condyle.model.model import (
     Plateau,
 )
 from condyle.model.patella import Patella
+from condyle.model.wedges import MeniscusWedge
 
 __all__ = [
     "load_model",
@@ -83,6 +84,8 @@ def model_to_dict(m: KneeModel) -> dict:
             d["ligament_groups"] = {k: _plain(v) for k, v in m.ligament_groups.items()}
         if m.patella is not None:
             d["patella"] = m.patella.to_dict()
+        if m.wedges:
+            d["wedges"] = {k: w.to_dict() for k, w in m.wedges.items()}
     return d
 
 
@@ -110,6 +113,7 @@ def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
         "menisci",
         "ligament_groups",
         "patella",
+        "wedges",
     }
     contact = d.get("contact", "paper")
     required = ("side", "medial", "lateral")
@@ -156,6 +160,7 @@ def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:
             menisci=tables("menisci", Meniscus),
             ligament_groups=tables("ligament_groups", LigamentGroup),
             patella=_patella(d.get("patella"), source),
+            wedges=_wedges(d.get("wedges", {}), source),
         )
     except ValueError as exc:
         msg = str(exc)
@@ -171,6 +176,20 @@ def _patella(d, source: str) -> Patella | None:
         return Patella.from_dict(d)
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{source}: [patella]: {exc}") from None
+
+
+def _wedges(d, source: str) -> dict:
+    if not isinstance(d, dict):
+        raise ConfigError(f"{source}: [wedges] must be a table of tables")
+    out = {}
+    for k, v in d.items():
+        if not isinstance(v, dict):
+            raise ConfigError(f"{source}: [wedges.{k}] must be a table")
+        try:
+            out[k] = MeniscusWedge.from_dict(v)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{source}: [wedges.{k}]: {exc}") from None
+    return out
 
 
 def _toml_value(v) -> str:

@@ -57,6 +57,7 @@ import numpy as np
 
 from condyle._typing import FloatArray
 from condyle.model.patella import Patella
+from condyle.model.wedges import MeniscusWedge
 
 __all__ = [
     "COMPARTMENTS",
@@ -497,6 +498,7 @@ class KneeModel:
     menisci: dict[str, Meniscus] = field(default_factory=dict)
     ligament_groups: dict[str, LigamentGroup] = field(default_factory=dict)
     patella: Patella | None = None
+    wedges: dict[str, MeniscusWedge] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.side not in ("right", "left"):
@@ -574,7 +576,7 @@ class KneeModel:
     def _check_mode(self) -> None:
         """The tables each contact mode needs, and none of the other mode's."""
         if self.contact == "paper":
-            for n in ("plateaus", "menisci", "patella"):
+            for n in ("plateaus", "menisci", "patella", "wedges"):
                 if getattr(self, n):
                     raise ValueError(
                         f"KneeModel: [{n}] belongs to contact = 'ligament' but this "
@@ -605,6 +607,14 @@ class KneeModel:
             raise ValueError("KneeModel.cartilage must be a Cartilage")
         if self.patella is not None and not isinstance(self.patella, Patella):
             raise ValueError("KneeModel.patella must be a Patella (or None)")
+        wed = dict(self.wedges)
+        extra = [k for k in wed if k not in COMPARTMENTS]
+        if extra:
+            raise ValueError(f"KneeModel.wedges: unknown compartments {extra}")
+        for k, v in wed.items():
+            if not isinstance(v, MeniscusWedge):
+                raise ValueError(f"KneeModel.wedges[{k!r}] must be a MeniscusWedge")
+        object.__setattr__(self, "wedges", {k: wed[k] for k in COMPARTMENTS if k in wed})
         iso = [lg.name for lg in self.ligaments if lg.isometric]
         if iso:
             raise ValueError(
@@ -657,6 +667,8 @@ class KneeModel:
             if self.patella is not None:
                 for n in PATELLA_SCALARS:
                     d[f"patella.{n}"] = getattr(self.patella, n)
+            for k, w in self.wedges.items():
+                d[f"wedges.{k}.stiffness_scale"] = w.stiffness_scale
         return d
 
     @classmethod
@@ -693,9 +705,9 @@ class KneeModel:
                 ligs.setdefault(parts[1], {})[parts[2]] = val
             elif len(parts) == 1 and key == "reference_translation_mm":
                 top[key] = val
-            elif parts[0] == "patella":
+            elif parts[0] in ("patella", "wedges"):
                 raise ValueError(
-                    f"{key!r}: a patella's geometry is not carried by flat parameters; "
+                    f"{key!r}: a {parts[0]} geometry is not carried by flat parameters; "
                     "build the model from its model file and change it with with_params"
                 )
             else:
@@ -805,11 +817,12 @@ _NESTED = {
     "plateaus": (Plateau, "plateaus"),
     "menisci": (Meniscus, "menisci"),
     "ligament_groups": (LigamentGroup, "ligament_groups"),
+    "wedges": (MeniscusWedge, "wedges"),
 }
 _FIELDS = {
     cls: frozenset(f.name for f in fields(cls))
     for cls in (Plateau, Meniscus, LigamentGroup)
-}
+} | {MeniscusWedge: frozenset({"stiffness_scale"})}
 # the patella's numbers a study may vary (its geometry stays with the model file)
 PATELLA_SCALARS = ("quadriceps_force_n", "foundation_modulus_n_per_mm3")
 _HORN_FIELDS = frozenset(f.name for f in fields(ContactPoint))

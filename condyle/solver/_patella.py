@@ -55,7 +55,9 @@ N_COEF = (POLY_DEG + 1) * (POLY_DEG + 2) // 2
 H_WIN = H_POLY + 3 + N_COEF  # window [wy, wz, ay, az, rho0]
 H_KF = H_WIN + 5  # foundation modulus N/mm^3
 H_CULL = H_KF + 1  # [cx, cy, cz (patella frame), radius mm]: points beyond are skipped
-H_POSE0 = H_CULL + 4  # the starting pose: rotation vector (3), translation (3)
+H_XMIN = H_CULL + 4  # the surface's lowest x over the window, less a margin: points
+# at or below it (patella frame) cannot touch it and skip the polynomial
+H_POSE0 = H_XMIN + 1  # the starting pose: rotation vector (3), translation (3)
 HEAD = H_POSE0 + 6
 B_SIZE = 10  # [body (0 tibia, 1 femur), patellar point (3), other point (3), k, et, L0]
 B_TIBIA, B_FEMUR = 0, 1
@@ -363,42 +365,90 @@ def _quadriceps(params, oq, fq, rp, tp, want, gp, hpp, wk):
 
 
 # ------------------------------------------------------------------ contact
-@jit
-def _surface(params, o, y, z, dv):
-    """The patellar surface ``P`` at ``(y, z)`` and its derivatives into ``dv``:
-    P, Py, Pz, Pyy, Pyz, Pzz, Pyyy, Pyyz, Pyzz, Pzzz."""
+@jit(inline="always")
+def _screen(params, o, s, pu, pv, dv):
+    """True when the point ``s`` (patella frame) lies inside the fitted region and
+    under the surface; leaves the powers in ``pu``, ``pv`` and ``P`` in ``dv[0]``."""
+    ow = o + H_WIN
+    ry = (s[1] - params[ow]) / params[ow + 2]
+    rz = (s[2] - params[ow + 1]) / params[ow + 3]
+    if ry * ry + rz * rz >= 1.0:
+        return False  # outside the fitted region: W = 0
+    _powers(params, o, s[1], s[2], pu, pv)
+    dv[0] = _surface_value(params, o, pu, pv)
+    return s[0] > dv[0]
+
+
+@jit(inline="always")
+def _powers(params, o, y, z, pu, pv):
+    """``u^k``, ``v^k`` (k = 0..4) of the surface's scaled coordinates at (y, z)."""
     op = o + H_POLY
     sc = params[op + 2]
     u = (y - params[op]) / sc
     v = (z - params[op + 1]) / sc
+    pu[0] = 1.0
+    pv[0] = 1.0
+    for k in range(1, POLY_DEG + 1):
+        pu[k] = pu[k - 1] * u
+        pv[k] = pv[k - 1] * v
+
+
+@jit(inline="always")
+def _surface_value(params, o, pu, pv):
+    """The patellar surface ``P`` from the powers of :func:`_powers`."""
+    k = o + H_POLY + 3
+    val = 0.0
+    for i in range(POLY_DEG + 1):
+        for j in range(POLY_DEG + 1 - i):
+            val += params[k] * pu[i] * pv[j]
+            k += 1
+    return val
+
+
+@jit
+def _surface(params, o, pu, pv, dv):
+    """The surface's derivatives into ``dv``: P, Py, Pz, Pyy, Pyz, Pzz, Pyyy, Pyyz,
+    Pyzz, Pzzz (from the powers of :func:`_powers`)."""
     for i in range(10):
         dv[i] = 0.0
-    k = op + 3
+    k = o + H_POLY + 3
     for i in range(POLY_DEG + 1):
+        fi = float(i)
         for j in range(POLY_DEG + 1 - i):
             c = params[k]
             k += 1
             if c == 0.0:
                 continue
-            for dy in range(4):
-                if dy > i:
-                    break
-                fy = 1.0
-                for m in range(dy):
-                    fy *= i - m
-                for dz in range(4 - dy):
-                    if dz > j:
-                        break
-                    fz = 1.0
-                    for m in range(dz):
-                        fz *= j - m
-                    val = c * fy * fz * u ** (i - dy) * v ** (j - dz)
-                    val /= sc ** (dy + dz)
-                    # index of (dy, dz): 0 | 1 (y), 2 (z) | 3 yy, 4 yz, 5 zz | 6-9
-                    dv[_DIDX[dy * 4 + dz]] += val
-
-
-_DIDX = np.array([0, 2, 5, 9, 1, 4, 8, 0, 3, 7, 0, 0, 6, 0, 0, 0], dtype=np.int64)
+            fj = float(j)
+            dv[0] += c * pu[i] * pv[j]
+            if i >= 1:
+                dv[1] += c * fi * pu[i - 1] * pv[j]
+            if j >= 1:
+                dv[2] += c * fj * pu[i] * pv[j - 1]
+            if i >= 2:
+                dv[3] += c * fi * (fi - 1) * pu[i - 2] * pv[j]
+            if i >= 1 and j >= 1:
+                dv[4] += c * fi * fj * pu[i - 1] * pv[j - 1]
+            if j >= 2:
+                dv[5] += c * fj * (fj - 1) * pu[i] * pv[j - 2]
+            if i >= 3:
+                dv[6] += c * fi * (fi - 1) * (fi - 2) * pu[i - 3] * pv[j]
+            if i >= 2 and j >= 1:
+                dv[7] += c * fi * (fi - 1) * fj * pu[i - 2] * pv[j - 1]
+            if i >= 1 and j >= 2:
+                dv[8] += c * fi * fj * (fj - 1) * pu[i - 1] * pv[j - 2]
+            if j >= 3:
+                dv[9] += c * fj * (fj - 1) * (fj - 2) * pu[i] * pv[j - 3]
+    sc = params[o + H_POLY + 2]
+    s1, s2 = 1.0 / sc, 1.0 / (sc * sc)
+    s3 = s1 * s2
+    dv[1] *= s1
+    dv[2] *= s1
+    dv[3] *= s2
+    dv[4] *= s2
+    dv[5] *= s2
+    for i in range(6, 10):
+        dv[i] *= s3
 
 
 @jit
@@ -431,19 +481,15 @@ def _window(params, o, y, z, w3):
 
 @jit
 def _point_energy(params, o, s, kappa, want, ge, he, wk):
-    """Energy ``kappa W phi^2 / 2`` of a femoral point at ``s`` (patella frame), its
-    gradient ``ge`` (3) and Hessian ``he`` (3 x 3) in ``s``; returns (energy, phi);
-    zero energy when it does not penetrate."""
-    dv, w3, gd, gn, gp_, hd, hn, hp = wk
+    """Energy ``kappa W phi^2 / 2`` of a femoral point at ``s`` (patella frame) that
+    :func:`_screen` found under the surface, its gradient ``ge`` (3) and Hessian
+    ``he`` (3 x 3) in ``s``; returns (energy, phi)."""
+    dv, w3, gd, gn, gp_, hd, hn, hp, pu, pv = wk
+    d = s[0] - dv[0]  # the caller's screen left P in dv[0] and the powers in pu, pv
     _window(params, o, s[1], s[2], w3)
-    if w3[0] == 0.0:
-        return 0.0, 0.0
-    _surface(params, o, s[1], s[2], dv)
-    d = s[0] - dv[0]
-    if d <= 0.0:
-        return 0.0, 0.0
     if d > MAX_DEPTH_MM:
         return math.nan, d  # through the cartilage: not a contact state
+    _surface(params, o, pu, pv, dv)
     py, pz, pyy, pyz, pzz = dv[1], dv[2], dv[3], dv[4], dv[5]
     nn = math.sqrt(1.0 + py * py + pz * pz)
     phi = d / nn
@@ -519,14 +565,20 @@ def _contact(params, o, rp, tp, want, gp, hpp, out, wk):
     n_in = 0
     for k in range(n_pts):
         ok = op + PT_SIZE * k
-        d2 = 0.0
-        for i in range(3):
-            v[i] = params[ok + i] - tp[i]
-            d2 += (params[ok + i] - cw[i]) ** 2
-        if d2 > rc2:
+        e0 = params[ok] - cw[0]
+        e1 = params[ok + 1] - cw[1]
+        e2 = params[ok + 2] - cw[2]
+        if e0 * e0 + e1 * e1 + e2 * e2 > rc2:
             continue
         for i in range(3):
-            s[i] = rp[0, i] * v[0] + rp[1, i] * v[1] + rp[2, i] * v[2]
+            v[i] = params[ok + i] - tp[i]
+        s[0] = rp[0, 0] * v[0] + rp[1, 0] * v[1] + rp[2, 0] * v[2]
+        if s[0] <= params[o + H_XMIN]:
+            continue
+        s[1] = rp[0, 1] * v[0] + rp[1, 1] * v[1] + rp[2, 1] * v[2]
+        s[2] = rp[0, 2] * v[0] + rp[1, 2] * v[1] + rp[2, 2] * v[2]
+        if not _screen(params, o, s, pwk[8], pwk[9], pwk[0]):
+            continue
         ek, phi = _point_energy(params, o, s, kf * params[ok + 3], want, ge, he, pwk)
         if ek == 0.0:
             continue
@@ -622,6 +674,8 @@ def make_ws():
         np.zeros((3, 3)),
         np.zeros((3, 3)),
         np.zeros((3, 3)),
+        np.zeros(POLY_DEG + 1),
+        np.zeros(POLY_DEG + 1),
     )
     cwk = (np.zeros((6, 3)), np.zeros((3, 3, 6)), pwk)
     nwk = (

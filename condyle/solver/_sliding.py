@@ -60,7 +60,7 @@ import math
 import numpy as np
 
 from condyle._numba import jit
-from condyle.solver import _kernels, _patella, _wrap
+from condyle.solver import _kernels, _meniscus, _patella, _wrap
 from condyle.solver.outputs import (
     ST_AFTER_FOLD,
     ST_BAD_START,
@@ -92,8 +92,9 @@ S_REF = 48  # [tx0, ty0, tz0]
 S_FFC = 51  # 2 x [x, y, z]: flexion-facet centres (femoral frame; the menisci's point)
 S_FIT = 57  # 2 x [half length, half width]: the plateaus' fitted regions (outputs only)
 S_PAT = 61  # offset of the patella's block (:mod:`condyle.solver._patella`), 0: none
-S_NLIG = 62
-S_LIG = 63  # n x [fx, fy, fz, tx, ty, tz, k, eps_t, L0, L_extra, wrap (18)]
+S_WEDGE = 62  # offset of the menisci's block (:mod:`condyle.solver._meniscus`), 0: none
+S_NLIG = 63
+S_LIG = 64  # n x [fx, fy, fz, tx, ty, tz, k, eps_t, L0, L_extra, wrap (18)]
 # the wrap: kind (0 none, 1 cylinder, 2 ellipsoid), body (0 femur, 1 tibia), centre (3),
 # axes W (9, row-major: x_body = c + W x_local), radii (3; a cylinder's in the first) and
 # the geodesic's Runge-Kutta steps (an ellipsoid's; chosen at packing)
@@ -113,6 +114,10 @@ H_TRANS = 1e-6  # mm: the same for its translation columns
 # in rows 0-1, the patella's pose (rotation vector, translation) in rows 2-4
 UW_PATELLA = 2
 UW_ROWS = UW_PATELLA + _patella.STATE_SIZE // 2
+# the per-frame outputs of the patella and the menisci (``extf``)
+EXT_PATELLA = 0
+EXT_WEDGE = _patella.OUT_SIZE  # each meniscus's contact force (medial, lateral)
+EXT_SIZE = EXT_WEDGE + 2
 
 
 # ------------------------------------------------------------------ elements
@@ -590,7 +595,7 @@ def evaluate(params, alpha, q, uw, g, h, want, ws):
     (want >= 2). ``ws`` is the tuple of per-frame output arrays (contact points,
     depths, contact forces, meniscus forces, ligament forces). Returns V (NaN when a
     contact point cannot be found)."""
-    pt, dep, frc, menf, ligf, sc, wr, pw = ws
+    pt, dep, frc, menf, ligf, sc, wr, pw, mw = ws
     rt = sc[0]
     rz, r, rb, rg, rbb, rbg, rgg = rt[0], rt[1], rt[2], rt[3], rt[4], rt[5], rt[6]
     rotations(alpha, q[0], q[1], rz, r, rb, rg, rbb, rbg, rgg)
@@ -609,6 +614,12 @@ def evaluate(params, alpha, q, uw, g, h, want, ws):
         tib = (r, rb, rg, rbb, rbg, rgg, t)
         e += _patella.reduce(params, op, alpha, st, tib, g, h, want, pw[0])
         _patella.store_state(st, uw, UW_PATELLA)
+        if not math.isfinite(e):
+            return math.nan
+    ow = int(params[S_WEDGE])
+    if ow > 0:
+        tib = (r, rb, rg, rbb, rbg, rgg, t)
+        e += _meniscus.energy(params, ow, tib, want, g, h, mw[1], mw[0])
         if not math.isfinite(e):
             return math.nan
     v5 = sc[5]
@@ -690,6 +701,7 @@ def make_ws(n_lig):
         sc,
         wr,
         (_patella.make_ws(), np.zeros(_patella.STATE_SIZE)),
+        (_meniscus.make_ws(), np.zeros(2)),
     )
 
 
@@ -917,7 +929,7 @@ def solve_path(
     cforce,
     menf,
     ligf,
-    patf,
+    extf,
 ):
     """One model's flexion path: continuation from the reference pose at zero
     flexion through the frames in order; fills the output rows. ``loads`` (n_f x 8,
@@ -1027,7 +1039,9 @@ def solve_path(
         for j in range(nl):
             ligf[fi, j] = lf[j]
         if params[S_PAT] > 0:
-            patf[fi, :] = ws[7][0][4]
+            extf[fi, EXT_PATELLA : EXT_PATELLA + _patella.OUT_SIZE] = ws[7][0][4]
+        if params[S_WEDGE] > 0:
+            extf[fi, EXT_WEDGE : EXT_WEDGE + 2] = ws[8][1]
         km = _stiffness_min(nw[1][0], hs)
         kmin[fi] = km
         stable[fi] = km > 0.0
@@ -1054,7 +1068,7 @@ def solve_batch(
     cforce,
     menf,
     ligf,
-    patf,
+    extf,
 ):
     """Every model's path (rows of ``params_all``), one after the other;
     ``loads[m]`` is model m's load table (n_frames x 8, or no rows)."""
@@ -1078,5 +1092,5 @@ def solve_batch(
             cforce[m],
             menf[m],
             ligf[m],
-            patf[m],
+            extf[m],
         )

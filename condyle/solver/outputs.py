@@ -348,6 +348,7 @@ def sliding_columns(
     ffc_mm: FloatArray | None = None,
     plateau_fit: FloatArray | None = None,
     patella: FloatArray | None = None,
+    wedge: FloatArray | None = None,
 ) -> dict[str, np.ndarray]:
     """The output columns of ``n`` frames of the ligament knee (compiled solver's raw
     arrays, right-knee convention; see :func:`frame_columns`). Ligament forces are
@@ -359,7 +360,10 @@ def sliding_columns(
     convention), given as ``contact_<condyle>_on_fit``: False where the contact point
     lies outside the ellipse the plateau was fitted on (its quadratic is then
     extrapolated) or the frame failed. ``patella`` (n, ``_patella.OUT_SIZE``): the
-    patella's outputs (:func:`patella_columns`)."""
+    patella's outputs (:func:`patella_columns`). ``wedge`` (n, 2): each load-bearing
+    meniscus's contact force, given as ``wedge_force_<condyle>_n`` and
+    ``meniscus_share_<condyle>``, its share of the compartment's load (meniscus and
+    plateau contact forces added as magnitudes)."""
     status = np.asarray(status).reshape(-1)
     conv = is_converged(status)
     zs = np.asarray(side_sign, float).reshape(-1)
@@ -398,6 +402,16 @@ def sliding_columns(
         cols[f"ligament_{grp}_n"] = lig[:, idx].sum(axis=1)
     if patella is not None:
         cols.update(patella_columns(patella, conv))
+    if wedge is not None:
+        wf = np.array(wedge, float).reshape(-1, 2)
+        wf[~conv] = np.nan
+        for k, c in enumerate(comps):
+            cols[f"wedge_force_{c}_n"] = wf[:, k]
+            total = wf[:, k] + cols[f"force_{c}_n"]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                share = np.where(total > 0, wf[:, k] / total, 0.0)
+            share[~conv] = np.nan
+            cols[f"meniscus_share_{c}"] = share
     cols.update(_status_columns(status, conv, stable, kmin, n_iter, residual))
     return cols
 

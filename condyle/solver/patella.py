@@ -46,7 +46,8 @@ def pack_patella(pat: Patella, zs: float) -> FloatArray:
     ay, az = pat.window_semi_axes_mm
     out[P.H_WIN : P.H_WIN + 5] = (wy, zs * wz, ay, az, pat.window_inner)
     out[P.H_KF] = pat.foundation_modulus_n_per_mm3
-    out[P.H_CULL : P.H_CULL + 4] = (0.0, wy, zs * wz, 1.5 * max(ay, az) + 10.0)
+    out[P.H_CULL : P.H_CULL + 4] = (0.0, wy, zs * wz, max(ay, az) + 5.0)
+    out[P.H_XMIN] = _surface_floor(pat) - 1.0
     rv = np.radians(pat.initial_rotation_deg) * np.array([zs, zs, 1.0])
     out[P.H_POSE0 : P.H_POSE0 + 6] = (*rv, *(mz * pat.initial_translation_mm))
     o = P.HEAD
@@ -73,6 +74,24 @@ def pack_patella(pat: Patella, zs: float) -> FloatArray:
     pts[:, 2] *= zs
     out[o:] = pts.reshape(-1)
     return out
+
+
+def _surface_floor(pat: Patella) -> float:
+    """The patellar surface's lowest x over its window (a grid of about 1 mm, and the
+    rim), the same for a knee and its mirror image."""
+    wy, wz = pat.window_centre_mm
+    ay, az = pat.window_semi_axes_mm
+    t = np.linspace(0.0, 2.0 * np.pi, 361)
+    ny, nz = int(np.ceil(2 * ay)) + 1, int(np.ceil(2 * az)) + 1  # symmetric grids
+    gy, gz = np.meshgrid(np.linspace(-ay, ay, ny), np.linspace(-az, az, nz))
+    inside = (gy / ay) ** 2 + (gz / az) ** 2 <= 1.0
+    y = np.concatenate([wy + gy[inside], wy + ay * np.cos(t)])
+    z = np.concatenate([wz + gz[inside], wz + az * np.sin(t)])
+    y0, z0 = pat.surface_origin_mm
+    u, v = (y - y0) / pat.surface_scale_mm, (z - z0) / pat.surface_scale_mm
+    c = iter(pat.surface_coefficients)
+    x = sum(next(c) * u**i * v**j for i in range(5) for j in range(5 - i))
+    return float(np.min(x))
 
 
 def patellar_angles_deg(rotvec: FloatArray) -> FloatArray:

@@ -256,6 +256,19 @@ def pack_sliding(model: KneeModel) -> FloatArray:
 
         p[S.S_PAT] = len(p)
         p = np.concatenate([p, pack_patella(model.patella, zs)])
+    if getattr(model, "wedges", None):
+        from condyle.solver import _meniscus as W
+
+        block = [np.zeros(W.HEAD)]
+        for k, n in enumerate(COMPARTMENTS):
+            w = model.wedges.get(n)
+            pts = np.zeros((0, 4)) if w is None else np.array(w.points, float)
+            pts[:, 2] *= zs
+            block[0][W.H_N + k] = len(pts)
+            block[0][W.H_K + k] = 0.0 if w is None else w.stiffness_scale
+            block.append(pts.reshape(-1))
+        p[S.S_WEDGE] = len(p)
+        p = np.concatenate([p, *block])
     kc = contact_stiffness(model)
     for k, n in enumerate(COMPARTMENTS):
         c = getattr(model, n)
@@ -326,7 +339,7 @@ def run_sliding(
         "lam": np.full((n_m, n_f, 2), np.nan),
         "meniscus": np.full((n_m, n_f, 2), np.nan),
         "ligament": np.full((n_m, n_f, max(n_lig, 1)), np.nan),
-        "patella": np.full((n_m, n_f, P.OUT_SIZE), np.nan),
+        "extra": np.full((n_m, n_f, S.EXT_SIZE), np.nan),
     }
     from condyle._numba import kernels
 
@@ -349,8 +362,10 @@ def run_sliding(
         o["lam"],
         o["meniscus"],
         o["ligament"],
-        o["patella"],
+        o["extra"],
     )
+    o["patella"] = o["extra"][:, :, S.EXT_PATELLA : S.EXT_PATELLA + P.OUT_SIZE]
+    o["wedge"] = o["extra"][:, :, S.EXT_WEDGE : S.EXT_WEDGE + 2]
     o["contact"] = "ligament"
     o["ffc"] = params_all[:, S.S_FFC : S.S_FFC + 6].reshape(n_m, 2, 3).copy()
     fit = np.empty((n_m, 2, 4))

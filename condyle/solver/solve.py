@@ -177,6 +177,7 @@ class Kinematics:
                 ffc_mm=np.broadcast_to(r["ffc"], (len(self.flexion_deg), 2, 3)),
                 plateau_fit=r["plateau_fit"],
                 patella=r.get("patella"),
+                wedge=r.get("wedge"),
             )
             return self._with_loads(
                 pd.DataFrame({"flexion_deg": self.flexion_deg, **cols})
@@ -353,7 +354,8 @@ def _sliding_kinematics(model, flexion_deg: FloatArray, o: dict, m: int) -> Kine
                 "plateau_fit",
             )
         }
-        | ({"patella": o["patella"][m]} if model.patella is not None else {}),
+        | ({"patella": o["patella"][m]} if model.patella is not None else {})
+        | ({"wedge": o["wedge"][m]} if model.wedges else {}),
         contact="ligament",
         ligament_names=tuple(lg.name for lg in model.ligaments),
         ligament_forces_n=mask(o["ligament"][m][:, :n_lig]),
