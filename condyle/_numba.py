@@ -242,3 +242,46 @@ def mark_ready(family: str) -> None:
     m = marker(family)
     m.parent.mkdir(parents=True, exist_ok=True)
     m.write_text("compiled\n")
+
+
+def _stems(family: str) -> set[str]:
+    return {Path(rel).stem for rel in FAMILIES[family][0]}
+
+
+def purge_stale(family: str) -> bool:
+    """Remove the cached kernels of ``family`` when its sources changed since they were
+    compiled (a marker of another source hash, and none of this one). Numba checks each
+    cached function against its own file only; a kernel that calls into another file
+    of the family would otherwise run the old code of that file. Families sharing a
+    module lose their markers too (their next use compiles). True when it purged."""
+    root = Path(__file__).resolve().parent
+    d = cache_dir()
+    try:
+        if marker(family).is_file():
+            return False
+        stale = list(d.glob(f"condyle-kernels-{family}-*.ready"))
+    except OSError:
+        return False
+    if not stale:
+        return False
+    stems = _stems(family)
+    dirs = [d] if os.environ.get("NUMBA_CACHE_DIR") else []
+    dirs += [(root / rel).parent / "__pycache__" for rel in FAMILIES[family][0]]
+    for base in dict.fromkeys(dirs):
+        files = base.rglob("*.nb[ic]") if base == d and dirs[0] == d else base.glob(
+            "*.nb[ic]"
+        )
+        for f in files:
+            if f.name.split(".")[0] in stems:
+                with contextlib.suppress(OSError):
+                    f.unlink()
+    for other in FAMILIES:
+        if other == family or _stems(other) & stems:
+            for m in d.glob(f"condyle-kernels-{other}-*.ready"):
+                with contextlib.suppress(OSError):
+                    m.unlink()
+    return True
+
+
+for _family in FAMILIES:
+    purge_stale(_family)

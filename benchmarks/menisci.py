@@ -1,0 +1,159 @@
+"""Load-bearing menisci on the Lenhart 2015 ligament knee, with and without the patella:
+load share, kinematics, convergence and speed (same run).
+
+Model: ``build_lenhart_model(menisci=True)`` (:mod:`condyle.anatomy.menisci`: the
+set-B menisci registered onto the Lenhart tibia, lowered onto the condyles where they
+would overlap at the reference pose, a linear foundation over their own thickness,
+fixed to the tibia), and the same with the patella (``patella=True``, quadriceps 50 N).
+
+Prints:
+
+* each meniscus's share of its compartment's load at 0/30/60/90/120 deg under 700 N
+  and passively (20 N), against the published range;
+* the share's dependence on the meniscus's modulus (1, 5, 25 MPa) at 700 N;
+* issue 24/25's must-show lines (passive and 700 N) for the knee with menisci, and
+  with menisci and patella, beside the knee with neither;
+* convergence at 20, 700, 1400 and 2100 N;
+* speed: frames per second of the batch solve of each variant and of the paper model.
+
+Last line: ``full_frames_per_s=<N> ratio_vs_paper=<R>`` (menisci and patella).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from condyle._paths import repo_root
+from condyle.anatomy.lenhart_model import build_lenhart_model
+from condyle.model import JointLoad, load_model
+from condyle.solver import solve, solve_batch
+
+FLEX = np.arange(0.0, 121.0, 1.0)
+AT = [0, 30, 60, 90, 120]
+SHARE_PUBLISHED = (
+    "the menisci carry about half or more of each compartment's load, more laterally "
+    "(cadaver knees: Walker & Erkman 1975, Clin Orthop 109:184-192; Seedhom, Dowson & "
+    "Wright 1974, Ann Rheum Dis 33:111)"
+)
+HORNS_PUBLISHED = (
+    "weight-bearing MRI shows horn excursions of several millimetres from 0 to 90 deg, "
+    "larger laterally and for the anterior horns (Vedi et al. 1999, J Bone Joint Surg "
+    "Br 81:37-41)"
+)
+
+
+def _shares(label, model) -> None:
+    print(f"\n{label}: meniscus share of the compartment load at 0/30/60/90/120 deg")
+    for f in (20.0, 700.0):
+        df = solve(model.replace(load=JointLoad.compressive(f)), FLEX).to_dataframe()
+        ok = int((df.status == "ok").sum())
+        cells = []
+        for c in ("medial", "lateral"):
+            sh = df[f"meniscus_share_{c}"].to_numpy()[AT]
+            wf = df[f"wedge_force_{c}_n"].to_numpy()[AT]
+            cells.append(
+                f"{c} {np.round(sh, 2).tolist()} (meniscus force {np.round(wf).tolist()} N)"
+            )
+        print(f"  {f:4.0f} N ({ok}/{len(df)} frames): " + "; ".join(cells))
+    print(f"  published: {SHARE_PUBLISHED}")
+    print(
+        "  horn excursions: none (the wedges are fixed to the tibia); published: "
+        f"{HORNS_PUBLISHED}"
+    )
+
+
+def _moduli() -> None:
+    print(
+        "\nthe meniscus modulus's effect (700 N; share medial | lateral at 0/30/60/90):"
+    )
+    for e in (1.0, 5.0, 25.0):
+        m = build_lenhart_model(menisci=True, meniscus_modulus_mpa=e)
+        df = solve(m.replace(load=JointLoad.compressive(700.0)), FLEX).to_dataframe()
+        sm = np.round(df.meniscus_share_medial.to_numpy()[AT[:4]], 2).tolist()
+        sl = np.round(df.meniscus_share_lateral.to_numpy()[AT[:4]], 2).tolist()
+        ok = int((df.status == "ok").sum())
+        print(f"  E = {e:4.0f} MPa ({ok}/{len(df)} frames): {sm} | {sl}")
+
+
+def _must_show(variants) -> None:
+    import ligament_knee as lk  # benchmarks/ligament_knee.py, beside this script
+
+    for label, m in variants:
+        kp = solve(m, FLEX)
+        kl = solve(m.replace(load=JointLoad.compressive(700.0)), FLEX)
+        lk._must_show(f"Lenhart knee, {label}", m, kp, kl)
+        cells = []
+        for f in (1400.0, 2100.0):
+            k = solve(m.replace(load=JointLoad.compressive(f)), FLEX)
+            cells.append(f"{f:.0f} N {int(k.converged.sum())}/{len(FLEX)}")
+        print("  converged at " + ", ".join(cells))
+
+
+def _speed(variants, n_models: int, seed: int) -> dict:
+    rng = np.random.default_rng(seed)
+    knee_a = load_model(repo_root() / "studies" / "models" / "knee_a.toml")
+    runs = {}
+    for label, m in variants:
+        groups = sorted({lg.group for lg in m.ligaments})
+        runs[label] = [
+            m.with_params(
+                **{
+                    f"ligament_groups.{g}.slack_scale": 1 + rng.uniform(-0.02, 0.02)
+                    for g in groups
+                }
+            )
+            for _ in range(n_models)
+        ]
+    runs["paper model"] = [
+        knee_a.with_params(**{"lateral.a_mm": knee_a.lateral.a_mm + rng.uniform(-1, 1)})
+        for _ in range(20 * n_models)
+    ]
+    best = {}
+    for ms in runs.values():
+        solve_batch(ms[:2], FLEX)
+    for _ in range(3):
+        for label, ms in runs.items():
+            t = time.perf_counter()
+            solve_batch(ms, FLEX)
+            best[label] = min(best.get(label, np.inf), time.perf_counter() - t)
+    rate = {k: len(runs[k]) * len(FLEX) / best[k] for k in runs}
+    print("\nspeed (one core, best of three, frames/s):")
+    for k, v in rate.items():
+        print(f"  {k}: {v:,.0f} ({len(runs[k])} models x {len(FLEX)} frames)")
+    return rate
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--models", type=int, default=40)
+    ap.add_argument("--seed", type=int, default=5)
+    args = ap.parse_args()
+    base = load_model(repo_root() / "studies" / "models" / "lenhart2015.toml")
+    men = build_lenhart_model(menisci=True)
+    full = build_lenhart_model(menisci=True, patella=True)
+    for k, w in men.wedges.items():
+        print(
+            f"{k} meniscus: {len(w.points)} surface points, modulus {w.modulus_mpa} MPa"
+        )
+    _shares("Lenhart knee with menisci", men)
+    _shares("Lenhart knee with menisci and patella", full)
+    _moduli()
+    variants = [
+        ("neither (the shipped model)", base),
+        ("menisci", men),
+        ("menisci and patella", full),
+    ]
+    _must_show(variants)
+    rate = _speed(variants, args.models, args.seed)
+    r = rate["menisci and patella"]
+    print(
+        f"full_frames_per_s={r:.0f} ratio_vs_paper={r / rate['paper model']:.3f} "
+        "(issue 25's target >= 0.2)"
+    )
+
+
+if __name__ == "__main__":
+    main()
