@@ -14,6 +14,7 @@ from condyle.model.model import DEFAULT_LOAD_N
 
 __all__ = [
     "ellipse_strategy",
+    "mirrored_ligament_model",
     "mirrored_paper_model",
     "noisy_arc",
 ]
@@ -232,4 +233,37 @@ def mirrored_paper_model(model):
         ml_restraint=model.ml_restraint,
         load=model.load,
         reference_translation_mm=model.reference_translation_mm,
+    )
+
+
+def mirrored_ligament_model(model):
+    """The left knee that is the mirror image (z -> -z) of the right ligament-mode knee
+    ``model``: condyles, plateaus, bundles and their wrap obstacles, load, patella and
+    meniscus wedges mirrored. It packs to the same kernel parameters, so its answers
+    are ``model``'s with z translations negated."""
+    from condyle.model import KneeModel
+
+    if model.side != "right" or model.contact != "ligament":
+        raise ValueError("mirrored_ligament_model takes a right ligament-mode knee")
+    d = {
+        k: v
+        for k, v in model.to_flat_dict().items()
+        if not k.startswith(("patella.", "wedges."))
+    }
+    flip = {}
+    for k, v in d.items():
+        if k.endswith(("z_mm", "z0_mm")) and isinstance(v, float):
+            flip[k] = -v
+        elif k.endswith(("slope_frontal", "curvature_twist_per_mm")):
+            flip[k] = -v
+        elif k.endswith("wrap_axes"):  # the obstacle's axes mirrored: Mz W
+            flip[k] = [*v[:6], *(-x for x in v[6:])]
+        elif k.endswith("wrap_radii_mm"):
+            continue
+        elif isinstance(v, list) and len(v) == 3 and k.endswith(("_mm", "force_n")):
+            flip[k] = [v[0], v[1], -v[2]]
+    left = KneeModel.from_flat_dict({**d, **flip, "side": "left"})
+    return left.replace(
+        patella=None if model.patella is None else model.patella.mirrored(),
+        wedges={k: w.mirrored() for k, w in model.wedges.items()},
     )

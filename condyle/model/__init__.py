@@ -24,9 +24,17 @@ from condyle.model.model import (
     MLRestraint,
     Plateau,
 )
+from condyle.model.patella import (
+    DEFAULT_QUADRICEPS_FORCE_N,
+    Patella,
+    PatellarBundle,
+    QuadricepsLine,
+)
+from condyle.model.wedges import MeniscusWedge
 
 __all__ = [
     "DEFAULT_LOAD_N",
+    "DEFAULT_QUADRICEPS_FORCE_N",
     "HORN_NAMES",
     "PASSIVE_LOAD_N",
     "Cartilage",
@@ -40,7 +48,11 @@ __all__ = [
     "LoadTableError",
     "MLRestraint",
     "Meniscus",
+    "MeniscusWedge",
+    "Patella",
+    "PatellarBundle",
     "Plateau",
+    "QuadricepsLine",
     "load_model",
     "model_from_dict",
     "model_from_geometry",

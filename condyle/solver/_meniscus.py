@@ -5,12 +5,10 @@ Each meniscus is its femoral (superior) surface sampled as points ``m_i`` (tibia
 frame) with areas ``A_i``. At the tibia's pose the point sits at ``x = R m_i + t`` in
 the femoral frame; its penetration into the condyle's ellipsoid (``F(x) =
 sqrt((x - c)^T G (x - c))``, ``G = R_c D^-2 R_c^T``, ``F = 1`` on the surface) is
-
-    phi = (1 - F) / |grad F|   (= (1 - F) F / |G y|, ``y = x - c``),
-
-the distance to the surface to first order (exact on a sphere), positive inside. Its
+``phi = (1 - F) / norm(grad F) = (1 - F) F / norm(G y)`` with ``y = x - c``: the
+distance to the surface to first order (exact on a sphere), positive inside. Its
 energy is ``K A phi^2 / 2`` for ``phi > 0`` (``K`` the meniscus's foundation modulus),
-with gradient and Hessian in closed form (below) carried to the tibia's five pose
+with gradient and Hessian in closed form (:func:`_depth`) carried to the tibia's five pose
 coordinates through the point's derivatives.
 
 Fixed menisci: the roots and the coronary ligaments hold each meniscus to the tibia,

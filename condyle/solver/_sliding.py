@@ -60,7 +60,7 @@ import math
 import numpy as np
 
 from condyle._numba import jit
-from condyle.solver import _kernels, _meniscus, _patella, _wrap
+from condyle.solver import _kernels, _linalg, _meniscus, _patella, _wrap
 from condyle.solver.outputs import (
     ST_AFTER_FOLD,
     ST_BAD_START,
@@ -717,29 +717,11 @@ def _scaled_norm(g):
 
 @jit
 def _chol_solve(a, b, out, lo, y):
-    """Solve a x = b for a symmetric positive definite 5x5 ``a``; False if not PD."""
-    n = 5
-    for i in range(n):
-        for j in range(i + 1):
-            s = a[i, j]
-            for k in range(j):
-                s -= lo[i, k] * lo[j, k]
-            if i == j:
-                if not s > 0.0:
-                    return False
-                lo[i, i] = math.sqrt(s)
-            else:
-                lo[i, j] = s / lo[j, j]
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= lo[i, k] * y[k]
-        y[i] = s / lo[i, i]
-    for i in range(n - 1, -1, -1):
-        s = y[i]
-        for k in range(i + 1, n):
-            s -= lo[k, i] * out[k]
-        out[i] = s / lo[i, i]
+    """Solve a x = b for a symmetric positive definite 5x5 ``a``; False if not PD
+    (``y`` is unused: the shared substitution works in ``out``)."""
+    if not _linalg.cholesky(a, 5, lo):
+        return False
+    _linalg.cholesky_solve(lo, 5, b, out)
     return True
 
 

@@ -347,7 +347,6 @@ def sliding_columns(
     residual: FloatArray,
     ffc_mm: FloatArray | None = None,
     plateau_fit: FloatArray | None = None,
-    patella: FloatArray | None = None,
     wedge: FloatArray | None = None,
 ) -> dict[str, np.ndarray]:
     """The output columns of ``n`` frames of the ligament knee (compiled solver's raw
@@ -359,8 +358,8 @@ def sliding_columns(
     plateau's fitted region (``x0, z0, half_length, half_width``, right-knee
     convention), given as ``contact_<condyle>_on_fit``: False where the contact point
     lies outside the ellipse the plateau was fitted on (its quadratic is then
-    extrapolated) or the frame failed. ``patella`` (n, ``_patella.OUT_SIZE``): the
-    patella's outputs (:func:`patella_columns`). ``wedge`` (n, 2): each load-bearing
+    extrapolated) or the frame failed (the patella's columns:
+    :func:`condyle.solver.patella.patella_columns`). ``wedge`` (n, 2): each load-bearing
     meniscus's contact force, given as ``wedge_force_<condyle>_n`` and
     ``meniscus_share_<condyle>``, its share of the compartment's load (meniscus and
     plateau contact forces added as magnitudes)."""
@@ -400,8 +399,6 @@ def sliding_columns(
     for grp in ligament_group_names(names):
         idx = [i for i, n in enumerate(names) if (n.rstrip("0123456789") or n) == grp]
         cols[f"ligament_{grp}_n"] = lig[:, idx].sum(axis=1)
-    if patella is not None:
-        cols.update(patella_columns(patella, conv))
     if wedge is not None:
         wf = np.array(wedge, float).reshape(-1, 2)
         wf[~conv] = np.nan
@@ -414,49 +411,3 @@ def sliding_columns(
             cols[f"meniscus_share_{c}"] = share
     cols.update(_status_columns(status, conv, stable, kmin, n_iter, residual))
     return cols
-
-
-PATELLA_COLUMNS = (
-    "patella_flexion_deg",
-    "patella_tilt_deg",
-    "patella_rotation_deg",
-    "patella_shift_mm",
-    "patella_x_mm",
-    "patella_y_mm",
-    "patellofemoral_force_n",
-    "patellar_tendon_force_n",
-    "quadriceps_force_n",
-    "patellofemoral_depth_mm",
-)
-
-
-def patella_columns(raw, conv) -> dict[str, np.ndarray]:
-    """The patella's columns from its raw outputs (right-knee convention), in the
-    femoral frame: flexion, tilt and rotation from ``R = Rz(-flexion) Rx(b) Ry(g)``
-    (the Lenhart model's ``pf_r`` order: about the femoral mediolateral axis, then
-    the patella's anteroposterior axis, then its long axis); ``patella_tilt_deg = -g``
-    is + lateral (the lateral edge moves posteriorly), ``patella_rotation_deg = b`` is
-    + when the superior pole moves laterally; ``patella_shift_mm`` is the patella
-    origin's mediolateral position (+ lateral), ``patella_x_mm`` / ``patella_y_mm``
-    its anterior and proximal position; then the patellofemoral contact force (the
-    resultant on the patella), the patellar tendon's tension (its bundles summed), the
-    quadriceps force and the deepest patellofemoral penetration."""
-    from condyle.solver import _patella as P
-    from condyle.solver.patella import patellar_angles_deg
-
-    raw = np.array(raw, float).reshape(len(conv), -1)
-    raw[~np.asarray(conv)] = np.nan
-    ang = patellar_angles_deg(raw[:, P.O_POSE : P.O_POSE + 3])
-    vals = (
-        ang[:, 0],
-        -ang[:, 2],
-        ang[:, 1],
-        raw[:, P.O_POSE + 5],
-        raw[:, P.O_POSE + 3],
-        raw[:, P.O_POSE + 4],
-        raw[:, P.O_PF],
-        raw[:, P.O_PT],
-        raw[:, P.O_QUAD],
-        raw[:, P.O_DEPTH],
-    )
-    return dict(zip(PATELLA_COLUMNS, vals, strict=True))

@@ -10,7 +10,7 @@ import numpy as np
 from condyle._typing import FloatArray
 from condyle.model.patella import Patella
 
-__all__ = ["pack_patella", "patellar_angles_deg"]
+__all__ = ["PATELLA_COLUMNS", "pack_patella", "patella_columns", "patellar_angles_deg"]
 
 
 def pack_patella(pat: Patella, zs: float) -> FloatArray:
@@ -114,3 +114,48 @@ def patellar_angles_deg(rotvec: FloatArray) -> FloatArray:
         g = math.atan2(-r[2, 0], r[2, 2])
         out[i] = np.degrees([f, b, g])
     return out
+
+
+PATELLA_COLUMNS = (
+    "patella_flexion_deg",
+    "patella_tilt_deg",
+    "patella_rotation_deg",
+    "patella_shift_mm",
+    "patella_x_mm",
+    "patella_y_mm",
+    "patellofemoral_force_n",
+    "patellar_tendon_force_n",
+    "quadriceps_force_n",
+    "patellofemoral_depth_mm",
+)
+
+
+def patella_columns(raw, conv) -> dict[str, np.ndarray]:
+    """The patella's columns from its raw outputs (right-knee convention), in the
+    femoral frame: flexion, tilt and rotation from ``R = Rz(-flexion) Rx(b) Ry(g)``
+    (the Lenhart model's ``pf_r`` order: about the femoral mediolateral axis, then
+    the patella's anteroposterior axis, then its long axis); ``patella_tilt_deg = -g``
+    is + lateral (the lateral edge moves posteriorly), ``patella_rotation_deg = b`` is
+    + when the superior pole moves laterally; ``patella_shift_mm`` is the patella
+    origin's mediolateral position (+ lateral), ``patella_x_mm`` / ``patella_y_mm``
+    its anterior and proximal position; then the patellofemoral contact force (the
+    resultant on the patella), the patellar tendon's tension (its bundles summed), the
+    quadriceps force and the deepest patellofemoral penetration."""
+    from condyle.solver import _patella as P
+
+    raw = np.array(raw, float).reshape(len(conv), -1)
+    raw[~np.asarray(conv)] = np.nan
+    ang = patellar_angles_deg(raw[:, P.O_POSE : P.O_POSE + 3])
+    vals = (
+        ang[:, 0],
+        -ang[:, 2],
+        ang[:, 1],
+        raw[:, P.O_POSE + 5],
+        raw[:, P.O_POSE + 3],
+        raw[:, P.O_POSE + 4],
+        raw[:, P.O_PF],
+        raw[:, P.O_PT],
+        raw[:, P.O_QUAD],
+        raw[:, P.O_DEPTH],
+    )
+    return dict(zip(PATELLA_COLUMNS, vals, strict=True))

@@ -31,6 +31,7 @@ from condyle.solver.outputs import (
     is_converged,
     sliding_columns,
 )
+from condyle.solver.patella import patella_columns
 
 __all__ = [
     "STATUS",
@@ -176,9 +177,10 @@ class Kinematics:
                 residual=self.residual_norm,
                 ffc_mm=np.broadcast_to(r["ffc"], (len(self.flexion_deg), 2, 3)),
                 plateau_fit=r["plateau_fit"],
-                patella=r.get("patella"),
                 wedge=r.get("wedge"),
             )
+            if "patella" in r:
+                cols = cols | patella_columns(r["patella"], self.converged)
             return self._with_loads(
                 pd.DataFrame({"flexion_deg": self.flexion_deg, **cols})
             )

@@ -19,6 +19,7 @@ from condyle.model.model import (
 from condyle.solver import _sliding as S
 from condyle.solver import solve, solve_batch
 from condyle.solver.sliding import contact_stiffness, pack_sliding
+from condyle.testing import mirrored_ligament_model
 
 LENHART = repo_root() / "studies" / "models" / "lenhart2015.toml"
 
@@ -112,7 +113,7 @@ def test_gradient_and_hessian_match_differences_of_the_potential(lenhart, flex_d
     nl = len(m.ligaments)
     a = math.radians(flex_deg)
     q = np.array([0.02, 0.05, 0.5, 0.8, -0.3])
-    uw = np.zeros((2, 2))
+    uw = np.zeros((S.UW_ROWS, 2))
     g = np.zeros(5)
     h = np.zeros((5, 5))
     S.evaluate(p, a, q, uw, g, h, 2, _ws(nl))
@@ -146,7 +147,7 @@ def test_lenhart_passive_sweep_every_frame_converges_stable(lenhart):
     for i in (0, 40, 90, 120):
         q = kin._raw["q"][i]
         a = math.radians(kin.flexion_deg[i])
-        uw = np.zeros((2, 2))
+        uw = np.zeros((S.UW_ROWS, 2))
         for j in range(5):
             hstep = 1e-6 if j < 2 else 1e-5
             qp, qm = q.copy(), q.copy()
@@ -173,20 +174,7 @@ def test_lenhart_loaded_no_fold(lenhart):
 
 
 def test_left_mirror_gives_the_same_angles_and_mirrored_translations(lenhart):
-    d = lenhart.to_flat_dict()
-    flip = {}
-    for k, v in d.items():
-        if k.endswith(("z_mm", "z0_mm")) and isinstance(v, float):
-            flip[k] = -v
-        elif k.endswith(("slope_frontal", "curvature_twist_per_mm")):
-            flip[k] = -v
-        elif k.endswith("wrap_axes"):  # the obstacle's axes mirrored: Mz W
-            flip[k] = [*v[:6], *(-x for x in v[6:])]
-        elif k.endswith("wrap_radii_mm"):
-            continue
-        elif isinstance(v, list) and len(v) == 3 and k.endswith(("_mm", "force_n")):
-            flip[k] = [v[0], v[1], -v[2]]
-    left = KneeModel.from_flat_dict({**d, **flip, "side": "left"})
+    left = mirrored_ligament_model(lenhart)
     flex = np.arange(0, 121, 10.0)
     kr, kl = solve(lenhart, flex), solve(left, flex)
     np.testing.assert_allclose(
@@ -345,7 +333,7 @@ def test_depth_is_measured_along_the_normal_of_a_tilted_plateau():
     # tibia moved up by 1 mm at zero flexion: the centre (0, 0, z) in tibial frame is
     # at (0, -1, z); the plane y = -25 + slope x passes at distance (25 - 1) cos a
     q = np.array([0.0, 0.0, 0.0, 1.0, 0.0])
-    uw = np.zeros((2, 2))
+    uw = np.zeros((S.UW_ROWS, 2))
     S.evaluate(p, 0.0, q, uw, np.zeros(5), np.zeros((5, 5)), 1, ws)
     depth = r_s - (r_s - 1.0) * math.cos(tilt)
     np.testing.assert_allclose(ws[1], depth, rtol=1e-10)

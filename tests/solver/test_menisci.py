@@ -19,6 +19,7 @@ from condyle.solver import _meniscus as M
 from condyle.solver import _sliding as S
 from condyle.solver import solve
 from condyle.solver.sliding import pack_sliding
+from condyle.testing import mirrored_ligament_model
 
 K = kernels(M)
 KS = kernels(S)
@@ -142,26 +143,9 @@ def test_stiffness_scale_is_a_study_handle(lenhart_menisci):
 
 
 def test_model_file_round_trip_and_mirror(tmp_path, lenhart_menisci):
-    from condyle.model import KneeModel
-
     back = load_model(save_model(lenhart_menisci, tmp_path / "m.toml"))
     assert back.wedges == lenhart_menisci.wedges
-    d = {k: v for k, v in lenhart_menisci.to_flat_dict().items() if "wedges." not in k}
-    flip = {}
-    for k, v in d.items():
-        if k.endswith(("z_mm", "z0_mm")) and isinstance(v, float):
-            flip[k] = -v
-        elif k.endswith(("slope_frontal", "curvature_twist_per_mm")):
-            flip[k] = -v
-        elif k.endswith("wrap_axes"):
-            flip[k] = [*v[:6], *(-x for x in v[6:])]
-        elif k.endswith("wrap_radii_mm"):
-            continue
-        elif isinstance(v, list) and len(v) == 3 and k.endswith(("_mm", "force_n")):
-            flip[k] = [v[0], v[1], -v[2]]
-    left = KneeModel.from_flat_dict({**d, **flip, "side": "left"}).replace(
-        wedges={k: w.mirrored() for k, w in lenhart_menisci.wedges.items()}
-    )
+    left = mirrored_ligament_model(lenhart_menisci)
     np.testing.assert_array_equal(pack_sliding(left), pack_sliding(lenhart_menisci))
 
 

@@ -14,13 +14,14 @@ from scipy.optimize import minimize
 
 from condyle._numba import kernels
 from condyle._paths import repo_root
-from condyle.model import JointLoad, KneeModel, load_model, save_model
+from condyle.model import JointLoad, load_model, save_model
 from condyle.model.patella import Patella, PatellarBundle, QuadricepsLine
 from condyle.solver import _patella as P
 from condyle.solver import _sliding as S
 from condyle.solver import solve
 from condyle.solver.patella import pack_patella, patellar_angles_deg
 from condyle.solver.sliding import pack_sliding
+from condyle.testing import mirrored_ligament_model
 
 K = kernels(P)
 KS = kernels(S)
@@ -294,7 +295,10 @@ def test_condensed_solve_is_the_joint_minimum(lenhart_patella_model):
         return e, grad
 
     x0 = np.concatenate(
-        [q_k + np.array([0.01, -0.01, 0.3, -0.2, 0.2]), [0.01, 0.0, -0.01, 0.3, 0.2, -0.2]]
+        [
+            q_k + np.array([0.01, -0.01, 0.3, -0.2, 0.2]),
+            [0.01, 0.0, -0.01, 0.3, 0.2, -0.2],
+        ]
     )
     res = minimize(
         fun, x0, jac=True, method="BFGS", options={"gtol": 1e-7, "maxiter": 5000}
@@ -351,28 +355,9 @@ def test_model_file_round_trip(tmp_path, lenhart_patella_model):
     )
 
 
-def _mirrored_ligament_model(right: KneeModel) -> KneeModel:
-    """The left knee that mirrors ``right`` (z -> -z), patella included."""
-    d = {k: v for k, v in right.to_flat_dict().items() if not k.startswith("patella.")}
-    flip = {}
-    for k, v in d.items():
-        if k.endswith(("z_mm", "z0_mm")) and isinstance(v, float):
-            flip[k] = -v
-        elif k.endswith(("slope_frontal", "curvature_twist_per_mm")):
-            flip[k] = -v
-        elif k.endswith("wrap_axes"):
-            flip[k] = [*v[:6], *(-x for x in v[6:])]
-        elif k.endswith("wrap_radii_mm"):
-            continue
-        elif isinstance(v, list) and len(v) == 3 and k.endswith(("_mm", "force_n")):
-            flip[k] = [v[0], v[1], -v[2]]
-    left = KneeModel.from_flat_dict({**d, **flip, "side": "left"})
-    return left.replace(patella=right.patella.mirrored())
-
-
 def test_left_knee_is_the_mirror_image(lenhart_patella_model):
     right = lenhart_patella_model
-    left = _mirrored_ligament_model(right)
+    left = mirrored_ligament_model(right)
     np.testing.assert_array_equal(pack_sliding(left), pack_sliding(right))
     a = solve(right, [0.0, 45.0, 90.0]).to_dataframe()
     b = solve(left, [0.0, 45.0, 90.0]).to_dataframe()
