@@ -44,6 +44,12 @@ def add_parsers(sub, parent) -> None:
         "quadriceps lines and patellofemoral contact",
     )
     b.add_argument(
+        "--menisci",
+        action="store_true",
+        help="add load-bearing menisci (fixed wedges from a real knee's menisci, "
+        "condyle.anatomy.menisci); the source has none",
+    )
+    b.add_argument(
         "--quadriceps-n",
         type=float,
         help="the quadriceps force that holds the patella, N (default: the passive "
@@ -90,6 +96,7 @@ def lenhart2015(args: argparse.Namespace) -> int:
             femoral_cartilage_mm=args.femoral_cartilage_mm,
             patella=args.patella,
             quadriceps_force_n=quad,
+            menisci=args.menisci,
         )
     save_model(m, args.out)
     for k, pl in m.plateaus.items():
@@ -104,5 +111,7 @@ def lenhart2015(args: argparse.Namespace) -> int:
             f"{len(m.patella.femoral_points_mm)} femoral surface points, surface fit "
             f"RMS {m.patella.surface_rms_mm:.2f} mm"
         )
+    for k, w in m.wedges.items():
+        print(f"{k} meniscus: {len(w.points)} surface points, E {w.modulus_mpa:g} MPa")
     print(f"{len(m.ligaments)} ligament bundles; wrote {args.out}")
     return 0

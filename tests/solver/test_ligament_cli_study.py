@@ -191,3 +191,23 @@ def test_model_command_path_options(tmp_path, capsys):
         "ITB",
     }
     assert not any(lg.wrap_kind for lg in mv.ligaments)
+
+
+def test_model_command_patella_and_menisci(tmp_path, capsys):
+    out = tmp_path / "p.toml"
+    args = ["model", "lenhart2015", "--patella", "--quadriceps-n", "80", "--menisci"]
+    assert main([*args, "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "patella: 20 bundles, 4 quadriceps lines at 80 N" in text
+    assert "medial meniscus:" in text and "lateral meniscus:" in text
+    m = load_model(out)
+    assert m.patella.quadriceps_force_n == 80.0
+    assert set(m.wedges) == {"medial", "lateral"}
+    csv = tmp_path / "k.csv"
+    assert main(["solve", str(out), "--flexion", "0:60:30", "--out", str(csv)]) == 0
+    import pandas as pd
+
+    df = pd.read_csv(csv)
+    assert (df.status == "ok").all()
+    assert df.quadriceps_force_n.tolist() == [80.0, 80.0, 80.0]
+    assert (df.meniscus_share_lateral > 0).all()
