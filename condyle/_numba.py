@@ -274,8 +274,10 @@ def purge_stale(family: str) -> bool:
     dirs = [d] if os.environ.get("NUMBA_CACHE_DIR") else []
     dirs += [(root / rel).parent / "__pycache__" for rel in FAMILIES[family][0]]
     for base in dict.fromkeys(dirs):
-        files = base.rglob("*.nb[ic]") if base == d and dirs[0] == d else base.glob(
-            "*.nb[ic]"
+        files = (
+            base.rglob("*.nb[ic]")
+            if base == d and dirs[0] == d
+            else base.glob("*.nb[ic]")
         )
         for f in files:
             if f.name.split(".")[0] in stems:

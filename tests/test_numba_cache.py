@@ -11,7 +11,10 @@ def _fake_cache(root, family, stale_hash):
     sub = root / "solver_0123"
     sub.mkdir()
     kept = sub / "_ellipse_kernels.fit-10.py311.nbi"
-    gone = [sub / "_sliding.solve_path-900.py311.nbi", sub / "_patella.reduce-8.py311.nbc"]
+    gone = [
+        sub / "_sliding.solve_path-900.py311.nbi",
+        sub / "_patella.reduce-8.py311.nbc",
+    ]
     for f in (kept, *gone):
         f.write_text("x")
     stale = root / f"condyle-kernels-{family}-{stale_hash}.ready"

@@ -27,6 +27,7 @@ from condyle.model.model import (
     MLRestraint,
 )
 from condyle.model.patella import DEFAULT_QUADRICEPS_FORCE_N
+from condyle.model.wedges import DEFAULT_ROOT_STIFFNESS_N_PER_MM
 
 __all__ = ["build_lenhart_model"]
 
@@ -44,11 +45,15 @@ def build_lenhart_model(
     quadriceps_force_n: float = DEFAULT_QUADRICEPS_FORCE_N,
     menisci: bool = False,
     meniscus_modulus_mpa: float = 5.0,
+    mobile_menisci: bool = False,
+    meniscus_root_stiffness_n_per_mm: float = DEFAULT_ROOT_STIFFNESS_N_PER_MM,
 ) -> KneeModel:
     """The ligament knee of the Lenhart 2015 model (every choice:
     :mod:`condyle.anatomy.lenhart`), with its patella when ``patella`` is true
     (:mod:`condyle.anatomy.lenhart_patella`), with load-bearing menisci when
-    ``menisci`` is true (:mod:`condyle.anatomy.menisci`; the source has none)."""
+    ``menisci`` is true (:mod:`condyle.anatomy.menisci`; the source has none), mobile
+    on their roots when ``mobile_menisci`` is true (each horn held by a spring of
+    ``meniscus_root_stiffness_n_per_mm``)."""
     d = Path(meshes) if meshes is not None else repo_root() / "meshes"
     fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply", units="mm")
     tc = load_mesh(d / "jam_lenhart2015_R_tibia_cartilage.ply", units="mm")
@@ -87,6 +92,12 @@ def build_lenhart_model(
     )
     if menisci:
         tb = load_mesh(d / "jam_lenhart2015_R_tibia_bone.ply", units="mm")
-        wedges, _ = meniscus_wedges(model, tb, modulus_mpa=meniscus_modulus_mpa)
+        wedges, _ = meniscus_wedges(
+            model,
+            tb,
+            modulus_mpa=meniscus_modulus_mpa,
+            mobile=mobile_menisci,
+            root_stiffness_n_per_mm=meniscus_root_stiffness_n_per_mm,
+        )
         model = model.replace(wedges=wedges)
     return model

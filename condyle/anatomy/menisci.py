@@ -21,7 +21,7 @@ MIT, provenance in ``meshes/PROVENANCE.md``). Interpretations, each a modelling 
   cartilage's: the meniscus's contact stiffness in the joint comes mostly from its hoop
   tension, which a foundation cannot carry, so no single modulus is right; the
   benchmark shows the load share's dependence on it) and nu = 0.45.
-* **Fixed to the tibia**: see :mod:`condyle.solver._meniscus`.
+* **Fixed or mobile** (``mobile``): see :mod:`condyle.solver._meniscus`.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ import numpy as np
 from condyle._paths import repo_root
 from condyle.anatomy.mesh import load_mesh
 from condyle.model.model import COMPARTMENTS, KneeModel
-from condyle.model.wedges import MeniscusWedge
+from condyle.model.wedges import DEFAULT_ROOT_STIFFNESS_N_PER_MM, MeniscusWedge
 
 __all__ = ["MENISCUS_MESHES", "meniscus_wedges"]
 
@@ -99,9 +99,13 @@ def meniscus_wedges(
     modulus_mpa: float = 5.0,
     poisson: float = 0.45,
     meshes: str | Path | None = None,
+    mobile: bool = False,
+    root_stiffness_n_per_mm: float = DEFAULT_ROOT_STIFFNESS_N_PER_MM,
 ) -> tuple[dict[str, MeniscusWedge], dict]:
     """The two menisci of a right ligament knee whose tibia is ``tibia_mesh`` (in its
-    tibial frame): the wedges and a report (registration, lowering per compartment)."""
+    tibial frame): the wedges and a report (registration, lowering per compartment).
+    ``mobile``: each meniscus's horn segments slide on the plateau, held by their
+    roots (:class:`~condyle.model.wedges.MeniscusWedge`)."""
     from condyle.anatomy.register import check_registration, register_points
 
     if model.side != "right":
@@ -135,6 +139,8 @@ def meniscus_wedges(
             points=tuple(map(tuple, np.column_stack([xyz, kf / h * area]))),
             modulus_mpa=modulus_mpa,
             source=f"mskt set-B {k} meniscus, registered and fitted to the joint",
+            mobile=mobile,
+            root_stiffness_n_per_mm=root_stiffness_n_per_mm,
         )
         report[k] = {
             "points": len(xyz),

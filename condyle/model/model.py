@@ -57,7 +57,7 @@ import numpy as np
 
 from condyle._typing import FloatArray
 from condyle.model.patella import Patella
-from condyle.model.wedges import MeniscusWedge
+from condyle.model.wedges import WEDGE_SCALARS, MeniscusWedge
 
 __all__ = [
     "COMPARTMENTS",
@@ -668,7 +668,8 @@ class KneeModel:
                 for n in PATELLA_SCALARS:
                     d[f"patella.{n}"] = getattr(self.patella, n)
             for k, w in self.wedges.items():
-                d[f"wedges.{k}.stiffness_scale"] = w.stiffness_scale
+                for n in WEDGE_SCALARS:
+                    d[f"wedges.{k}.{n}"] = getattr(w, n)
         return d
 
     @classmethod
@@ -822,7 +823,7 @@ _NESTED = {
 _FIELDS = {
     cls: frozenset(f.name for f in fields(cls))
     for cls in (Plateau, Meniscus, LigamentGroup)
-} | {MeniscusWedge: frozenset({"stiffness_scale"})}
+} | {MeniscusWedge: frozenset(WEDGE_SCALARS)}
 # the patella's numbers a study may vary (its geometry stays with the model file)
 PATELLA_SCALARS = ("quadriceps_force_n", "foundation_modulus_n_per_mm3")
 _HORN_FIELDS = frozenset(f.name for f in fields(ContactPoint))

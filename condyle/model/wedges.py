@@ -1,20 +1,32 @@
 """Load-bearing menisci of the ligament knee: each meniscus's femoral surface, fixed to
-the tibia (the equations: :mod:`condyle.solver._meniscus`).
+the tibia or mobile on it (the equations: :mod:`condyle.solver._meniscus`).
 
 ``points`` are rows ``(x, y, z, stiffness)`` in the tibial frame (mm; the stiffness is
 the point's foundation modulus times its area, N/mm: ``K_i A_i``). ``stiffness_scale``
 multiplies them all (the study handle). ``modulus_mpa`` and ``source`` record how the
 points were made.
+
+``mobile``: the meniscus's two horn segments (anterior and posterior of its centroid)
+slide on the plateau, each held by its root, a linear spring of
+``root_stiffness_n_per_mm`` (a study handle). The default, 2000 N/mm per horn, is the
+horn-attachment stiffness of the finite-element knee of Haut Donahue et al. (2003, J
+Biomech 36:19-34), used by most knee models since; the segments are rigid, so the
+meniscus body's own compliance (its hoop and radial deformation, which MRI's horn
+excursions include) is not in it.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
-__all__ = ["MeniscusWedge"]
+__all__ = ["DEFAULT_ROOT_STIFFNESS_N_PER_MM", "MeniscusWedge"]
+
+DEFAULT_ROOT_STIFFNESS_N_PER_MM = 2000.0
+# the numbers a study may vary (the points stay with the model file)
+WEDGE_SCALARS = ("stiffness_scale", "root_stiffness_n_per_mm")
 
 
 @dataclass(frozen=True)
@@ -25,6 +37,8 @@ class MeniscusWedge:
     stiffness_scale: float = 1.0
     modulus_mpa: float = 5.0
     source: str = ""
+    mobile: bool = False
+    root_stiffness_n_per_mm: float = DEFAULT_ROOT_STIFFNESS_N_PER_MM
 
     def __post_init__(self) -> None:
         pts = np.asarray(self.points, float)
@@ -40,6 +54,16 @@ class MeniscusWedge:
         if not (math.isfinite(s) and s >= 0):
             raise ValueError(f"MeniscusWedge.stiffness_scale must be >= 0, got {s}")
         object.__setattr__(self, "stiffness_scale", s)
+        kr = float(self.root_stiffness_n_per_mm)
+        if not (math.isfinite(kr) and kr > 0):
+            raise ValueError(
+                f"MeniscusWedge.root_stiffness_n_per_mm must be > 0, got {kr}"
+            )
+        object.__setattr__(self, "root_stiffness_n_per_mm", kr)
+        if not isinstance(self.mobile, bool):
+            raise ValueError(
+                f"MeniscusWedge.mobile must be true or false, got {self.mobile!r}"
+            )
 
     def mirrored(self) -> MeniscusWedge:
         """The mirror image (``z -> -z``)."""
@@ -53,11 +77,13 @@ class MeniscusWedge:
             "stiffness_scale": self.stiffness_scale,
             "modulus_mpa": self.modulus_mpa,
             "source": self.source,
+            "mobile": self.mobile,
+            "root_stiffness_n_per_mm": self.root_stiffness_n_per_mm,
         }
 
     @classmethod
     def from_dict(cls, d: dict) -> MeniscusWedge:
-        extra = sorted(set(d) - {"points", "stiffness_scale", "modulus_mpa", "source"})
+        extra = sorted(set(d) - {f.name for f in fields(cls)})
         if extra:
             raise ValueError(f"unknown keys {extra}")
         kw = dict(d)

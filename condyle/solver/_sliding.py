@@ -111,13 +111,16 @@ TOL_GRAD = 2e-5  # N (scaled gradient), plus the relative part below
 H_ROT = 1e-7  # rad: forward-difference step of the contact Hessian's rotation columns
 H_TRANS = 1e-6  # mm: the same for its translation columns
 # the inner states carried with the pose (``uw``): the contacts' foot points (x, z)
-# in rows 0-1, the patella's pose (rotation vector, translation) in rows 2-4
+# in rows 0-1, the patella's pose (rotation vector, translation) in rows 2-4, the
+# mobile menisci's horn segments' displacements (x, z) in rows 5-8
 UW_PATELLA = 2
-UW_ROWS = UW_PATELLA + _patella.STATE_SIZE // 2
+UW_MENISCUS = UW_PATELLA + _patella.STATE_SIZE // 2
+UW_ROWS = UW_MENISCUS + _meniscus.N_SEG
 # the per-frame outputs of the patella and the menisci (``extf``)
 EXT_PATELLA = 0
 EXT_WEDGE = _patella.OUT_SIZE  # each meniscus's contact force (medial, lateral)
-EXT_SIZE = EXT_WEDGE + 2
+EXT_HORN = EXT_WEDGE + 2  # each horn segment's displacement (x, z; kernel frame)
+EXT_SIZE = EXT_HORN + 2 * _meniscus.N_SEG
 
 
 # ------------------------------------------------------------------ elements
@@ -619,7 +622,7 @@ def evaluate(params, alpha, q, uw, g, h, want, ws):
     ow = int(params[S_WEDGE])
     if ow > 0:
         tib = (r, rb, rg, rbb, rbg, rgg, t)
-        e += _meniscus.energy(params, ow, tib, want, g, h, mw[1], mw[0])
+        e += _meniscus.energy(params, ow, tib, want, g, h, mw[1], mw[0], uw, UW_MENISCUS)
         if not math.isfinite(e):
             return math.nan
     v5 = sc[5]
@@ -1024,6 +1027,9 @@ def solve_path(
             extf[fi, EXT_PATELLA : EXT_PATELLA + _patella.OUT_SIZE] = ws[7][0][4]
         if params[S_WEDGE] > 0:
             extf[fi, EXT_WEDGE : EXT_WEDGE + 2] = ws[8][1]
+            for k in range(_meniscus.N_SEG):
+                extf[fi, EXT_HORN + 2 * k] = uw[UW_MENISCUS + k, 0]
+                extf[fi, EXT_HORN + 2 * k + 1] = uw[UW_MENISCUS + k, 1]
         km = _stiffness_min(nw[1][0], hs)
         kmin[fi] = km
         stable[fi] = km > 0.0

@@ -348,6 +348,7 @@ def sliding_columns(
     ffc_mm: FloatArray | None = None,
     plateau_fit: FloatArray | None = None,
     wedge: FloatArray | None = None,
+    horns: tuple[FloatArray, FloatArray] | None = None,
 ) -> dict[str, np.ndarray]:
     """The output columns of ``n`` frames of the ligament knee (compiled solver's raw
     arrays, right-knee convention; see :func:`frame_columns`). Ligament forces are
@@ -362,7 +363,10 @@ def sliding_columns(
     :func:`condyle.solver.patella.patella_columns`). ``wedge`` (n, 2): each load-bearing
     meniscus's contact force, given as ``wedge_force_<condyle>_n`` and
     ``meniscus_share_<condyle>``, its share of the compartment's load (meniscus and
-    plateau contact forces added as magnitudes)."""
+    plateau contact forces added as magnitudes). ``horns``: the mobile menisci's
+    horn segments' displacements on the tibia (n, 4, 3, kernel frame) and root forces
+    (n, 4), given as ``delta_<horn>_<axis>_mm`` (the paper mode's names) and
+    ``root_force_<horn>_n``."""
     status = np.asarray(status).reshape(-1)
     conv = is_converged(status)
     zs = np.asarray(side_sign, float).reshape(-1)
@@ -409,5 +413,15 @@ def sliding_columns(
                 share = np.where(total > 0, wf[:, k] / total, 0.0)
             share[~conv] = np.nan
             cols[f"meniscus_share_{c}"] = share
+    if horns is not None:
+        delta = np.array(horns[0], float).reshape(-1, 4, 3)
+        root = np.array(horns[1], float).reshape(-1, 4)
+        delta[~conv] = np.nan
+        root[~conv] = np.nan
+        delta[:, :, 2] *= zs[:, None]
+        for k, hn in enumerate(HORN_NAMES):
+            for i, ax in enumerate("xyz"):
+                cols[f"delta_{hn}_{ax}_mm"] = delta[:, k, i]
+            cols[f"root_force_{hn}_n"] = root[:, k]
     cols.update(_status_columns(status, conv, stable, kmin, n_iter, residual))
     return cols

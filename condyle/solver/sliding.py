@@ -241,6 +241,69 @@ def bundle_lengths_mm(model: KneeModel, flexion_deg: float, q) -> dict[str, floa
     }
 
 
+def _pack_wedges(model: KneeModel, zs: float) -> FloatArray:
+    """The menisci's block (:mod:`condyle.solver._meniscus`): each meniscus's points
+    split at its centroid into the anterior and posterior horn segments, each with its
+    root stiffness (0 when fixed) and the plateau's slopes at its centroid."""
+    from condyle.solver import _meniscus as W
+
+    head = np.zeros(W.HEAD)
+    segs = []
+    for k, n in enumerate(COMPARTMENTS):
+        w = model.wedges.get(n)
+        pts = np.zeros((0, 4)) if w is None else np.array(w.points, float)
+        pts[:, 2] *= zs
+        head[W.H_K + k] = 0.0 if w is None else w.stiffness_scale
+        pl = model.plateaus[n]
+        cx = float(np.average(pts[:, 0], weights=pts[:, 3])) if len(pts) else 0.0
+        for j, part in enumerate((pts[pts[:, 0] >= cx], pts[pts[:, 0] < cx])):
+            s = 2 * k + j
+            head[W.H_N + s] = len(part)
+            if w is not None and w.mobile:
+                head[W.H_ROOT + s] = w.root_stiffness_n_per_mm
+            c = (
+                np.average(part[:, :3], axis=0, weights=part[:, 3])
+                if len(part)
+                else np.zeros(3)
+            )
+            dx, dz = c[0] - pl.x0_mm, c[2] - zs * pl.z0_mm
+            head[W.H_TAN + 2 * s] = (
+                pl.slope_sagittal
+                + pl.curvature_sagittal_per_mm * dx
+                + zs * pl.curvature_twist_per_mm * dz
+            )
+            head[W.H_TAN + 2 * s + 1] = (
+                zs * pl.slope_frontal
+                + zs * pl.curvature_twist_per_mm * dx
+                + pl.curvature_frontal_per_mm * dz
+            )
+            segs.append(part.reshape(-1))
+    return np.concatenate([head, *segs])
+
+
+def _horn_motion(params_all: FloatArray, extra: FloatArray):
+    """Each mobile horn segment's displacement on the tibia (n_m, n_f, 4, 3; kernel
+    frame: along the plateau's tangent plane) and its root's force (n_m, n_f, 4; zero
+    for fixed menisci)."""
+    from condyle.solver import _meniscus as W
+    from condyle.solver import _sliding as S
+
+    u = extra[:, :, S.EXT_HORN : S.EXT_SIZE].reshape((*extra.shape[:2], W.N_SEG, 2))
+    delta = np.zeros((*u.shape[:3], 3))
+    root = np.zeros(u.shape[:3])
+    for m, params in enumerate(params_all):
+        o = int(params[S.S_WEDGE])
+        if o == 0:
+            continue
+        tan = params[o + W.H_TAN : o + W.H_TAN + 2 * W.N_SEG].reshape(W.N_SEG, 2)
+        kr = params[o + W.H_ROOT : o + W.H_ROOT + W.N_SEG]
+        delta[m, :, :, 0] = u[m, :, :, 0]
+        delta[m, :, :, 1] = u[m, :, :, 0] * tan[:, 0] + u[m, :, :, 1] * tan[:, 1]
+        delta[m, :, :, 2] = u[m, :, :, 1]
+        root[m] = kr * np.hypot(u[m, :, :, 0], u[m, :, :, 1])
+    return delta, root
+
+
 def pack_sliding(model: KneeModel) -> FloatArray:
     """The packed parameter vector of :mod:`condyle.solver._sliding`."""
     from condyle.solver import _sliding as S
@@ -257,18 +320,8 @@ def pack_sliding(model: KneeModel) -> FloatArray:
         p[S.S_PAT] = len(p)
         p = np.concatenate([p, pack_patella(model.patella, zs)])
     if getattr(model, "wedges", None):
-        from condyle.solver import _meniscus as W
-
-        block = [np.zeros(W.HEAD)]
-        for k, n in enumerate(COMPARTMENTS):
-            w = model.wedges.get(n)
-            pts = np.zeros((0, 4)) if w is None else np.array(w.points, float)
-            pts[:, 2] *= zs
-            block[0][W.H_N + k] = len(pts)
-            block[0][W.H_K + k] = 0.0 if w is None else w.stiffness_scale
-            block.append(pts.reshape(-1))
         p[S.S_WEDGE] = len(p)
-        p = np.concatenate([p, *block])
+        p = np.concatenate([p, _pack_wedges(model, zs)])
     kc = contact_stiffness(model)
     for k, n in enumerate(COMPARTMENTS):
         c = getattr(model, n)
@@ -366,6 +419,7 @@ def run_sliding(
     )
     o["patella"] = o["extra"][:, :, S.EXT_PATELLA : S.EXT_PATELLA + P.OUT_SIZE]
     o["wedge"] = o["extra"][:, :, S.EXT_WEDGE : S.EXT_WEDGE + 2]
+    o["delta"], o["root"] = _horn_motion(params_all, o["extra"])
     o["contact"] = "ligament"
     o["ffc"] = params_all[:, S.S_FFC : S.S_FFC + 6].reshape(n_m, 2, 3).copy()
     fit = np.empty((n_m, 2, 4))

@@ -178,6 +178,7 @@ class Kinematics:
                 ffc_mm=np.broadcast_to(r["ffc"], (len(self.flexion_deg), 2, 3)),
                 plateau_fit=r["plateau_fit"],
                 wedge=r.get("wedge"),
+                horns=(r["delta"], r["root"]) if "delta" in r else None,
             )
             if "patella" in r:
                 cols = cols | patella_columns(r["patella"], self.converged)
@@ -331,7 +332,11 @@ def _sliding_kinematics(model, flexion_deg: FloatArray, o: dict, m: int) -> Kine
         compression_mm=mask(comp),
         contact_points_mm=mask(o["x"][m] * mz),
         contact_forces_n=mask(o["lam"][m]),
-        meniscus_displacement_mm=np.full((len(flexion_deg), 0, 3), np.nan),
+        meniscus_displacement_mm=(
+            mask(o["delta"][m] * mz)
+            if any(w.mobile for w in model.wedges.values())
+            else np.full((len(flexion_deg), 0, 3), np.nan)
+        ),
         gaps_mm=mask(-o["depth"][m]),
         active=(o["lam"][m] > 0) & conv[:, None],
         isometric_tension_n=np.zeros((len(flexion_deg), 0)),
@@ -357,7 +362,13 @@ def _sliding_kinematics(model, flexion_deg: FloatArray, o: dict, m: int) -> Kine
             )
         }
         | ({"patella": o["patella"][m]} if model.patella is not None else {})
-        | ({"wedge": o["wedge"][m]} if model.wedges else {}),
+        | (
+            {"wedge": o["wedge"][m], "delta": o["delta"][m], "root": o["root"][m]}
+            if any(w.mobile for w in model.wedges.values())
+            else {"wedge": o["wedge"][m]}
+            if model.wedges
+            else {}
+        ),
         contact="ligament",
         ligament_names=tuple(lg.name for lg in model.ligaments),
         ligament_forces_n=mask(o["ligament"][m][:, :n_lig]),

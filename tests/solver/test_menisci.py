@@ -60,7 +60,7 @@ def _sphere_block(radius, depth, kf, spacing=0.05, extent=4.0):
         [xx.ravel(), np.zeros(xx.size), zz.ravel(), np.full(xx.size, kf * spacing**2)]
     )
     block = np.zeros(M.HEAD)
-    block[M.H_N], block[M.H_N + 1] = len(pts), 0
+    block[M.H_N] = len(pts)  # one segment (fixed): medial anterior
     block[M.H_K], block[M.H_K + 1] = 1.0, 1.0
     o = len(params)
     return np.concatenate([params, block, pts.reshape(-1)]), o
@@ -70,7 +70,18 @@ def test_sphere_on_a_flat_wedge_known_answer():
     radius, depth, kf = 20.0, 0.3, 2.0
     params, o = _sphere_block(radius, depth, kf)
     g, h, forces = np.zeros(5), np.zeros((5, 5)), np.zeros(2)
-    e = K.energy(params, o, _tibia(0.0, np.zeros(5)), 2, g, h, forces, K.make_ws())
+    e = K.energy(
+        params,
+        o,
+        _tibia(0.0, np.zeros(5)),
+        2,
+        g,
+        h,
+        forces,
+        K.make_ws(),
+        np.zeros((4, 2)),
+        0,
+    )
     # a linear foundation whose depth is each point's distance to the sphere (phi
     # is exact on a sphere): the resultant is K pi (R - d) d^2 and the energy
     # K pi (R d^3 / 3 - d^4 / 4) (substituting rho = |x - c| in the integrals; the
@@ -100,7 +111,7 @@ def test_gradient_and_hessian_match_differences(lenhart_menisci):
     q0 += [0.01, -0.02, 0.2, 0.1, -0.2]  # off the equilibrium, still in both wedges
     ws = K.make_ws()
     g, h, f = np.zeros(5), np.zeros((5, 5)), np.zeros(2)
-    e0 = K.energy(params, o, _tibia(alpha, q0), 2, g, h, f, ws)
+    e0 = K.energy(params, o, _tibia(alpha, q0), 2, g, h, f, ws, np.zeros((4, 2)), 0)
     assert e0 > 0 and f.min() > 1.0
     step = np.array([1e-6, 1e-6, 1e-5, 1e-5, 1e-5])
     g_fd, h_fd = np.zeros(5), np.zeros((5, 5))
@@ -109,7 +120,18 @@ def test_gradient_and_hessian_match_differences(lenhart_menisci):
             q = q0.copy()
             q[j] += sgn * step[j]
             gg, hh = np.zeros(5), np.zeros((5, 5))
-            ej = K.energy(params, o, _tibia(alpha, q), 2, gg, hh, np.zeros(2), ws)
+            ej = K.energy(
+                params,
+                o,
+                _tibia(alpha, q),
+                2,
+                gg,
+                hh,
+                np.zeros(2),
+                ws,
+                np.zeros((4, 2)),
+                0,
+            )
             g_fd[j] += sgn * ej / (2 * step[j])
             h_fd[:, j] += sgn * gg / (2 * step[j])
     np.testing.assert_allclose(g_fd, g, rtol=1e-5, atol=1e-6 * np.abs(g).max())
