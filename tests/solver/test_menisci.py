@@ -186,3 +186,179 @@ def test_bad_wedges_are_named(lenhart_menisci, change, message):
     with pytest.raises(ValueError, match=r"\[wedges\] belongs to contact = 'ligament'"):
         paper.replace(wedges={"medial": lenhart_menisci.wedges["medial"]})
     assert isinstance(lenhart_menisci.wedges["lateral"], MeniscusWedge)
+
+
+def _sphere_forces(params, o, seg_pts, u, tan, radius, centre):
+    """Independent (numpy) resultant of the foundation on a segment displaced by ``u``
+    along its tangent plane: ``sum kap phi n`` with ``phi = R - |p - c|`` (a sphere)."""
+    p = seg_pts[:, :3] + np.outer(u[0], (1.0, tan[0], 0.0)).reshape(-1, 3)
+    p = p + np.outer(u[1], (0.0, tan[1], 1.0)).reshape(-1, 3)
+    d = p - centre
+    r = np.linalg.norm(d, axis=1)
+    phi = radius - r
+    inside = phi > 0
+    f = (seg_pts[inside, 3] * phi[inside])[:, None] * d[inside] / r[inside, None]
+    return f.sum(axis=0)
+
+
+@pytest.mark.parametrize("slopes", [(0.0, 0.0), (0.2, -0.1)])
+def test_mobile_segment_balances_its_root(slopes):
+    # the sphere sits over the wedge's edge (x = 1.5 mm), so the foundation pushes the
+    # segment out (+x); the root spring holds it: kr u = T^T F at the solved u
+    radius, depth, kf, kr = 20.0, 0.3, 2.0, 2.0
+    params, o = _sphere_block(radius, depth, kf)
+    pts = params[o + M.HEAD :].reshape(-1, 4)
+    keep = pts[:, 0] > -1.5
+    pts = pts[keep]
+    pts[:, 1] = slopes[0] * pts[:, 0] + slopes[1] * pts[:, 2]
+    params = np.concatenate([params[: o + M.HEAD], pts.reshape(-1)])
+    params[o + M.H_N] = len(pts)
+    params[o + M.H_ROOT] = kr
+    params[o + M.H_TAN : o + M.H_TAN + 2] = slopes
+    params[S.S_COND : S.S_COND + 2] = (0.0, radius - depth)
+    uw = np.zeros((4, 2))
+    g, h, forces = np.zeros(5), np.zeros((5, 5)), np.zeros(2)
+    e = K.energy(params, o, _tibia(0.0, np.zeros(5)), 2, g, h, forces, K.make_ws(), uw, 0)
+    assert math.isfinite(e)
+    u = uw[0]
+    t = np.array([[1.0, 0.0], [slopes[0], slopes[1]], [0.0, 1.0]])
+    f = _sphere_forces(
+        params, o, pts, u, slopes, radius, np.array([0.0, radius - depth, 0.0])
+    )
+    # the force on the meniscus pushes it away from the sphere's centre; its
+    # tangential part is the root's (the tolerance: the inner Newton's, 1e-8 N)
+    np.testing.assert_allclose(kr * u, t.T @ f, rtol=1e-7, atol=1e-8)
+    # pushed out of the sphere's way (on the flat wedge: outwards, +x), measurably
+    assert np.hypot(*u) > 0.05 and (u[0] > 0.05 or slopes[0] != 0.0)
+    assert abs(u[1]) < 1e-6 or slopes[1] != 0.0
+    # the fixed segments (roots 0) stay put
+    np.testing.assert_array_equal(uw[1:], 0.0)
+
+
+@pytest.fixture(scope="module")
+def lenhart_mobile():
+    from condyle.anatomy.lenhart_model import build_lenhart_model
+
+    return build_lenhart_model(
+        menisci=True, mobile_menisci=True, meniscus_root_stiffness_n_per_mm=200.0
+    )
+
+
+def test_mobile_reduced_gradient_and_hessian_match_differences(lenhart_mobile):
+    params = pack_sliding(lenhart_mobile)
+    o = int(params[S.S_WEDGE])
+    np.testing.assert_array_equal(params[o + M.H_ROOT : o + M.H_ROOT + 4], 200.0)
+    alpha = math.radians(30.0)
+    kin = solve(lenhart_mobile.replace(load=JointLoad.compressive(700.0)), [0.0, 30.0])
+    assert (kin.to_dataframe().status == "ok").all()
+    q0 = np.concatenate(
+        [
+            np.radians([kin.adduction_deg[1], kin.internal_rotation_deg[1]]),
+            kin.translation_mm[1],
+        ]
+    )
+    q0 += [0.01, -0.02, 0.2, 0.1, -0.2]
+    ws = K.make_ws()
+
+    def ev(q, want):
+        g, h, f = np.zeros(5), np.zeros((5, 5)), np.zeros(2)
+        uw = np.zeros((4, 2))
+        e = K.energy(params, o, _tibia(alpha, q), want, g, h, f, ws, uw, 0)
+        return e, g, h, uw
+
+    e0, g, h, uw = ev(q0, 2)
+    assert e0 > 0 and np.abs(uw).max() > 0.05  # the horns moved
+    step = np.array([1e-6, 1e-6, 1e-5, 1e-5, 1e-5])
+    g_fd, h_fd = np.zeros(5), np.zeros((5, 5))
+    for j in range(5):
+        for sgn in (1.0, -1.0):
+            q = q0.copy()
+            q[j] += sgn * step[j]
+            ej, gj, _, _ = ev(q, 1)
+            g_fd[j] += sgn * ej / (2 * step[j])
+            h_fd[:, j] += sgn * gj / (2 * step[j])
+    # the envelope theorem: dW/dq at the segments' equilibrium is the reduced gradient
+    np.testing.assert_allclose(g_fd, g, rtol=1e-5, atol=1e-6 * np.abs(g).max())
+    # the Schur complement is the reduced Hessian (the fixed-u Hessian is not)
+    np.testing.assert_allclose(h_fd, h, rtol=1e-4, atol=1e-5 * np.abs(h).max())
+    _, _, h_fixed_u = _fixed_u_hessian(params, o, alpha, q0, uw, ws)
+    assert np.abs(h_fixed_u - h_fd).max() > 100 * np.abs(h - h_fd).max()
+
+
+def _fixed_u_hessian(params, o, alpha, q, uw, ws):
+    """The Hessian with the segments frozen at ``uw`` (their roots set to 0 would
+    move them to rest: instead the points are displaced by hand)."""
+    p = params.copy()
+    for s in range(4):
+        op = o + M.HEAD + 4 * int(sum(p[o + M.H_N : o + M.H_N + s]))
+        n = int(p[o + M.H_N + s])
+        pts = p[op : op + 4 * n].reshape(n, 4)
+        hx, hz = p[o + M.H_TAN + 2 * s], p[o + M.H_TAN + 2 * s + 1]
+        pts[:, 0] += uw[s, 0]
+        pts[:, 1] += hx * uw[s, 0] + hz * uw[s, 1]
+        pts[:, 2] += uw[s, 1]
+        p[o + M.H_ROOT + s] = 0.0
+    g, h, f = np.zeros(5), np.zeros((5, 5)), np.zeros(2)
+    e = K.energy(p, o, _tibia(alpha, q), 2, g, h, f, ws, np.zeros((4, 2)), 0)
+    return e, g, h
+
+
+def test_lenhart_mobile_menisci_converge_and_report_their_horns(lenhart_mobile):
+    flex = np.arange(0.0, 121.0, 10.0)
+    df = solve(
+        lenhart_mobile.replace(load=JointLoad.compressive(700.0)), flex
+    ).to_dataframe()
+    assert (df.status == "ok").all()
+    horns = (
+        "medial_anterior",
+        "medial_posterior",
+        "lateral_anterior",
+        "lateral_posterior",
+    )
+    for hn in horns:
+        d = df[[f"delta_{hn}_{a}_mm" for a in "xyz"]].to_numpy()
+        # the root's force is its stiffness times the in-plane displacement
+        np.testing.assert_allclose(
+            df[f"root_force_{hn}_n"], 200.0 * np.hypot(d[:, 0], d[:, 2]), rtol=1e-9
+        )
+    # the condyles roll back onto the posterior horns and push them back
+    assert (df.delta_medial_posterior_x_mm.to_numpy()[3:] < -0.2).all()
+    assert (df.delta_lateral_posterior_x_mm.to_numpy()[3:] < -0.2).all()
+    # a softer root lets the meniscus give way: less of the load than when fixed
+    fixed = lenhart_mobile.replace(
+        wedges={
+            k: dataclasses.replace(w, mobile=False)
+            for k, w in lenhart_mobile.wedges.items()
+        }
+    )
+    dff = solve(fixed.replace(load=JointLoad.compressive(700.0)), flex).to_dataframe()
+    assert (df.meniscus_share_medial < dff.meniscus_share_medial + 1e-9).all()
+    assert (dff.filter(like="delta_").to_numpy() == 0.0).all()
+
+
+def test_mobile_fields_round_trip_and_are_study_handles(tmp_path, lenhart_mobile):
+    back = load_model(save_model(lenhart_mobile, tmp_path / "m.toml"))
+    assert back.wedges == lenhart_mobile.wedges
+    assert back.wedges["lateral"].mobile is True
+    flat = lenhart_mobile.to_flat_dict()
+    assert flat["wedges.medial.root_stiffness_n_per_mm"] == 200.0
+    stiff = lenhart_mobile.with_params(
+        **{"wedges.medial.root_stiffness_n_per_mm": 5000.0}
+    )
+    assert stiff.wedges["medial"].root_stiffness_n_per_mm == 5000.0
+    assert stiff.wedges["lateral"].root_stiffness_n_per_mm == 200.0
+    left = mirrored_ligament_model(lenhart_mobile)
+    np.testing.assert_array_equal(pack_sliding(left), pack_sliding(lenhart_mobile))
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"root_stiffness_n_per_mm": 0.0}, "root_stiffness_n_per_mm must be > 0"),
+        ({"root_stiffness_n_per_mm": math.nan}, "root_stiffness_n_per_mm must be > 0"),
+        ({"mobile": "yes"}, "mobile must be true or false"),
+    ],
+)
+def test_bad_mobile_fields_are_named(lenhart_mobile, change, message):
+    with pytest.raises(ValueError, match=message):
+        dataclasses.replace(lenhart_mobile.wedges["medial"], **change)
