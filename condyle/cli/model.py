@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from condyle.cli._common import inputs, kernels
+from condyle.cli._common import CliError, inputs, kernels
 
 
 def add_parsers(sub, parent) -> None:
@@ -50,6 +50,18 @@ def add_parsers(sub, parent) -> None:
         "condyle.anatomy.menisci); the source has none",
     )
     b.add_argument(
+        "--mobile-menisci",
+        action="store_true",
+        help="let the menisci's horns slide on the plateau, each held by a root "
+        "spring (implies --menisci)",
+    )
+    b.add_argument(
+        "--meniscus-roots-n-per-mm",
+        type=float,
+        help="each horn root's stiffness, N/mm (default: "
+        "condyle.model.wedges.DEFAULT_ROOT_STIFFNESS_N_PER_MM, Haut Donahue 2003)",
+    )
+    b.add_argument(
         "--quadriceps-n",
         type=float,
         help="the quadriceps force that holds the patella, N (default: the passive "
@@ -84,8 +96,14 @@ def lenhart2015(args: argparse.Namespace) -> int:
     from condyle.anatomy.lenhart_model import build_lenhart_model
     from condyle.model import save_model
     from condyle.model.patella import DEFAULT_QUADRICEPS_FORCE_N
+    from condyle.model.wedges import DEFAULT_ROOT_STIFFNESS_N_PER_MM
 
     quad = DEFAULT_QUADRICEPS_FORCE_N if args.quadriceps_n is None else args.quadriceps_n
+    roots = args.meniscus_roots_n_per_mm
+    if roots is None:
+        roots = DEFAULT_ROOT_STIFFNESS_N_PER_MM
+    elif not args.mobile_menisci:
+        raise CliError("--meniscus-roots-n-per-mm needs --mobile-menisci")
 
     with inputs(), kernels("model", "fitting", small=True):
         m = build_lenhart_model(
@@ -96,7 +114,9 @@ def lenhart2015(args: argparse.Namespace) -> int:
             femoral_cartilage_mm=args.femoral_cartilage_mm,
             patella=args.patella,
             quadriceps_force_n=quad,
-            menisci=args.menisci,
+            menisci=args.menisci or args.mobile_menisci,
+            mobile_menisci=args.mobile_menisci,
+            meniscus_root_stiffness_n_per_mm=roots,
         )
     save_model(m, args.out)
     for k, pl in m.plateaus.items():
@@ -112,6 +132,14 @@ def lenhart2015(args: argparse.Namespace) -> int:
             f"RMS {m.patella.surface_rms_mm:.2f} mm"
         )
     for k, w in m.wedges.items():
-        print(f"{k} meniscus: {len(w.points)} surface points, E {w.modulus_mpa:g} MPa")
+        roots = (
+            f", mobile on roots of {w.root_stiffness_n_per_mm:g} N/mm"
+            if w.mobile
+            else ", fixed"
+        )
+        print(
+            f"{k} meniscus: {len(w.points)} surface points, E {w.modulus_mpa:g} MPa"
+            + roots
+        )
     print(f"{len(m.ligaments)} ligament bundles; wrote {args.out}")
     return 0

@@ -211,3 +211,25 @@ def test_model_command_patella_and_menisci(tmp_path, capsys):
     assert (df.status == "ok").all()
     assert df.quadriceps_force_n.tolist() == [80.0, 80.0, 80.0]
     assert (df.meniscus_share_lateral > 0).all()
+
+
+def test_model_command_mobile_menisci(tmp_path, capsys):
+    out = tmp_path / "m.toml"
+    args = ["model", "lenhart2015", "--mobile-menisci", "--meniscus-roots-n-per-mm"]
+    assert main([*args, "300", "--paths", "straight", "--out", str(out)]) == 0
+    assert "mobile on roots of 300 N/mm" in capsys.readouterr().out
+    m = load_model(out)
+    assert all(w.mobile and w.root_stiffness_n_per_mm == 300.0 for w in m.wedges.values())
+    csv = tmp_path / "k.csv"
+    assert main(["solve", str(out), "--flexion", "0:60:30", "--out", str(csv)]) == 0
+    df = pd.read_csv(csv)
+    assert (df.status == "ok").all()
+    # the roots' forces are their stiffness times the horns' in-plane displacements
+    d = df[["delta_medial_posterior_x_mm", "delta_medial_posterior_z_mm"]].to_numpy()
+    np.testing.assert_allclose(
+        df.root_force_medial_posterior_n, 300.0 * np.hypot(*d.T), rtol=1e-6
+    )
+    # a root stiffness without mobile menisci is a usage error, named
+    bad = ["model", "lenhart2015", "--menisci", "--meniscus-roots-n-per-mm", "300"]
+    assert main([*bad, "--out", str(tmp_path / "x.toml")]) == 1
+    assert "needs --mobile-menisci" in capsys.readouterr().err
