@@ -11,6 +11,9 @@ Prints:
 * each meniscus's share of its compartment's load at 0/30/60/90/120 deg under 700 N
   and passively (20 N), against the published range;
 * the share's dependence on the meniscus's modulus (1, 5, 25 MPa) at 700 N;
+* mobile menisci at root stiffnesses from the cited 2000 N/mm down to 20 N/mm against
+  the fixed ones (700 N): horn excursions from 0 to 90 deg against weight-bearing MRI
+  (Vedi 1999), root forces, load share, internal rotation, time;
 * issue 24/25's must-show lines (passive and 700 N) for the knee with menisci, and
   with menisci and patella, beside the knee with neither;
 * convergence at 20, 700, 1400 and 2100 N;
@@ -38,11 +41,6 @@ SHARE_PUBLISHED = (
     "(cadaver knees: Walker & Erkman 1975, Clin Orthop 109:184-192; Seedhom, Dowson & "
     "Wright 1974, Ann Rheum Dis 33:111)"
 )
-HORNS_PUBLISHED = (
-    "weight-bearing MRI shows horn excursions of several millimetres from 0 to 90 deg, "
-    "larger laterally and for the anterior horns (Vedi et al. 1999, J Bone Joint Surg "
-    "Br 81:37-41)"
-)
 
 
 def _shares(label, model) -> None:
@@ -59,10 +57,6 @@ def _shares(label, model) -> None:
             )
         print(f"  {f:4.0f} N ({ok}/{len(df)} frames): " + "; ".join(cells))
     print(f"  published: {SHARE_PUBLISHED}")
-    print(
-        "  horn excursions: none (the wedges are fixed to the tibia); published: "
-        f"{HORNS_PUBLISHED}"
-    )
 
 
 def _moduli() -> None:
@@ -76,6 +70,66 @@ def _moduli() -> None:
         sl = np.round(df.meniscus_share_lateral.to_numpy()[AT[:4]], 2).tolist()
         ok = int((df.status == "ok").sum())
         print(f"  E = {e:4.0f} MPa ({ok}/{len(df)} frames): {sm} | {sl}")
+
+
+VEDI_1999_MM = {
+    # mean horn excursion from 0 to 90 deg, weight-bearing (open MRI, 16 knees):
+    # Vedi et al. 1999, J Bone Joint Surg Br 81:37-41
+    "medial_anterior": 7.1,
+    "medial_posterior": 3.9,
+    "lateral_anterior": 9.5,
+    "lateral_posterior": 5.6,
+}
+
+
+def _mobile(men) -> None:
+    """Mobile menisci against fixed ones: horn excursions, share, IR, roots, speed."""
+    print(
+        "\nmobile menisci (700 N; horn excursion 0 -> 90 deg along the plateau's AP "
+        "axis, + anterior; root force at 90 deg):"
+    )
+    print(
+        "  published excursions (Vedi 1999, weight-bearing MRI, magnitudes; the horns "
+        "move posteriorly with flexion): "
+        + ", ".join(f"{k} {v}" for k, v in VEDI_1999_MM.items())
+        + " mm"
+    )
+    load = JointLoad.compressive(700.0)
+    fixed = men.replace(load=load)
+    t = time.perf_counter()
+    dff = solve(fixed, FLEX).to_dataframe()
+    t_fixed = time.perf_counter() - t
+    ir_f = dff.internal_rotation_deg.to_numpy()
+    print(
+        f"  fixed: {int((dff.status == 'ok').sum())}/{len(FLEX)} frames, IR at "
+        f"0/60/120 {np.round(ir_f[[0, 60, 120]], 1).tolist()} deg, share medial "
+        f"{np.round(dff.meniscus_share_medial.to_numpy()[AT[:4]], 2).tolist()} lateral "
+        f"{np.round(dff.meniscus_share_lateral.to_numpy()[AT[:4]], 2).tolist()}, "
+        f"{t_fixed:.2f} s"
+    )
+    for kr in (2000.0, 500.0, 200.0, 50.0, 20.0):
+        m = build_lenhart_model(
+            menisci=True, mobile_menisci=True, meniscus_root_stiffness_n_per_mm=kr
+        ).replace(load=load)
+        solve(m, [0.0, 1.0])
+        t = time.perf_counter()
+        df = solve(m, FLEX).to_dataframe()
+        dt = time.perf_counter() - t
+        ir = df.internal_rotation_deg.to_numpy()
+        exc = [
+            f"{h} {df[f'delta_{h}_x_mm'][90] - df[f'delta_{h}_x_mm'][0]:+.2f}"
+            for h in VEDI_1999_MM
+        ]
+        roots = [f"{df[f'root_force_{h}_n'][90]:.0f}" for h in VEDI_1999_MM]
+        print(
+            f"  roots {kr:6.0f} N/mm: {int((df.status == 'ok').sum())}/{len(FLEX)} "
+            f"frames, excursion {', '.join(exc)} mm; root forces {'/'.join(roots)} N; "
+            f"IR at 0/60/120 {np.round(ir[[0, 60, 120]], 1).tolist()} deg; share "
+            f"medial {np.round(df.meniscus_share_medial.to_numpy()[AT[:4]], 2).tolist()}"
+            f" lateral "
+            f"{np.round(df.meniscus_share_lateral.to_numpy()[AT[:4]], 2).tolist()}; "
+            f"{dt:.2f} s ({t_fixed / dt:.2f}x fixed's speed)"
+        )
 
 
 def _must_show(variants) -> None:
@@ -141,6 +195,7 @@ def main() -> None:
     _shares("Lenhart knee with menisci", men)
     _shares("Lenhart knee with menisci and patella", full)
     _moduli()
+    _mobile(men)
     variants = [
         ("neither (the shipped model)", base),
         ("menisci", men),

@@ -280,11 +280,18 @@ def _solve_segment(params, o, s, tib, u, ws):
         slope = gu[0] * step[0] + gu[1] * step[1]
         lam = 1.0
         accepted = False
-        for _ls in range(40):
+        # each trial brings its own W_u and W_uu (the step and slope are kept): an
+        # accepted full step, the usual case, costs one pass over the points. Near
+        # the minimum the energy's decrease is below its round-off, so a step that
+        # halves the gradient is accepted too
+        for _ls in range(30):
             ut[0] = u[0] + lam * step[0]
             ut[1] = u[1] + lam * step[1]
-            et = _segment_energy(params, o, s, tib, ut, 0, ws)
-            if math.isfinite(et) and et <= e + 1e-4 * lam * slope:
+            et = _segment_energy(params, o, s, tib, ut, 1, ws)
+            if math.isfinite(et) and (
+                et <= e + 1e-4 * lam * slope
+                or math.sqrt(gu[0] * gu[0] + gu[1] * gu[1]) <= 0.5 * gn
+            ):
                 accepted = True
                 break
             lam *= 0.5
@@ -292,9 +299,8 @@ def _solve_segment(params, o, s, tib, u, ws):
             return gn <= LOOSE_INNER_N
         u[0] = ut[0]
         u[1] = ut[1]
-        e = _segment_energy(params, o, s, tib, u, 1, ws)
-        if not math.isfinite(e):
-            return False
+        e = et
+    gn = math.sqrt(gu[0] * gu[0] + gu[1] * gu[1])
     return gn <= LOOSE_INNER_N
 
 
