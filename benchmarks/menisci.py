@@ -4,18 +4,19 @@ load share, kinematics, convergence and speed (same run).
 Model: ``build_lenhart_model(menisci=True)`` (:mod:`condyle.anatomy.menisci`: the
 set-B menisci registered onto the Lenhart tibia, lowered onto the condyles where they
 would overlap at the reference pose, a linear foundation over their own thickness,
-fixed to the tibia), and the same with the patella (``patella=True``, quadriceps 50 N).
+each horn sliding on the plateau on a spring of 50 N/mm), the same with the patella
+(``patella=True``, quadriceps 50 N), and fixed menisci (``mobile_menisci=False``).
 
 Prints:
 
 * each meniscus's share of its compartment's load at 0/30/60/90/120 deg under 700 N
   and passively (20 N), against the published range;
 * the share's dependence on the meniscus's modulus (1, 5, 25 MPa) at 700 N;
-* mobile menisci at root stiffnesses from the cited 2000 N/mm down to 20 N/mm against
-  the fixed ones (700 N): horn excursions from 0 to 90 deg against weight-bearing MRI
+* mobile menisci at horn stiffnesses from the root attachment's 2000 N/mm down to
+  20 N/mm against fixed ones (700 N): horn excursions from 0 to 90 deg against weight-bearing MRI
   (Vedi 1999), root forces, load share, internal rotation, time;
 * issue 24/25's must-show lines (passive and 700 N) for the knee with menisci, and
-  with menisci and patella, beside the knee with neither;
+  with menisci and patella, beside the knee with neither and with fixed menisci;
 * convergence at 20, 700, 1400 and 2100 N;
 * speed: frames per second of the batch solve of each variant and of the paper model.
 
@@ -25,6 +26,7 @@ Last line: ``full_frames_per_s=<N> ratio_vs_paper=<R>`` (menisci and patella).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -95,7 +97,10 @@ def _mobile(men) -> None:
         + " mm"
     )
     load = JointLoad.compressive(700.0)
-    fixed = men.replace(load=load)
+    fixed = men.replace(
+        load=load,
+        wedges={k: dataclasses.replace(w, mobile=False) for k, w in men.wedges.items()},
+    )
     t = time.perf_counter()
     dff = solve(fixed, FLEX).to_dataframe()
     t_fixed = time.perf_counter() - t
@@ -108,9 +113,13 @@ def _mobile(men) -> None:
         f"{t_fixed:.2f} s"
     )
     for kr in (2000.0, 500.0, 200.0, 50.0, 20.0):
-        m = build_lenhart_model(
-            menisci=True, mobile_menisci=True, meniscus_root_stiffness_n_per_mm=kr
-        ).replace(load=load)
+        m = men.replace(
+            load=load,
+            wedges={
+                k: dataclasses.replace(w, root_stiffness_n_per_mm=kr)
+                for k, w in men.wedges.items()
+            },
+        )
         solve(m, [0.0, 1.0])
         t = time.perf_counter()
         df = solve(m, FLEX).to_dataframe()
@@ -200,6 +209,7 @@ def main() -> None:
         ("neither (the shipped model)", base),
         ("menisci", men),
         ("menisci and patella", full),
+        ("fixed menisci", build_lenhart_model(menisci=True, mobile_menisci=False)),
     ]
     _must_show(variants)
     rate = _speed(variants, args.models, args.seed)

@@ -45,15 +45,15 @@ def build_lenhart_model(
     quadriceps_force_n: float = DEFAULT_QUADRICEPS_FORCE_N,
     menisci: bool = False,
     meniscus_modulus_mpa: float = 5.0,
-    mobile_menisci: bool = False,
+    mobile_menisci: bool = True,
     meniscus_root_stiffness_n_per_mm: float = DEFAULT_ROOT_STIFFNESS_N_PER_MM,
 ) -> KneeModel:
     """The ligament knee of the Lenhart 2015 model (every choice:
     :mod:`condyle.anatomy.lenhart`), with its patella when ``patella`` is true
     (:mod:`condyle.anatomy.lenhart_patella`), with load-bearing menisci when
     ``menisci`` is true (:mod:`condyle.anatomy.menisci`; the source has none), mobile
-    on their roots when ``mobile_menisci`` is true (each horn held by a spring of
-    ``meniscus_root_stiffness_n_per_mm``)."""
+    on the plateaus unless ``mobile_menisci`` is false (each horn held by a spring of
+    ``meniscus_root_stiffness_n_per_mm``: :mod:`condyle.model.wedges`)."""
     d = Path(meshes) if meshes is not None else repo_root() / "meshes"
     fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply", units="mm")
     tc = load_mesh(d / "jam_lenhart2015_R_tibia_cartilage.ply", units="mm")

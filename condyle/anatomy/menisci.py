@@ -21,7 +21,14 @@ MIT, provenance in ``meshes/PROVENANCE.md``). Interpretations, each a modelling 
   cartilage's: the meniscus's contact stiffness in the joint comes mostly from its hoop
   tension, which a foundation cannot carry, so no single modulus is right; the
   benchmark shows the load share's dependence on it) and nu = 0.45.
-* **Fixed or mobile** (``mobile``): see :mod:`condyle.solver._meniscus`.
+* **Mobile, or fixed** (``mobile``, true by default): the equations in
+  :mod:`condyle.solver._meniscus`, the horn stiffness in :mod:`condyle.model.wedges`.
+  Mobile because fixed wedges cannot let the condyles roll back: in flexion the
+  condyles climb onto the fixed posterior horns, which then carry the whole
+  compartment's load (1.0 of it from 60 deg on at 700 N, and 1,046 N on the medial
+  meniscus in passive flexion under 20 N); on horns of the default stiffness the
+  share stays between 0.36 and 0.68 at 0-90 deg, in the published range, at about half the fixed
+  wedges' speed (``benchmarks/menisci.py``).
 """
 
 from __future__ import annotations
@@ -99,7 +106,7 @@ def meniscus_wedges(
     modulus_mpa: float = 5.0,
     poisson: float = 0.45,
     meshes: str | Path | None = None,
-    mobile: bool = False,
+    mobile: bool = True,
     root_stiffness_n_per_mm: float = DEFAULT_ROOT_STIFFNESS_N_PER_MM,
 ) -> tuple[dict[str, MeniscusWedge], dict]:
     """The two menisci of a right ligament knee whose tibia is ``tibia_mesh`` (in its

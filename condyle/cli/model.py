@@ -46,20 +46,19 @@ def add_parsers(sub, parent) -> None:
     b.add_argument(
         "--menisci",
         action="store_true",
-        help="add load-bearing menisci (fixed wedges from a real knee's menisci, "
-        "condyle.anatomy.menisci); the source has none",
+        help="add load-bearing menisci (wedges from a real knee's menisci whose "
+        "horns slide on the plateaus, condyle.anatomy.menisci); the source has none",
     )
     b.add_argument(
-        "--mobile-menisci",
+        "--fixed-menisci",
         action="store_true",
-        help="let the menisci's horns slide on the plateau, each held by a root "
-        "spring (implies --menisci)",
+        help="menisci fixed to the tibia instead (implies --menisci)",
     )
     b.add_argument(
         "--meniscus-roots-n-per-mm",
         type=float,
-        help="each horn root's stiffness, N/mm (default: "
-        "condyle.model.wedges.DEFAULT_ROOT_STIFFNESS_N_PER_MM, Haut Donahue 2003)",
+        help="each horn's stiffness on the plateau, N/mm (implies --menisci; default "
+        "condyle.model.wedges.DEFAULT_ROOT_STIFFNESS_N_PER_MM, fitted to Vedi 1999)",
     )
     b.add_argument(
         "--quadriceps-n",
@@ -102,8 +101,10 @@ def lenhart2015(args: argparse.Namespace) -> int:
     roots = args.meniscus_roots_n_per_mm
     if roots is None:
         roots = DEFAULT_ROOT_STIFFNESS_N_PER_MM
-    elif not args.mobile_menisci:
-        raise CliError("--meniscus-roots-n-per-mm needs --mobile-menisci")
+    elif args.fixed_menisci:
+        raise CliError(
+            "--meniscus-roots-n-per-mm is for mobile menisci, not --fixed-menisci"
+        )
 
     with inputs(), kernels("model", "fitting", small=True):
         m = build_lenhart_model(
@@ -114,8 +115,12 @@ def lenhart2015(args: argparse.Namespace) -> int:
             femoral_cartilage_mm=args.femoral_cartilage_mm,
             patella=args.patella,
             quadriceps_force_n=quad,
-            menisci=args.menisci or args.mobile_menisci,
-            mobile_menisci=args.mobile_menisci,
+            menisci=(
+                args.menisci
+                or args.fixed_menisci
+                or args.meniscus_roots_n_per_mm is not None
+            ),
+            mobile_menisci=not args.fixed_menisci,
             meniscus_root_stiffness_n_per_mm=roots,
         )
     save_model(m, args.out)

@@ -7,12 +7,23 @@ multiplies them all (the study handle). ``modulus_mpa`` and ``source`` record ho
 points were made.
 
 ``mobile``: the meniscus's two horn segments (anterior and posterior of its centroid)
-slide on the plateau, each held by its root, a linear spring of
-``root_stiffness_n_per_mm`` (a study handle). The default, 2000 N/mm per horn, is the
-horn-attachment stiffness of the finite-element knee of Haut Donahue et al. (2003, J
-Biomech 36:19-34), used by most knee models since; the segments are rigid, so the
-meniscus body's own compliance (its hoop and radial deformation, which MRI's horn
-excursions include) is not in it.
+slide on the plateau, each held by a linear spring of ``root_stiffness_n_per_mm`` (a
+study handle). The segments are rigid, so this spring is the horn's whole compliance:
+its root attachment in series with the meniscus body's (hoop and radial) deformation.
+
+* ``ROOT_ATTACHMENT_N_PER_MM`` (2000 N/mm) is the root attachment alone, the stiffness
+  of the finite-element knee of Haut Donahue et al. (2003, J Biomech 36:19-34), used
+  by most knee models since. With it the horns move 0.1 mm from 0 to 90 deg, against
+  several millimetres in weight-bearing MRI (Vedi et al. 1999, J Bone Joint Surg Br
+  81:37-41): the body's compliance dominates.
+* ``DEFAULT_ROOT_STIFFNESS_N_PER_MM`` (50 N/mm), the default of mobile menisci, is the
+  effective horn stiffness at which the medial posterior horn of the Lenhart knee with
+  the set-B menisci moves back 3.8 mm from 0 to 90 deg under 700 N, Vedi's 3.9 mm (one
+  datum fitted; ``benchmarks/menisci.py`` gives the other three horns against his
+  values, and the sweep from 2000 to 20 N/mm).
+
+A model file without ``mobile`` holds fixed menisci (the files written before mobile
+menisci existed).
 """
 
 from __future__ import annotations
@@ -22,9 +33,10 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-__all__ = ["DEFAULT_ROOT_STIFFNESS_N_PER_MM", "MeniscusWedge"]
+__all__ = ["DEFAULT_ROOT_STIFFNESS_N_PER_MM", "ROOT_ATTACHMENT_N_PER_MM", "MeniscusWedge"]
 
-DEFAULT_ROOT_STIFFNESS_N_PER_MM = 2000.0
+ROOT_ATTACHMENT_N_PER_MM = 2000.0
+DEFAULT_ROOT_STIFFNESS_N_PER_MM = 50.0
 # the numbers a study may vary (the points stay with the model file)
 WEDGE_SCALARS = ("stiffness_scale", "root_stiffness_n_per_mm")
 

@@ -215,7 +215,7 @@ def test_model_command_patella_and_menisci(tmp_path, capsys):
 
 def test_model_command_mobile_menisci(tmp_path, capsys):
     out = tmp_path / "m.toml"
-    args = ["model", "lenhart2015", "--mobile-menisci", "--meniscus-roots-n-per-mm"]
+    args = ["model", "lenhart2015", "--meniscus-roots-n-per-mm"]
     assert main([*args, "300", "--paths", "straight", "--out", str(out)]) == 0
     assert "mobile on roots of 300 N/mm" in capsys.readouterr().out
     m = load_model(out)
@@ -229,7 +229,12 @@ def test_model_command_mobile_menisci(tmp_path, capsys):
     np.testing.assert_allclose(
         df.root_force_medial_posterior_n, 300.0 * np.hypot(*d.T), rtol=1e-6
     )
-    # a root stiffness without mobile menisci is a usage error, named
-    bad = ["model", "lenhart2015", "--menisci", "--meniscus-roots-n-per-mm", "300"]
+    # fixed menisci on request; a root stiffness for them is a usage error, named
+    fx = tmp_path / "f.toml"
+    args = ["model", "lenhart2015", "--fixed-menisci", "--paths", "straight"]
+    assert main([*args, "--out", str(fx)]) == 0
+    assert "fixed" in capsys.readouterr().out
+    assert not any(w.mobile for w in load_model(fx).wedges.values())
+    bad = ["model", "lenhart2015", "--fixed-menisci", "--meniscus-roots-n-per-mm", "3"]
     assert main([*bad, "--out", str(tmp_path / "x.toml")]) == 1
-    assert "needs --mobile-menisci" in capsys.readouterr().err
+    assert "not --fixed-menisci" in capsys.readouterr().err

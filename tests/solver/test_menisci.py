@@ -35,7 +35,7 @@ def _tibia(alpha, q):
 def lenhart_menisci():
     from condyle.anatomy.lenhart_model import build_lenhart_model
 
-    return build_lenhart_model(menisci=True)
+    return build_lenhart_model(menisci=True, mobile_menisci=False)
 
 
 def _sphere_block(radius, depth, kf, spacing=0.05, extent=4.0):
