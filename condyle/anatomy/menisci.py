@@ -108,15 +108,23 @@ def meniscus_wedges(
     meshes: str | Path | None = None,
     mobile: bool = True,
     root_stiffness_n_per_mm: float = DEFAULT_ROOT_STIFFNESS_N_PER_MM,
+    tibia_frame=None,
 ) -> tuple[dict[str, MeniscusWedge], dict]:
     """The two menisci of a right ligament knee whose tibia is ``tibia_mesh`` (in its
     tibial frame): the wedges and a report (registration, lowering per compartment).
     ``mobile``: each meniscus's horn segments slide on the plateau, held by their
-    roots (:class:`~condyle.model.wedges.MeniscusWedge`)."""
+    roots (:class:`~condyle.model.wedges.MeniscusWedge`). ``tibia_frame``: the 4x4 map
+    from the mesh's coordinates into the tibial frame (a subject knee's
+    ``KneeGeometry.tibia_frame``) when the mesh is still in its scan's coordinates."""
     from condyle.anatomy.register import check_registration, register_points
 
     if model.side != "right":
         raise ValueError("meniscus_wedges builds right knees (mirror the result)")
+    if tibia_frame is not None:
+        t = np.asarray(tibia_frame, float)
+        if t.shape != (4, 4) or not np.isfinite(t).all():
+            raise ValueError(f"tibia_frame must be a finite 4x4 matrix, got {t.shape}")
+        tibia_mesh = tibia_mesh.transformed(t[:3, :3], t[:3, 3])
     d = Path(meshes) if meshes is not None else repo_root() / "meshes"
     src = load_mesh(d / MENISCUS_MESHES["tibia"], units="mm").vertices_mm
     src = src[src[:, 1] > src[:, 1].max() - 35.0][::3]

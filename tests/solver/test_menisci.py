@@ -362,3 +362,28 @@ def test_mobile_fields_round_trip_and_are_study_handles(tmp_path, lenhart_mobile
 def test_bad_mobile_fields_are_named(lenhart_mobile, change, message):
     with pytest.raises(ValueError, match=message):
         dataclasses.replace(lenhart_mobile.wedges["medial"], **change)
+
+
+def test_menisci_on_a_subject_knee_through_the_registration():
+    from condyle.anatomy.extract import extract_knee
+    from condyle.anatomy.menisci import meniscus_wedges
+    from condyle.anatomy.mesh import load_mesh
+
+    d = repo_root() / "meshes"
+    knee_a = load_model(repo_root() / "studies" / "models" / "knee_a_ligament.toml")
+    tb = load_mesh(d / "mskt_kneeA_R_tibia_bone.ply", units="mm")
+    fm = load_mesh(d / "mskt_kneeA_R_femur_bone.ply", units="mm")
+    frame = extract_knee(fm, tb, side="right").tibia_frame
+    wedges, report = meniscus_wedges(knee_a, tb, tibia_frame=frame)
+    assert report["registration"]["rms_mm"] < 1.5
+    assert all(w.mobile for w in wedges.values())
+    df = solve(
+        knee_a.replace(wedges=wedges, load=JointLoad.compressive(700.0)),
+        np.arange(0.0, 121.0, 20.0),
+    ).to_dataframe()
+    assert (df.status == "ok").all()
+    for c in ("medial", "lateral"):
+        share = df[f"meniscus_share_{c}"]
+        assert ((share > 0.2) & (share < 1)).all()
+    with pytest.raises(ValueError, match="tibia_frame must be a finite 4x4"):
+        meniscus_wedges(knee_a, tb, tibia_frame=np.eye(3))
