@@ -17,8 +17,9 @@ Prints:
   (Vedi 1999), root forces, load share, internal rotation, time;
 * issue 24/25's must-show lines (passive and 700 N) for the knee with menisci, and
   with menisci and patella, beside the knee with neither and with fixed menisci;
-* knee A (the transferred ligament knee) with the menisci registered onto its own
-  tibia: convergence, share and internal rotation at 20, 700, 1400 and 2100 N;
+* the main job's cohort (knee A, the GIAS mean left knee, myo-sim) in ligament mode
+  with the menisci registered onto each one's tibia: convergence, share and internal
+  rotation at 20, 700, 1400 and 2100 N;
 * convergence at 20, 700, 1400 and 2100 N;
 * speed: frames per second of the batch solve of each variant and of the paper model.
 
@@ -143,40 +144,61 @@ def _mobile(men) -> None:
         )
 
 
-def knee_a_with_menisci():
-    """Knee A in ligament mode with the set-B menisci registered onto its own tibia
-    (its tibial frame from its extracted geometry)."""
+COHORT = {
+    # the main job's cohort (studies/paper.toml): femur, tibia
+    "knee A (MRI, right)": ("mskt_kneeA_R_femur_bone.ply", "mskt_kneeA_R_tibia_bone.ply"),
+    "GIAS mean (atlas, left)": (
+        "gias_LLP26mean_L_distal_femur.ply",
+        "gias_LLP26mean_L_proximal_tibia.ply",
+    ),
+    "myo-sim (coarse, right)": ("myosim_r_femur.ply", "myosim_r_tibia.ply"),
+}
+
+
+def cohort_with_menisci(name: str):
+    """A cohort knee in ligament mode (geometry extracted from its meshes, the Lenhart
+    tissues transferred: ``model_from_geometry``) with the set-B menisci registered
+    onto its own tibia (its tibial frame from the geometry)."""
     from condyle.anatomy.extract import extract_knee
     from condyle.anatomy.menisci import meniscus_wedges
     from condyle.anatomy.mesh import load_mesh
+    from condyle.model import model_from_geometry
 
     d = repo_root() / "meshes"
-    m = load_model(repo_root() / "studies" / "models" / "knee_a_ligament.toml")
-    tb = load_mesh(d / "mskt_kneeA_R_tibia_bone.ply", units="mm")
-    fm = load_mesh(d / "mskt_kneeA_R_femur_bone.ply", units="mm")
-    geo = extract_knee(fm, tb, side="right")
+    fm, tb = (load_mesh(d / f, units="mm") for f in COHORT[name])
+    geo = extract_knee(fm, tb, ligaments="lenhart2015")
+    m = model_from_geometry(geo, contact="ligament", name=name)
     wedges, report = meniscus_wedges(m, tb, tibia_frame=geo.tibia_frame)
     return m.replace(wedges=wedges), report
 
 
-def _knee_a(ka, report) -> None:
-    reg = report["registration"]
+def _cohort() -> None:
     print(
-        "\nknee A (transferred ligaments) with menisci registered onto its tibia "
-        f"(scale {reg['scale']:.2f}, {reg['rms_mm']:.2f} mm RMS; lowered mean "
-        f"{report['medial']['lowered_mean_mm']:.1f} / "
-        f"{report['lateral']['lowered_mean_mm']:.1f} mm):"
+        "\nthe cohort in ligament mode with mobile menisci registered onto each tibia "
+        "(share at 0/30/60/90 deg, IR at 0-120 every 30 deg):"
     )
-    for f in (20.0, 700.0, 1400.0, 2100.0):
-        df = solve(ka.replace(load=JointLoad.compressive(f)), FLEX).to_dataframe()
-        ok = int((df.status == "ok").sum())
-        sm = np.round(df.meniscus_share_medial.to_numpy()[AT[:4]], 2).tolist()
-        sl = np.round(df.meniscus_share_lateral.to_numpy()[AT[:4]], 2).tolist()
-        ir = np.round(df.internal_rotation_deg.to_numpy()[AT], 1).tolist()
+    for name in COHORT:
+        try:
+            m, report = cohort_with_menisci(name)
+        except ValueError as exc:
+            print(f"  {name}: not built: {exc}")
+            continue
+        reg = report["registration"]
         print(
-            f"  {f:4.0f} N: {ok}/{len(FLEX)} frames; share medial {sm} lateral {sl} "
-            f"at 0/30/60/90; IR at 0-120 every 30 deg {ir}"
+            f"  {name}: registration scale {reg['scale']:.2f}, {reg['rms_mm']:.2f} mm "
+            f"RMS; lowered mean {report['medial']['lowered_mean_mm']:.1f} / "
+            f"{report['lateral']['lowered_mean_mm']:.1f} mm"
         )
+        for f in (20.0, 700.0, 1400.0, 2100.0):
+            df = solve(m.replace(load=JointLoad.compressive(f)), FLEX).to_dataframe()
+            ok = int((df.status == "ok").sum())
+            sm = np.round(df.meniscus_share_medial.to_numpy()[AT[:4]], 2).tolist()
+            sl = np.round(df.meniscus_share_lateral.to_numpy()[AT[:4]], 2).tolist()
+            ir = np.round(df.internal_rotation_deg.to_numpy()[AT], 1).tolist()
+            print(
+                f"    {f:4.0f} N: {ok}/{len(FLEX)} frames; share medial {sm} lateral "
+                f"{sl}; IR {ir}"
+            )
 
 
 def _must_show(variants) -> None:
@@ -243,8 +265,7 @@ def main() -> None:
     _shares("Lenhart knee with menisci and patella", full)
     _moduli()
     _mobile(men)
-    ka, report = knee_a_with_menisci()
-    _knee_a(ka, report)
+    _cohort()
     variants = [
         ("neither (the shipped model)", base),
         ("menisci", men),

@@ -40,6 +40,7 @@ import numpy as np
 
 from condyle._paths import repo_root
 from condyle.anatomy.mesh import load_mesh
+from condyle.geometry.frames import side_sign
 from condyle.model.model import COMPARTMENTS, KneeModel
 from condyle.model.wedges import DEFAULT_ROOT_STIFFNESS_N_PER_MM, MeniscusWedge
 
@@ -110,16 +111,17 @@ def meniscus_wedges(
     root_stiffness_n_per_mm: float = DEFAULT_ROOT_STIFFNESS_N_PER_MM,
     tibia_frame=None,
 ) -> tuple[dict[str, MeniscusWedge], dict]:
-    """The two menisci of a right ligament knee whose tibia is ``tibia_mesh`` (in its
-    tibial frame): the wedges and a report (registration, lowering per compartment).
+    """The two menisci of a ligament knee whose tibia is ``tibia_mesh`` (in its tibial
+    frame): the wedges and a report (registration, lowering per compartment). The
+    shipped menisci are a right knee's: a left knee's tibia is mirrored (z -> -z) for
+    the registration and the registered menisci mirrored back.
     ``mobile``: each meniscus's horn segments slide on the plateau, held by their
     roots (:class:`~condyle.model.wedges.MeniscusWedge`). ``tibia_frame``: the 4x4 map
     from the mesh's coordinates into the tibial frame (a subject knee's
     ``KneeGeometry.tibia_frame``) when the mesh is still in its scan's coordinates."""
     from condyle.anatomy.register import check_registration, register_points
 
-    if model.side != "right":
-        raise ValueError("meniscus_wedges builds right knees (mirror the result)")
+    mz = np.array([1.0, 1.0, side_sign(model.side)])
     if tibia_frame is not None:
         t = np.asarray(tibia_frame, float)
         if t.shape != (4, 4) or not np.isfinite(t).all():
@@ -129,7 +131,7 @@ def meniscus_wedges(
     src = load_mesh(d / MENISCUS_MESHES["tibia"], units="mm").vertices_mm
     src = src[src[:, 1] > src[:, 1].max() - 35.0][::3]
     dst, _, _ = tibia_mesh.samples()
-    dst = dst[dst[:, 1] > dst[:, 1].max() - 45.0]
+    dst = dst[dst[:, 1] > dst[:, 1].max() - 45.0] * mz
     t0 = np.array([0.0, dst[:, 1].max() - src[:, 1].max(), 0.0]) + (
         dst.mean(0) - src.mean(0)
     ) * np.array([1.0, 0.0, 1.0])
@@ -145,6 +147,7 @@ def meniscus_wedges(
         n = n @ reg.rotation.T
         up = n[:, 1] > 0.3
         xyz, area = _grid(c[up], a[up] * reg.scale**2)
+        xyz *= mz  # gridded in the right knee's frame, so a mirror's grid is the mirror
         bottom = _condyle_bottom(getattr(model, k), xyz[:, 0], xyz[:, 2], ref)
         lower = np.where(np.isfinite(bottom), np.maximum(xyz[:, 1] - bottom, 0.0), 0.0)
         xyz[:, 1] -= lower

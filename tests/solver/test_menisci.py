@@ -387,3 +387,31 @@ def test_menisci_on_a_subject_knee_through_the_registration():
         assert ((share > 0.2) & (share < 1)).all()
     with pytest.raises(ValueError, match="tibia_frame must be a finite 4x4"):
         meniscus_wedges(knee_a, tb, tibia_frame=np.eye(3))
+
+
+def test_left_knee_menisci_are_the_mirror_of_the_right_ones():
+    from condyle.anatomy.lenhart_model import build_lenhart_model
+    from condyle.anatomy.menisci import meniscus_wedges
+    from condyle.anatomy.mesh import load_mesh
+
+    right = build_lenhart_model()
+    tb = load_mesh(
+        repo_root() / "meshes" / "jam_lenhart2015_R_tibia_bone.ply", units="mm"
+    )
+    wr, _ = meniscus_wedges(right, tb)
+    left = mirrored_ligament_model(right)
+    wl, _ = meniscus_wedges(left, tb.transformed(np.diag([1.0, 1.0, -1.0]), np.zeros(3)))
+    for k in ("medial", "lateral"):
+        np.testing.assert_allclose(
+            np.array(wl[k].points), np.array(wr[k].mirrored().points), atol=1e-9
+        )
+        assert (
+            wl[k].mobile
+            and wl[k].root_stiffness_n_per_mm == wr[k].root_stiffness_n_per_mm
+        )
+    # the left knee with its own menisci packs to the right knee's parameters
+    np.testing.assert_allclose(
+        pack_sliding(left.replace(wedges=wl)),
+        pack_sliding(right.replace(wedges=wr)),
+        atol=1e-9,
+    )
