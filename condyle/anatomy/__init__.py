@@ -16,12 +16,8 @@ from condyle.anatomy.frames import (
     tibia_frame,
 )
 from condyle.anatomy.mesh import BoneMesh, UnitsWarning, load_mesh, mesh_from_arrays
-from condyle.anatomy.points import (
-    BonePoints,
-    PointCloudError,
-    points_from_arrays,
-    read_points,
-)
+from condyle.anatomy.point_files import read_points
+from condyle.anatomy.points import BonePoints, PointCloudError, points_from_arrays
 from condyle.anatomy.profiles import SagittalProfile, sagittal_profile
 from condyle.anatomy.tibia import (
     HORN_RULE,

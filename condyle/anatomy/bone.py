@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from condyle.anatomy.mesh import SUPPORTED, BoneMesh, load_mesh
-from condyle.anatomy.points import POINT_FORMATS, BonePoints, read_points
+from condyle.anatomy.point_files import POINT_FORMATS, read_points
+from condyle.anatomy.points import BonePoints
 from condyle.io import names_file
 
 __all__ = ["BoneSurface", "load_bone"]

@@ -59,17 +59,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from condyle._typing import FloatArray
 from condyle.anatomy.mesh import UNIT_SCALE, check_extent, resolve_units
-from condyle.io import names_file
+from condyle.anatomy.point_geometry import (
+    K_NEIGHBOURS,
+    _local_planes,
+    _neighbours,
+    _onto_plane,
+    _orient,
+    _outliers,
+    _surrounds,
+)
 
-__all__ = ["BonePoints", "PointCloudError", "points_from_arrays", "read_points"]
+__all__ = ["BonePoints", "PointCloudError", "points_from_arrays"]
 
-K_NEIGHBOURS = 16
 MIN_POINTS = 300
 SLAB_MIN_MM, SLAB_MAX_MM = 0.5, 4.0
 DENSITY_QUANTILE = 0.2
@@ -229,89 +235,6 @@ class BonePoints:
         }
 
 
-def _onto_plane(p: FloatArray, nrm: FloatArray, d: FloatArray, n: FloatArray):
-    """Points at signed distances ``d`` from a plane (unit normal ``n``) moved onto it
-    along their tangent planes' steepest direction towards it; points whose tangent
-    plane is within 30 degrees of the section plane (they graze it) are dropped."""
-    t = n[None, :] - (nrm @ n)[:, None] * nrm  # n projected onto each tangent plane
-    tn = np.linalg.norm(t, axis=1)
-    ok = tn >= 0.5
-    u = t[ok] / tn[ok, None]
-    s = -d[ok] / (u @ n)
-    return p[ok] + s[:, None] * u
-
-
-# ------------------------------------------------------------------ construction
-def _neighbours(points: FloatArray, k: int):
-    from scipy.spatial import cKDTree
-
-    tree = cKDTree(points)
-    d, i = tree.query(points, k + 1)
-    return tree, d[:, 1:], i[:, 1:]
-
-
-def _local_planes(points: FloatArray, idx: np.ndarray, with_self: bool):
-    """(centres, unit normals, eigenvalues ascending) of each point's neighbourhood."""
-    nb = points[idx]
-    if with_self:
-        nb = np.concatenate([points[:, None, :], nb], axis=1)
-    c = nb.mean(axis=1)
-    d = nb - c[:, None, :]
-    cov = np.einsum("nki,nkj->nij", d, d) / nb.shape[1]
-    lam, vec = np.linalg.eigh(cov)
-    return c, vec[:, :, 0], lam
-
-
-def _outliers(points: FloatArray) -> np.ndarray:
-    """Mask of the outliers (module docstring)."""
-    k = min(K_NEIGHBOURS, len(points) - 1)
-    _, d, idx = _neighbours(points, k)
-    dk = d[:, -1]
-    isolated = dk > 3.0 * np.median(dk[idx], axis=1)
-    c, n, _ = _local_planes(points, idx, with_self=False)
-    dist = np.abs(((points - c) * n).sum(axis=1))
-    sd = 1.4826 * float(np.median(dist))
-    return isolated | (dist > max(5.0 * sd, 1.0))
-
-
-def _orient(points: FloatArray, normals: FloatArray, idx: np.ndarray) -> FloatArray:
-    """Normals flipped to a consistent, outward orientation (module docstring)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import (
-        breadth_first_order,
-        connected_components,
-        minimum_spanning_tree,
-    )
-
-    n_pts = len(points)
-    k = min(8, idx.shape[1])
-    rows = np.repeat(np.arange(n_pts), k)
-    cols = idx[:, :k].ravel()
-    w = 1.0 - np.abs((normals[rows] * normals[cols]).sum(axis=1)) + 1e-6
-    g = coo_matrix((w, (rows, cols)), shape=(n_pts, n_pts)).tocsr()
-    g = g.maximum(g.T)
-    tree = minimum_spanning_tree(g)
-    tree = tree + tree.T
-    n_comp, labels = connected_components(tree, directed=False)
-    centre = points.mean(axis=0)
-    far = np.linalg.norm(points - centre, axis=1)
-    nl = normals.tolist()
-    for c in range(n_comp):
-        members = np.flatnonzero(labels == c)
-        root = int(members[np.argmax(far[members])])
-        if normals[root] @ (points[root] - centre) < 0:
-            nl[root] = [-v for v in nl[root]]
-        order, pred = breadth_first_order(tree, root, directed=False)
-        # parents come before their children in breadth-first order: flip a child
-        # whose normal disagrees with its parent's (already oriented) one
-        for node, par in zip(order[1:].tolist(), pred[order[1:]].tolist(), strict=True):
-            a, b = nl[node], nl[par]
-            if a[0] * b[0] + a[1] * b[1] + a[2] * b[2] < 0.0:
-                nl[node] = [-a[0], -a[1], -a[2]]
-    out = np.asarray(nl)
-    return out
-
-
 def points_from_arrays(
     points,
     normals=None,
@@ -336,6 +259,56 @@ def points_from_arrays(
         sparse for a section (the message gives the numbers).
     """
     label = source or "point cloud"
+    p, nrm = _checked_arrays(points, normals, label)
+    units = resolve_units(p, units, label)
+    scale = UNIT_SCALE[units]
+    p = p * scale
+    ext = np.sort(np.ptp((p - p.mean(0)) @ np.linalg.svd(p - p.mean(0), False)[2].T, 0))
+    if ext[0] < MIN_THICKNESS_MM:
+        raise PointCloudError(
+            f"{label}: all points lie in one plane (thickness {ext[0]:.3g} mm "
+            f"across {ext[2]:.3g} mm): not a bone surface"
+        )
+    n_input = len(p)
+    p, nrm, n_out = _without_outliers(p, nrm, label)
+    k = min(K_NEIGHBOURS, len(p) - 1)
+    _, d, idx = _neighbours(p, k)
+    spacing = float(np.median(d[:, 0]))
+    c, est, _ = _local_planes(p, idx, with_self=True)
+    scatter = 1.4826 * float(np.median(np.abs(((p - c) * est).sum(axis=1))))
+    if nrm is None:
+        normals_from = f"local PCA ({k + 1} points), oriented along a spanning tree"
+        nrm = est
+    else:
+        ln = np.linalg.norm(nrm, axis=1)
+        if (ln == 0).any():
+            raise PointCloudError(f"{label}: {int((ln == 0).sum())} normals are zero")
+        nrm = nrm / ln[:, None]
+        normals_from = "given (oriented along a spanning tree)"
+    nrm = _orient(p, nrm, idx)
+    k8 = min(8, k)
+    weights = math.pi * d[:, k8 - 1] ** 2 / k8
+    density = _sparse_density(weights)
+    _check_sampling(label, density, spacing, scatter)
+    return BonePoints(
+        points_mm=p,
+        normals=nrm,
+        weights_mm2=weights,
+        spacing_mm=spacing,
+        density_per_mm2=density,
+        scatter_mm=scatter,
+        slab_mm=float(np.clip(OUTLINE_POINTS_PER_MM / density, SLAB_MIN_MM, SLAB_MAX_MM)),
+        n_input=n_input,
+        n_outliers=n_out,
+        normals_from=normals_from,
+        source=source,
+        units=units,
+        scale_to_mm=scale,
+    )
+
+
+def _checked_arrays(points, normals, label: str):
+    """The points (finite, (n, 3), distinct, enough of them) and their normals."""
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3:
         raise PointCloudError(f"{label}: points must be (n, 3), got {p.shape}")
@@ -362,15 +335,11 @@ def points_from_arrays(
             f"{label}: {len(p)} distinct points; a bone surface needs at least "
             f"{MIN_POINTS}"
         )
-    ext = np.sort(np.ptp((p - p.mean(0)) @ np.linalg.svd(p - p.mean(0), False)[2].T, 0))
-    units = resolve_units(p, units, label)
-    scale = UNIT_SCALE[units]
-    p = p * scale
-    if ext[0] * scale < MIN_THICKNESS_MM:
-        raise PointCloudError(
-            f"{label}: all points lie in one plane (thickness {ext[0] * scale:.3g} mm "
-            f"across {ext[2] * scale:.3g} mm): not a bone surface"
-        )
+    return p, nrm
+
+
+def _without_outliers(p, nrm, label: str):
+    """The points and normals without their outliers (two passes), and how many."""
     n_input = len(p)
     out = np.zeros(len(p), bool)
     for _ in range(2):
@@ -393,70 +362,46 @@ def points_from_arrays(
             f"outliers (isolated, or off the local surface): more than "
             f"{MAX_OUTLIER_SHARE:.0%}, too many to trust the rest"
         )
-    k = min(K_NEIGHBOURS, len(p) - 1)
-    _, d, idx = _neighbours(p, k)
-    spacing = float(np.median(d[:, 0]))
-    c, est, _ = _local_planes(p, idx, with_self=True)
-    scatter = 1.4826 * float(np.median(np.abs(((p - c) * est).sum(axis=1))))
-    if nrm is None:
-        normals_from = f"local PCA ({k + 1} points), oriented along a spanning tree"
-        nrm = est
-    else:
-        ln = np.linalg.norm(nrm, axis=1)
-        if (ln == 0).any():
-            raise PointCloudError(f"{label}: {int((ln == 0).sum())} normals are zero")
-        nrm = nrm / ln[:, None]
-        normals_from = "given (oriented along a spanning tree)"
-    nrm = _orient(p, nrm, idx)
-    k8 = min(8, k)
-    weights = math.pi * d[:, k8 - 1] ** 2 / k8
-    # the density of the sparser parts of the surface (the area-weighted 20th
-    # percentile of the points' own densities): a slab wide enough for them
+    return p, nrm, int(out.sum())
+
+
+def _sparse_density(weights) -> float:
+    """The density of the sparser parts of the surface (the area-weighted 20th
+    percentile of the points' own densities): a slab wide enough for them."""
     rho = 1.0 / weights
     order = np.argsort(rho)
     cw = np.cumsum(weights[order])
-    density = float(rho[order][np.searchsorted(cw, DENSITY_QUANTILE * cw[-1])])
-    slab = float(np.clip(OUTLINE_POINTS_PER_MM / density, SLAB_MIN_MM, SLAB_MAX_MM))
+    return float(rho[order][np.searchsorted(cw, DENSITY_QUANTILE * cw[-1])])
+
+
+def _check_sampling(label: str, density: float, spacing: float, scatter: float) -> None:
+    """Refuse a cloud too sparse or too noisy for a section, with the numbers."""
     per_mm = SLAB_MAX_MM * density
     sparse, noisy = per_mm < MIN_OUTLINE_DENSITY, scatter > MAX_SCATTER_MM
-    if sparse or noisy:
-        why = []
-        if sparse:
-            why.append(
-                f"{density:.3g} points per mm^2 (median spacing {spacing:.2f} mm), so "
-                f"even a {SLAB_MAX_MM:g} mm slab holds only {per_mm:.2f} points per mm "
-                f"of outline, at least {MIN_OUTLINE_DENSITY:g} needed"
-            )
-        if noisy:
-            why.append(
-                f"the points scatter {scatter:.2f} mm (robust SD) about their local "
-                f"planes, at most {MAX_SCATTER_MM:g} mm (noise, or for a sparse cloud "
-                "the curvature across its neighbourhoods; with 0.5 mm of noise the "
-                "profiles are already off by 0.5-0.8 mm, benchmarks/point_clouds.py)"
-            )
-        kind = (
-            "too sparse"
-            if sparse and not noisy
-            else "too noisy"
-            if noisy and not sparse
-            else "too sparse or too noisy"
+    if not (sparse or noisy):
+        return
+    why = []
+    if sparse:
+        why.append(
+            f"{density:.3g} points per mm^2 (median spacing {spacing:.2f} mm), so "
+            f"even a {SLAB_MAX_MM:g} mm slab holds only {per_mm:.2f} points per mm "
+            f"of outline, at least {MIN_OUTLINE_DENSITY:g} needed"
         )
-        raise PointCloudError(f"{label}: {kind} for a section: " + "; ".join(why))
-    return BonePoints(
-        points_mm=p,
-        normals=nrm,
-        weights_mm2=weights,
-        spacing_mm=spacing,
-        density_per_mm2=density,
-        scatter_mm=scatter,
-        slab_mm=slab,
-        n_input=n_input,
-        n_outliers=int(out.sum()),
-        normals_from=normals_from,
-        source=source,
-        units=units,
-        scale_to_mm=scale,
+    if noisy:
+        why.append(
+            f"the points scatter {scatter:.2f} mm (robust SD) about their local "
+            f"planes, at most {MAX_SCATTER_MM:g} mm (noise, or for a sparse cloud "
+            "the curvature across its neighbourhoods; with 0.5 mm of noise the "
+            "profiles are already off by 0.5-0.8 mm, benchmarks/point_clouds.py)"
+        )
+    kind = (
+        "too sparse"
+        if sparse and not noisy
+        else "too noisy"
+        if noisy and not sparse
+        else "too sparse or too noisy"
     )
+    raise PointCloudError(f"{label}: {kind} for a section: " + "; ".join(why))
 
 
 # ------------------------------------------------------------------ the cut end
@@ -549,140 +494,3 @@ def _rim_angle_deg(bone: BonePoints, c0, n, reach: float, near) -> float:
         return 0.0
     cosang = np.clip(np.abs(bone.normals[ring] @ n), 0.0, 1.0)
     return float(np.degrees(np.arccos(np.median(cosang))))
-
-
-def _surrounds(d: FloatArray, n: FloatArray, max_gap_deg: float = 60.0) -> bool:
-    """True when the in-plane offsets ``d`` go round their centre (an end of the bone,
-    open or capped: a loop or a disc of points), with no angular gap over
-    ``max_gap_deg``."""
-    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
-    ang = np.sort(np.arctan2(d @ e2, d @ e1))
-    gaps = np.diff(np.r_[ang, ang[0] + 2.0 * math.pi])
-    return math.degrees(float(gaps.max())) <= max_gap_deg
-
-
-# ------------------------------------------------------------------ reading
-def _read_ply(path: Path):
-    import trimesh
-
-    try:
-        with np.errstate(all="ignore"):  # values are checked by points_from_arrays
-            obj = trimesh.load(path, process=False)
-    except Exception as exc:  # trimesh raises many types on corrupt files
-        raise PointCloudError(
-            f"{path}: cannot read ({type(exc).__name__}: {exc})"
-        ) from None
-    v = np.asarray(getattr(obj, "vertices", np.empty((0, 3))), float)
-    raw = (obj.metadata or {}).get("_ply_raw", {}).get("vertex", {}).get("data", {})
-    nrm = None
-    if isinstance(raw, dict) and all(k in raw for k in ("nx", "ny", "nz")):
-        nrm = np.column_stack([np.asarray(raw[k], float) for k in ("nx", "ny", "nz")])
-        if nrm.shape != v.shape:
-            nrm = None
-    return v, nrm, "auto"
-
-
-def _read_table(path: Path):
-    """XYZ/TXT/PTS: 3 or 6 numeric columns (x y z [nx ny nz]), blank, comma or
-    semicolon separated, ``#`` comments; CSV: a header naming x, y, z (unit suffixes
-    as for ``condyle fit``: ``x_mm``, ``x (cm)``...) and optionally nx, ny, nz."""
-    import pandas as pd
-
-    from condyle.io import _axis_unit
-
-    if path.suffix.lower() == ".csv":
-        try:
-            df = pd.read_csv(path, comment="#", skipinitialspace=True)
-        except pd.errors.EmptyDataError:
-            raise PointCloudError(f"{path}: the file is empty") from None
-        except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-            raise PointCloudError(f"{path}: not a readable CSV file ({exc})") from None
-        names = {str(c).strip().lower(): c for c in df.columns}
-        cols, units = [], set()
-        for axis in ("x", "y", "z"):
-            found = None
-            for key, col in names.items():
-                try:
-                    u = _axis_unit(key, axis)
-                except ValueError as exc:
-                    raise PointCloudError(f"{path}: {exc}") from None
-                if u is not None:
-                    found = col
-                    if key != axis:
-                        units.add(u)
-                    break
-            if found is None:
-                raise PointCloudError(
-                    f"{path}: a point-cloud CSV needs columns x, y, z (optionally with "
-                    f"a unit, x_mm); found {list(df.columns)}"
-                )
-            cols.append(found)
-        if len(units) > 1:
-            raise PointCloudError(
-                f"{path}: the coordinate columns mix units {sorted(units)}"
-            )
-        ncols = [names.get(k) for k in ("nx", "ny", "nz")]
-        try:
-            v = df[cols].to_numpy(dtype=float)
-            nrm = df[ncols].to_numpy(dtype=float) if None not in ncols else None
-        except (TypeError, ValueError):
-            raise PointCloudError(
-                f"{path}: non-numeric values in the coordinates"
-            ) from None
-        return v, nrm, (units.pop() if units else "auto")
-    try:
-        text = path.read_text(errors="strict")
-    except UnicodeDecodeError:
-        raise PointCloudError(f"{path}: not a text file of coordinates") from None
-    rows = []
-    for ln, line in enumerate(text.splitlines(), 1):
-        s = line.split("#", 1)[0].replace(",", " ").replace(";", " ").split()
-        if not s:
-            continue
-        try:
-            rows.append([float(x) for x in s])
-        except ValueError:
-            if not rows:  # a header line
-                continue
-            raise PointCloudError(
-                f"{path}:{ln}: not numbers: {line.strip()[:60]!r}"
-            ) from None
-    if not rows:
-        raise PointCloudError(f"{path}: no coordinates")
-    width = {len(r) for r in rows}
-    if len(width) != 1 or width.pop() not in (3, 6):
-        raise PointCloudError(
-            f"{path}: every line needs 3 (x y z) or 6 (x y z nx ny nz) numbers; "
-            f"found lines of {sorted({len(r) for r in rows})}"
-        )
-    a = np.asarray(rows, float)
-    return a[:, :3], (a[:, 3:] if a.shape[1] == 6 else None), "auto"
-
-
-@names_file
-def read_points(path: str | Path, *, units: str = "auto") -> BonePoints:
-    """Read a bone's point cloud: vertex-only PLY (trimesh; ``nx ny nz`` properties
-    are its normals), XYZ/TXT/PTS or CSV (:func:`_read_table`), and clean it
-    (:func:`points_from_arrays`). Units named in a CSV header are used (and checked
-    against the bone's width); otherwise ``units`` (``"auto"``: detected)."""
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"point cloud not found: {p}")
-    suffix = p.suffix.lower()
-    if suffix not in POINT_FORMATS:
-        raise PointCloudError(
-            f"{p}: unsupported point-cloud format {p.suffix!r} (supported: "
-            f"{', '.join(POINT_FORMATS)})"
-        )
-    v, nrm, file_units = _read_ply(p) if suffix == ".ply" else _read_table(p)
-    if len(v) == 0:
-        raise PointCloudError(f"{p}: no points")
-    if file_units != "auto":
-        if units not in ("auto", file_units):
-            raise PointCloudError(
-                f"{p}: the header says {file_units}, but units={units!r} was given"
-            )
-        units = f"check:{file_units}"
-    return points_from_arrays(v, nrm, units=units, source=str(p))
