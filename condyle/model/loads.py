@@ -248,27 +248,7 @@ def read_load_table(path: str | Path) -> LoadTable:
     except Exception as exc:
         raise LoadTableError(f"{p}: cannot read the CSV ({exc})") from None
     df.columns = [str(c).strip() for c in df.columns]
-    wrong = [c for c in df.columns if c in _WRONG_UNITS]
-    if wrong:
-        raise LoadTableError(
-            f"{p}: column {wrong[0]!r} has the wrong unit: write it as "
-            f"{_WRONG_UNITS[wrong[0]]}"
-        )
-    missing = [c for c in FORCE_COLUMNS if c not in df.columns]
-    if missing:
-        raise LoadTableError(
-            f"{p}: missing column(s) {missing}; a load table needs {list(FORCE_COLUMNS)}"
-        )
-    known = {*FORCE_COLUMNS, *POINT_COLUMNS, *MOMENT_COLUMNS, *TIME_COLUMNS}
-    unknown = [c for c in df.columns if c not in known and c != "flexion_deg"]
-    if unknown:
-        raise LoadTableError(
-            f"{p}: unknown column(s) {unknown}; the columns are "
-            f"{[*FORCE_COLUMNS, *POINT_COLUMNS, *MOMENT_COLUMNS, 'flexion_deg']} and one "
-            f"time column of {list(TIME_COLUMNS)}"
-        )
-    if len(df) == 0:
-        raise LoadTableError(f"{p}: no rows")
+    _check_columns(df, p)
 
     def col(c: str, default: float | None = 0.0):
         if c not in df.columns:
@@ -311,6 +291,32 @@ def read_load_table(path: str | Path) -> LoadTable:
         time_column=times[0] if times else None,
         source=str(p),
     )
+
+
+def _check_columns(df, p: Path) -> None:
+    """The table's columns: none in a wrong unit, the forces there, nothing unknown,
+    and at least one row."""
+    wrong = [c for c in df.columns if c in _WRONG_UNITS]
+    if wrong:
+        raise LoadTableError(
+            f"{p}: column {wrong[0]!r} has the wrong unit: write it as "
+            f"{_WRONG_UNITS[wrong[0]]}"
+        )
+    missing = [c for c in FORCE_COLUMNS if c not in df.columns]
+    if missing:
+        raise LoadTableError(
+            f"{p}: missing column(s) {missing}; a load table needs {list(FORCE_COLUMNS)}"
+        )
+    known = {*FORCE_COLUMNS, *POINT_COLUMNS, *MOMENT_COLUMNS, *TIME_COLUMNS}
+    unknown = [c for c in df.columns if c not in known and c != "flexion_deg"]
+    if unknown:
+        raise LoadTableError(
+            f"{p}: unknown column(s) {unknown}; the columns are "
+            f"{[*FORCE_COLUMNS, *POINT_COLUMNS, *MOMENT_COLUMNS, 'flexion_deg']} and one "
+            f"time column of {list(TIME_COLUMNS)}"
+        )
+    if len(df) == 0:
+        raise LoadTableError(f"{p}: no rows")
 
 
 def as_load_table(loads, n_frames: int) -> LoadTable:
