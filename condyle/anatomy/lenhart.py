@@ -353,6 +353,80 @@ def _mapped_wrap(lg: Ligament, regs: dict) -> dict:
     }
 
 
+def _register_bone(name, src, verts_all, faces_all, template, subject, side):
+    """The template bone ``src`` registered onto the subject's (its vertices, or
+    points when ``faces_all`` is None); ``template`` and ``subject`` are (centre,
+    width) pairs that start the scale and translation. Refused when the mirrored
+    template fits clearly better (the wrong side)."""
+    from condyle.anatomy.register import (
+        MIRROR_GAIN,
+        RegistrationError,
+        check_registration,
+        register_points,
+    )
+
+    (c_t, w_t), (c_s, w_s) = template, subject
+    left = side == "left"
+    verts_all = np.asarray(verts_all, float)
+    if faces_all is None:  # a point cloud: its points are the surface samples
+        surf = verts_all
+    else:
+        surf = _surface_sample(verts_all, np.asarray(faces_all))
+    keep = (
+        surf[:, 1] < surf[:, 1].min() + 70.0
+        if name == "femur"
+        else surf[:, 1] > surf[:, 1].max() - 45.0
+    )
+    surf = surf[keep]
+    s0 = float(w_s / w_t)
+    src_n = _thin(src, 1500)
+
+    def run(mirror, quick=False):
+        c = np.asarray(c_t) * (np.array([1, 1, -1]) if mirror else 1.0)
+        return register_points(
+            src_n,
+            surf,
+            initial_scale=s0,
+            initial_translation_mm=np.asarray(c_s) - s0 * c,
+            mirrored=mirror,
+            name=name,
+            max_iter=40 if quick else 200,
+            require_convergence=not quick,
+        )
+
+    reg = run(left)
+    check_registration(reg, f"{name} (Lenhart 2015 template)")
+    other = run(not left, quick=True)
+    if other.rms_mm < MIRROR_GAIN * reg.rms_mm:
+        raise RegistrationError(
+            f"{name}: the mirrored template fits better ({other.rms_mm:.2f} vs "
+            f"{reg.rms_mm:.2f} mm RMS): the bone looks like a "
+            f"{'right' if left else 'left'} knee but side = {side!r}"
+        )
+    return reg
+
+
+def _mapped_bundle(lg, eps, regs) -> dict:
+    """A template bundle with its insertions, via point and wrap mapped onto the
+    subject's bones, and its zero-pose reference strain ``eps``."""
+    f = regs["femur"].apply(lg.femur_mm)[0]
+    t = regs["tibia"].apply(lg.tibia_mm)[0]
+    via = None
+    if lg.via_mm is not None:
+        via = regs[lg.via_body].apply(lg.via_mm)[0]
+    return {
+        "name": lg.name,
+        "femur_mm": [float(v) for v in f],
+        "tibia_mm": [float(v) for v in t],
+        "via_mm": None if via is None else [float(v) for v in via],
+        "via_body": lg.via_body,
+        "stiffness_n": float(lg.stiffness_n),
+        "linear_strain": float(lg.linear_strain),
+        "reference_strain": float(eps),
+        **_mapped_wrap(lg, regs),
+    }
+
+
 def transfer_ligaments(
     femur_local: np.ndarray,
     femur_faces: np.ndarray,
@@ -371,85 +445,29 @@ def transfer_ligaments(
     (the subject's slack lengths follow from its own reference pose). ``*_width_mm``
     are the subject's condyle-plane and compartment-centre separations, ``*_centre_mm``
     the flexion-facet and compartment midpoints (the frames' origins by default)."""
-    from condyle.anatomy.register import (
-        MAX_SCALE_MISMATCH,
-        MIRROR_GAIN,
-        RegistrationError,
-        check_registration,
-        register_points,
-    )
+    from condyle.anatomy.register import MAX_SCALE_MISMATCH, RegistrationError
 
     tpl = _template()
-    left = side == "left"
-    regs = {}
-    for name, src, faces_all, verts_all, c_t, w_t, c_s, w_s in (
-        (
+    regs = {
+        "femur": _register_bone(
             "femur",
             tpl["femur_points"],
-            femur_faces,
             femur_local,
-            tpl["femur_centre"],
-            tpl["femur_width"],
-            femur_centre_mm,
-            femur_width_mm,
+            femur_faces,
+            (tpl["femur_centre"], tpl["femur_width"]),
+            (femur_centre_mm, femur_width_mm),
+            side,
         ),
-        (
+        "tibia": _register_bone(
             "tibia",
             tpl["tibia_points"],
-            tibia_faces,
             tibia_local,
-            tpl["tibia_centre"],
-            tpl["tibia_width"],
-            tibia_centre_mm,
-            tibia_width_mm,
+            tibia_faces,
+            (tpl["tibia_centre"], tpl["tibia_width"]),
+            (tibia_centre_mm, tibia_width_mm),
+            side,
         ),
-    ):
-        verts_all = np.asarray(verts_all, float)
-        if faces_all is None:  # a point cloud: its points are the surface samples
-            surf = verts_all
-        else:
-            surf = _surface_sample(verts_all, np.asarray(faces_all))
-        keep = (
-            surf[:, 1] < surf[:, 1].min() + 70.0
-            if name == "femur"
-            else surf[:, 1] > surf[:, 1].max() - 45.0
-        )
-        surf = surf[keep]
-        s0 = float(w_s / w_t)
-        src_n = _thin(src, 1500)
-
-        def run(
-            mirror,
-            quick=False,
-            src_n=src_n,
-            surf=surf,
-            s0=s0,
-            c_t=c_t,
-            c_s=c_s,
-            name=name,
-        ):
-            c = np.asarray(c_t) * (np.array([1, 1, -1]) if mirror else 1.0)
-            return register_points(
-                src_n,
-                surf,
-                initial_scale=s0,
-                initial_translation_mm=np.asarray(c_s) - s0 * c,
-                mirrored=mirror,
-                name=name,
-                max_iter=40 if quick else 200,
-                require_convergence=not quick,
-            )
-
-        reg = run(left)
-        check_registration(reg, f"{name} (Lenhart 2015 template)")
-        other = run(not left, quick=True)
-        if other.rms_mm < MIRROR_GAIN * reg.rms_mm:
-            raise RegistrationError(
-                f"{name}: the mirrored template fits better ({other.rms_mm:.2f} vs "
-                f"{reg.rms_mm:.2f} mm RMS): the bone looks like a "
-                f"{'right' if left else 'left'} knee but side = {side!r}"
-            )
-        regs[name] = reg
+    }
     ratio = regs["femur"].scale / regs["tibia"].scale
     if abs(ratio - 1.0) > MAX_SCALE_MISMATCH:
         raise RegistrationError(
@@ -457,26 +475,10 @@ def transfer_ligaments(
             f"{regs['tibia'].scale:.3f} (ratio {ratio:.2f}, limit 1 +- "
             f"{MAX_SCALE_MISMATCH}): the meshes look like bones of different knees"
         )
-    out = []
-    for lg, eps in zip(tpl["ligaments"], tpl["reference_strain"], strict=True):
-        f = regs["femur"].apply(lg.femur_mm)[0]
-        t = regs["tibia"].apply(lg.tibia_mm)[0]
-        via = None
-        if lg.via_mm is not None:
-            via = regs[lg.via_body].apply(lg.via_mm)[0]
-        out.append(
-            {
-                "name": lg.name,
-                "femur_mm": [float(v) for v in f],
-                "tibia_mm": [float(v) for v in t],
-                "via_mm": None if via is None else [float(v) for v in via],
-                "via_body": lg.via_body,
-                "stiffness_n": float(lg.stiffness_n),
-                "linear_strain": float(lg.linear_strain),
-                "reference_strain": float(eps),
-                **_mapped_wrap(lg, regs),
-            }
-        )
+    out = [
+        _mapped_bundle(lg, eps, regs)
+        for lg, eps in zip(tpl["ligaments"], tpl["reference_strain"], strict=True)
+    ]
     return {
         "template": "lenhart2015",
         "registration": {k: r.summary() for k, r in regs.items()},
