@@ -4,8 +4,8 @@ the :class:`PaperSummary` of the run."""
 from __future__ import annotations
 
 from condyle.paper.report_ligament import _f, section_cohort, section_ligament
+from condyle.paper.report_walking import section_walking
 from condyle.paper.summary import PaperSummary
-from condyle.paper.walking_stage import section_walking
 
 __all__ = ["PaperSummary", "render_report"]
 

@@ -15,6 +15,7 @@ from condyle.model import JointLoad, load_model
 from condyle.model.loads import read_load_table
 from condyle.paper.config import WalkingConfig
 from condyle.paper.gait import load_gait, stance_metrics
+from condyle.paper.report_walking import section_walking
 from condyle.paper.walking import (
     BODY_WEIGHT_N,
     WALKING,
@@ -22,12 +23,7 @@ from condyle.paper.walking import (
     morris_trajectories,
     walking_loads,
 )
-from condyle.paper.walking_stage import (
-    _with_extra,
-    required_moments,
-    section_walking,
-    stage_walking,
-)
+from condyle.paper.walking_stage import _with_extra, required_moments, stage_walking
 from condyle.solver import solve
 
 ROOT = repo_root()
@@ -194,7 +190,7 @@ def test_stage_writes_the_comparison_and_renders(gait, tmp_path):
 
 
 def test_the_claims_verdict_follows_the_numbers():
-    from condyle.paper.walking_stage import _claim, _goal_met
+    from condyle.paper.report_walking import _claim, _goal_met
 
     def row(mode, loads, corr, exc, conv=124):
         return {
