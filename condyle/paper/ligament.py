@@ -65,16 +65,24 @@ def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, 
     """See the module docstring; writes ``model_ligament.toml``,
     ``stance_kinematics_ligament.csv``, ``oat_effects_ligament.csv`` and
     ``fig_ligament_*``."""
-    from condyle.anatomy import AnatomyError
-    from condyle.calibration import calibrate
-    from condyle.model import JointLoad, model_from_geometry, save_model
-    from condyle.paper.gait import stance_metrics
-    from condyle.paper.stages import _calibration_record, study_oat_effects
-    from condyle.plots.paper import plot_calibration, plot_stance_vs_in_vivo
-    from condyle.solver import solve
-    from condyle.study import run_study
+    from condyle.paper.stages import stage_oat
 
-    lc = cfg.ligament
+    lgeo, key, model = _ligament_model(cfg, cache, out)
+    metrics = _ligament_stance(model, stance, out)
+    # the OAT of the ten ellipse parameters: the paper's stage, of this model
+    effects = stage_oat(cfg, model, out, progress, mode="ligament").effects
+    cal = cal_slack = None
+    if cfg.calibration is not None:
+        cal, cal_slack = _ligament_calibrations(cfg, model, stance, key, cache, out)
+    return LigamentStage(lgeo, model, metrics, effects, cal, cal_slack)
+
+
+def _ligament_model(cfg: PaperConfig, cache: StageCache, out: Path):
+    """The study knee's geometry with the transferred ligaments (cached), and its
+    ligament-mode model (``geometry_ligament.json``, ``model_ligament.toml``)."""
+    from condyle.anatomy import AnatomyError
+    from condyle.model import JointLoad, model_from_geometry, save_model
+
     try:
         lgeo, key = _extract_cached(
             cache,
@@ -90,10 +98,19 @@ def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, 
         lgeo,
         contact="ligament",
         name=f"{cfg.name} knee, ligament contact",
-        load=JointLoad.compressive(lc.load_n),
+        load=JointLoad.compressive(cfg.ligament.load_n),
     )
     save_model(model, out / "model_ligament.toml")
-    # stance
+    return lgeo, key, model
+
+
+def _ligament_stance(model, stance, out: Path) -> dict:
+    """The stance solve of the ligament knee against the in-vivo curves
+    (``stance_kinematics_ligament.csv``, ``fig_ligament_stance``)."""
+    from condyle.paper.gait import stance_metrics
+    from condyle.plots.paper import plot_stance_vs_in_vivo
+    from condyle.solver import solve
+
     kin = solve(model, stance.flexion_deg)
     kin.to_dataframe().to_csv(out / "stance_kinematics_ligament.csv", index=False)
     metrics = stance_metrics(stance.gait, kin)
@@ -110,58 +127,56 @@ def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, 
             "Ligament knee: stance-phase kinematics vs in vivo (Gray et al. 2019)"
         )
         _save(fig, out, "fig_ligament_stance")
-    # OAT of the ten ellipse parameters
-    from condyle.paper.stages import _fresh_study_folder, _oat_spec
+    return metrics
 
-    spec = _oat_spec(cfg, model)
-    folder = out / "oat_ligament"
-    _fresh_study_folder(folder, spec)
-    run_study(spec, output=folder, progress=progress)
-    effects = study_oat_effects(folder, cfg.oat.parameters)
-    effects.to_csv(out / "oat_effects_ligament.csv", index=False)
-    # calibrations
+
+def _ligament_calibrations(cfg: PaperConfig, model, stance, key, cache, out: Path):
+    """The calibration of the condyle shape, and of the shape with the ligament
+    groups' slack lengths (cached; ``fig_ligament_calibration_*``)."""
+    from condyle.calibration import calibrate
+    from condyle.paper.stages import _calibration_record
+    from condyle.plots.paper import plot_calibration
+
+    lc = cfg.ligament
     gait = stance.gait
     target = {o: gait[o].to_numpy() for o in ("internal_rotation_deg", "adduction_deg")}
     flex = stance.flexion_deg
-    cal = cal_slack = None
-    if cfg.calibration is not None:
-        flat = model.to_flat_dict()
-        outputs = cfg.calibration.outputs
-        bounds = {
-            p: (float(flat[p]) - dv, float(flat[p]) + dv)
-            for p, dv in cfg.calibration.half_widths.items()
-        }
-        slack = {
-            f"ligament_groups.{g}.slack_scale": (1.0 - h, 1.0 + h)
-            for g, h in lc.slack_half_widths.items()
-        }
-        runs = {"shape": bounds, "shape_slack": {**bounds, **slack}}
-        recs = {}
-        for tag, b in runs.items():
-            if tag == "shape_slack" and not slack:
-                continue
-            steps = {p: 0.002 for p in slack} if tag == "shape_slack" else None
-            k2 = cache.key(key, lc.load_n, flex.tolist(), b, outputs, tag, "v1")
-            recs[tag], _ = cache.get(
-                f"calibration_ligament_{tag}",
-                k2,
-                lambda b=b, steps=steps: _calibration_record(
-                    calibrate(model, flex, target, b, outputs=outputs, step=steps),
-                    b,
-                    outputs,
-                ),
+    flat = model.to_flat_dict()
+    outputs = cfg.calibration.outputs
+    bounds = {
+        p: (float(flat[p]) - dv, float(flat[p]) + dv)
+        for p, dv in cfg.calibration.half_widths.items()
+    }
+    slack = {
+        f"ligament_groups.{g}.slack_scale": (1.0 - h, 1.0 + h)
+        for g, h in lc.slack_half_widths.items()
+    }
+    runs = {"shape": bounds, "shape_slack": {**bounds, **slack}}
+    recs = {}
+    for tag, b in runs.items():
+        if tag == "shape_slack" and not slack:
+            continue
+        steps = {p: 0.002 for p in slack} if tag == "shape_slack" else None
+        k2 = cache.key(key, lc.load_n, flex.tolist(), b, outputs, tag, "v1")
+        recs[tag], _ = cache.get(
+            f"calibration_ligament_{tag}",
+            k2,
+            lambda b=b, steps=steps: _calibration_record(
+                calibrate(model, flex, target, b, outputs=outputs, step=steps),
+                b,
+                outputs,
+            ),
+        )
+        with figure_session():
+            fig = plot_calibration(
+                flex,
+                target,
+                recs[tag]["initial_curve"],
+                recs[tag]["fitted_curve"],
+                outputs,
             )
-            with figure_session():
-                fig = plot_calibration(
-                    flex,
-                    target,
-                    recs[tag]["initial_curve"],
-                    recs[tag]["fitted_curve"],
-                    outputs,
-                )
-                _save(fig, out, f"fig_ligament_calibration_{tag}")
-        cal, cal_slack = recs.get("shape"), recs.get("shape_slack")
-    return LigamentStage(lgeo, model, metrics, effects, cal, cal_slack)
+            _save(fig, out, f"fig_ligament_calibration_{tag}")
+    return recs.get("shape"), recs.get("shape_slack")
 
 
 # ---------------------------------------------------------------------- the cohort

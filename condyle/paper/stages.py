@@ -289,23 +289,28 @@ def oat_effects(df, params) -> object:
     return table.iloc[order].reset_index(drop=True)
 
 
-def stage_oat(cfg: PaperConfig, model, out: Path, progress: bool) -> OatStage:
+def stage_oat(
+    cfg: PaperConfig, model, out: Path, progress: bool, mode: str = ""
+) -> OatStage:
     """The ten-parameter one-at-a-time study (figures 3-12, ``oat_effects.csv``), built in
-    memory from the model and run (or resumed) in ``out/oat``."""
+    memory from the model and run (or resumed) in ``out/oat``. ``mode`` (e.g.
+    ``"ligament"``): the same study of another model, in ``out/oat_<mode>`` with
+    ``oat_effects_<mode>.csv`` and without the paper's figures."""
     from condyle.study import plot_study, run_study
 
+    tail = f"_{mode}" if mode else ""
     spec = _oat_spec(cfg, model)
-    folder = out / "oat"
+    folder = out / f"oat{tail}"
     _fresh_study_folder(folder, spec)
     res = run_study(spec, output=folder, progress=progress)
     names = [f"fig03_12_{o}.{e}" for o in OAT_FIGURES for e in PAPER_FORMATS]
-    if res.batches_run or not all((out / f).is_file() for f in names):
+    if not mode and (res.batches_run or not all((out / f).is_file() for f in names)):
         for k, paths in plot_study(folder).items():
             if k in OAT_FIGURES:
                 for src in paths:
                     (out / ("fig03_12_" + src.name)).write_bytes(src.read_bytes())
     effects = study_oat_effects(folder, cfg.oat.parameters)
-    effects.to_csv(out / "oat_effects.csv", index=False)
+    effects.to_csv(out / f"oat_effects{tail}.csv", index=False)
     return OatStage(spec, res, effects)
 
 
