@@ -44,7 +44,6 @@ def _cal_line(label: str, cal: dict | None) -> str:
 
 def section_ligament(s: PaperSummary) -> list[str]:
     """6. The same questions asked of the ligament knee of the same knee."""
-    import numpy as np
 
     lg = s.ligament
     if lg is None:
@@ -73,6 +72,16 @@ def section_ligament(s: PaperSummary) -> list[str]:
     L.append(_stance_row("paper (four horns)", s.stance))
     L.append(_stance_row("ligament", lg.stance))
     L.append("\n![ligament stance](fig_ligament_stance.png)\n")
+    L += _oat_and_claim(s, lg)
+    return L
+
+
+def _oat_and_claim(s: PaperSummary, lg) -> list[str]:
+    """Section 6's OAT table of both modes, the calibrations, and the verdict on
+    paper 001's claim."""
+    import numpy as np
+
+    L = []
     e1 = s.effects.set_index("parameter")["ir_spread_max_deg"]
     e2 = lg.effects.set_index("parameter")["ir_spread_max_deg"]
     common = [p for p in e1.index if p in e2.index]
