@@ -18,7 +18,7 @@ from condyle.anatomy.lenhart_patella import build_lenhart_patella
 from condyle.anatomy.menisci import meniscus_wedges
 from condyle.anatomy.mesh import load_mesh
 from condyle.anatomy.plateau import plateaus_from_mesh
-from condyle.model.io import condyle_with_cartilage
+from condyle.model.from_geometry import condyle_with_cartilage
 from condyle.model.model import (
     PASSIVE_LOAD_N,
     Cartilage,

@@ -1,13 +1,7 @@
 """The knee model: frozen, validated dataclasses; TOML/JSON; built from KneeGeometry."""
 
-from condyle.model.io import (
-    load_model,
-    model_from_dict,
-    model_from_geometry,
-    model_to_dict,
-    paper_model_from_ligament,
-    save_model,
-)
+from condyle.model.from_geometry import model_from_geometry, paper_model_from_ligament
+from condyle.model.io import load_model, model_from_dict, model_to_dict, save_model
 from condyle.model.loads import LoadTable, LoadTableError, read_load_table
 from condyle.model.model import (
     DEFAULT_LOAD_N,

@@ -282,7 +282,8 @@ def _loads(d, src, base_dir: Path, n_frames: int):
 
 
 def _model(d, src, base_dir: Path):
-    from condyle.model.io import load_model, model_from_geometry
+    from condyle.model.from_geometry import model_from_geometry
+    from condyle.model.io import load_model
 
     if not isinstance(d, dict):
         raise _err(src, "[model]", "must be a table")
