@@ -100,7 +100,7 @@ def _flexion_arg(args, table=None):
             return table.flexion_deg
         spec = "0:120:1"
     if Path(spec).suffix.lower() == ".csv":
-        from condyle.study.spec import StudyError, read_flexion_file
+        from condyle.study.inputs import StudyError, read_flexion_file
 
         with inputs(StudyError):
             flex, _ = read_flexion_file(
