@@ -54,7 +54,19 @@ __all__ = [
 FAMILIES = {
     # family: (kernel modules (relative to the package), what it is, for the messages)
     "fitting": (
-        ("fitting/_kernels.py", "geometry/_ellipse_kernels.py"),
+        (
+            "geometry/_ellipse_kernels.py",
+            "fitting/_fit_base.py",
+            "fitting/_fit_conic.py",
+            "fitting/_fit_sampson.py",
+            "fitting/_fit_geometric.py",
+            "fitting/_fit_summary.py",
+            "fitting/_fit_inliers.py",
+            "fitting/_fit_subsets.py",
+            "fitting/_fit_bounded.py",
+            "fitting/_fit_one.py",
+            "fitting/_kernels.py",
+        ),
         "ellipse fitting",
     ),
     "solver": (("solver/_kernels.py",), "paper-mode knee solver"),
@@ -76,6 +88,15 @@ FAMILIES = {
 # (compiled or interpreted) a caller gets; dependencies come first
 KERNEL_FAMILY = {
     "condyle.geometry._ellipse_kernels": "fitting",
+    "condyle.fitting._fit_base": "fitting",
+    "condyle.fitting._fit_conic": "fitting",
+    "condyle.fitting._fit_sampson": "fitting",
+    "condyle.fitting._fit_geometric": "fitting",
+    "condyle.fitting._fit_summary": "fitting",
+    "condyle.fitting._fit_inliers": "fitting",
+    "condyle.fitting._fit_subsets": "fitting",
+    "condyle.fitting._fit_bounded": "fitting",
+    "condyle.fitting._fit_one": "fitting",
     "condyle.fitting._kernels": "fitting",
     "condyle.solver._kernels": "solver",
     "condyle.solver._wrap": "sliding",

@@ -97,7 +97,12 @@ def test_twins_see_only_twins_and_modules_stay_compiled():
         # the compiled modules are what they were: every kernel a dispatcher
         for mod in (S, K, F, E):
             assert hasattr(
-                mod.__dict__["solve_batch" if mod in (S, K) else "rotate_into"], "py_func"
+                mod.__dict__[
+                    "solve_batch"
+                    if mod in (S, K)
+                    else ("fit_batch" if mod is F else "rotate_into")
+                ],
+                "py_func",
             )
         assert hasattr(K._rz_apply, "py_func") and hasattr(S.rotations, "py_func")
     assert kernels(S) is S and kernels(K) is K
