@@ -92,6 +92,10 @@ FAMILIES = {
             "solver/_patella_contact.py",
             "solver/_patella.py",
             "solver/_meniscus.py",
+            "solver/_sliding_layout.py",
+            "solver/_sliding_elements.py",
+            "solver/_sliding_potential.py",
+            "solver/_sliding_newton.py",
             "solver/_sliding.py",
         ),
         "ligament-knee solver",
@@ -122,6 +126,10 @@ KERNEL_FAMILY = {
     "condyle.solver._patella_contact": "sliding",
     "condyle.solver._patella": "sliding",
     "condyle.solver._meniscus": "sliding",
+    "condyle.solver._sliding_layout": "sliding",
+    "condyle.solver._sliding_elements": "sliding",
+    "condyle.solver._sliding_potential": "sliding",
+    "condyle.solver._sliding_newton": "sliding",
     "condyle.solver._sliding": "sliding",
 }
 
