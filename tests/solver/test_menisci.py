@@ -66,6 +66,21 @@ def _sphere_block(radius, depth, kf, spacing=0.05, extent=4.0):
     return np.concatenate([params, block, pts.reshape(-1)]), o
 
 
+def _central_differences(ev, q0):
+    """The gradient and Hessian of ``ev(q) -> (energy, gradient)`` at ``q0`` by
+    central differences (rotations 1e-6 rad, translations 1e-5 mm)."""
+    step = np.array([1e-6, 1e-6, 1e-5, 1e-5, 1e-5])
+    g_fd, h_fd = np.zeros(5), np.zeros((5, 5))
+    for j in range(5):
+        for sgn in (1.0, -1.0):
+            q = q0.copy()
+            q[j] += sgn * step[j]
+            ej, gj = ev(q)
+            g_fd[j] += sgn * ej / (2 * step[j])
+            h_fd[:, j] += sgn * gj / (2 * step[j])
+    return g_fd, h_fd
+
+
 def test_sphere_on_a_flat_wedge_known_answer():
     radius, depth, kf = 20.0, 0.3, 2.0
     params, o = _sphere_block(radius, depth, kf)
@@ -113,27 +128,15 @@ def test_gradient_and_hessian_match_differences(lenhart_menisci):
     g, h, f = np.zeros(5), np.zeros((5, 5)), np.zeros(2)
     e0 = K.energy(params, o, _tibia(alpha, q0), 2, g, h, f, ws, np.zeros((4, 2)), 0)
     assert e0 > 0 and f.min() > 1.0
-    step = np.array([1e-6, 1e-6, 1e-5, 1e-5, 1e-5])
-    g_fd, h_fd = np.zeros(5), np.zeros((5, 5))
-    for j in range(5):
-        for sgn in (1.0, -1.0):
-            q = q0.copy()
-            q[j] += sgn * step[j]
-            gg, hh = np.zeros(5), np.zeros((5, 5))
-            ej = K.energy(
-                params,
-                o,
-                _tibia(alpha, q),
-                2,
-                gg,
-                hh,
-                np.zeros(2),
-                ws,
-                np.zeros((4, 2)),
-                0,
-            )
-            g_fd[j] += sgn * ej / (2 * step[j])
-            h_fd[:, j] += sgn * gg / (2 * step[j])
+
+    def ev(q):
+        gg, hh = np.zeros(5), np.zeros((5, 5))
+        ej = K.energy(
+            params, o, _tibia(alpha, q), 2, gg, hh, np.zeros(2), ws, np.zeros((4, 2)), 0
+        )
+        return ej, gg
+
+    g_fd, h_fd = _central_differences(ev, q0)
     np.testing.assert_allclose(g_fd, g, rtol=1e-5, atol=1e-6 * np.abs(g).max())
     np.testing.assert_allclose(h_fd, h, rtol=1e-4, atol=1e-5 * np.abs(h).max())
 
@@ -268,15 +271,7 @@ def test_mobile_reduced_gradient_and_hessian_match_differences(lenhart_mobile):
 
     e0, g, h, uw = ev(q0, 2)
     assert e0 > 0 and np.abs(uw).max() > 0.05  # the horns moved
-    step = np.array([1e-6, 1e-6, 1e-5, 1e-5, 1e-5])
-    g_fd, h_fd = np.zeros(5), np.zeros((5, 5))
-    for j in range(5):
-        for sgn in (1.0, -1.0):
-            q = q0.copy()
-            q[j] += sgn * step[j]
-            ej, gj, _, _ = ev(q, 1)
-            g_fd[j] += sgn * ej / (2 * step[j])
-            h_fd[:, j] += sgn * gj / (2 * step[j])
+    g_fd, h_fd = _central_differences(lambda q: ev(q, 1)[:2], q0)
     # the envelope theorem: dW/dq at the segments' equilibrium is the reduced gradient
     np.testing.assert_allclose(g_fd, g, rtol=1e-5, atol=1e-6 * np.abs(g).max())
     # the Schur complement is the reduced Hessian (the fixed-u Hessian is not)
