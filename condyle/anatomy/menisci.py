@@ -85,21 +85,6 @@ def _condyle_bottom(cond, x, z, t0) -> np.ndarray:
     return u + cond.yc_mm - t0[1]
 
 
-def _plateau_height(pl, x, z) -> np.ndarray:
-    dx, dz = x - pl.x0_mm, z - pl.z0_mm
-    return (
-        pl.y0_mm
-        + pl.slope_sagittal * dx
-        + pl.slope_frontal * dz
-        + 0.5
-        * (
-            pl.curvature_sagittal_per_mm * dx**2
-            + 2 * pl.curvature_twist_per_mm * dx * dz
-            + pl.curvature_frontal_per_mm * dz**2
-        )
-    )
-
-
 def meniscus_wedges(
     model: KneeModel,
     tibia_mesh,
@@ -151,7 +136,7 @@ def meniscus_wedges(
         bottom = _condyle_bottom(getattr(model, k), xyz[:, 0], xyz[:, 2], ref)
         lower = np.where(np.isfinite(bottom), np.maximum(xyz[:, 1] - bottom, 0.0), 0.0)
         xyz[:, 1] -= lower
-        base = _plateau_height(model.plateaus[k], xyz[:, 0], xyz[:, 2])
+        base = model.plateaus[k].height(xyz[:, 0], xyz[:, 2])
         h = np.maximum(xyz[:, 1] - base, MIN_THICKNESS_MM) + FEMORAL_CARTILAGE_MM
         wedges[k] = MeniscusWedge(
             points=tuple(map(tuple, np.column_stack([xyz, kf / h * area]))),

@@ -372,6 +372,19 @@ class Plateau:
             + 0.5 * self.curvature_frontal_per_mm * dz * dz
         )
 
+    def slopes(self, x_mm, z_mm):
+        """The surface's slopes ``(dy/dx, dy/dz)`` at tibial ``(x, z)``."""
+        dx = np.asarray(x_mm, float) - self.x0_mm
+        dz = np.asarray(z_mm, float) - self.z0_mm
+        return (
+            self.slope_sagittal
+            + self.curvature_sagittal_per_mm * dx
+            + self.curvature_twist_per_mm * dz,
+            self.slope_frontal
+            + self.curvature_twist_per_mm * dx
+            + self.curvature_frontal_per_mm * dz,
+        )
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Cartilage:

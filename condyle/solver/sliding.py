@@ -266,17 +266,10 @@ def _pack_wedges(model: KneeModel, zs: float) -> FloatArray:
                 if len(part)
                 else np.zeros(3)
             )
-            dx, dz = c[0] - pl.x0_mm, c[2] - zs * pl.z0_mm
-            head[W.H_TAN + 2 * s] = (
-                pl.slope_sagittal
-                + pl.curvature_sagittal_per_mm * dx
-                + zs * pl.curvature_twist_per_mm * dz
-            )
-            head[W.H_TAN + 2 * s + 1] = (
-                zs * pl.slope_frontal
-                + zs * pl.curvature_twist_per_mm * dx
-                + pl.curvature_frontal_per_mm * dz
-            )
+            # the slopes in the knee's own frame; z (and dy/dz) mirrored for the kernel
+            hx, hz = pl.slopes(c[0], zs * c[2])
+            head[W.H_TAN + 2 * s] = hx
+            head[W.H_TAN + 2 * s + 1] = zs * hz
             segs.append(part.reshape(-1))
     return np.concatenate([head, *segs])
 

@@ -179,3 +179,22 @@ def test_model_from_dict_names_the_table(table, where):
     t["bogus"] = 1.0
     with pytest.raises(ValueError, match=f"src: {where}"):
         model_from_dict(d, source="src")
+
+
+def test_plateau_slopes_are_the_heights_derivatives():
+    from condyle.model import Plateau
+
+    pl = Plateau(
+        x0_mm=1.0,
+        z0_mm=-2.0,
+        y0_mm=3.0,
+        slope_sagittal=0.1,
+        slope_frontal=-0.05,
+        curvature_sagittal_per_mm=0.02,
+        curvature_frontal_per_mm=0.04,
+        curvature_twist_per_mm=-0.01,
+    )
+    x, z, h = 4.0, -7.0, 1e-6
+    sx, sz = pl.slopes(x, z)
+    assert sx == pytest.approx((pl.height(x + h, z) - pl.height(x - h, z)) / (2 * h))
+    assert sz == pytest.approx((pl.height(x, z + h) - pl.height(x, z - h)) / (2 * h))
