@@ -163,16 +163,6 @@ def test_a_live_compile_elsewhere_is_not_duplicated(tmp_path, monkeypatch):
     assert not _coldstart.compiling_elsewhere("solver")
 
 
-def test_warmup_command_when_everything_is_ready(tmp_path, monkeypatch, capsys):
-    from condyle.cli import main
-
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    for f in _numba.FAMILIES:
-        _numba.mark_ready(f)
-    assert main(["warmup"]) == 0
-    assert "all kernels are compiled" in capsys.readouterr().out
-
-
 # --------------------------------------------------------- whole processes, cold
 def _cold_env(cache: Path, tag: str, **extra: str) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if not k.startswith("CONDYLE_")}

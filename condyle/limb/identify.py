@@ -87,10 +87,12 @@ def identify_hinges(
 
     x0 = np.array([getattr(setup.hinges, n) for n in names], dtype=float)
     lo = np.array([-np.inf if n.endswith("neutral_rad") else 0.0 for n in names])
-    x0 = np.maximum(x0, lo)
     scale = np.array(
         [10.0 if "stiffness" in n else (0.5 if "damping" in n else 0.1) for n in names]
     )
+    # a start on the bound (the paper's zero constants) stalls the trust region: its
+    # bound scaling shrinks every step to the start's distance from the bound
+    x0 = np.maximum(x0, lo + 0.01 * scale)
     sol = least_squares(
         fun,
         x0,

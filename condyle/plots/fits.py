@@ -47,12 +47,7 @@ def plot_ellipse_fit(
                 label=f"fit: a={e.a:.2f}, b={e.b:.2f} {units}",
             )
             ax.plot([e.xc], [e.yc], "+", color="#1f4e79")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel(f"x ({units})")
-        ax.set_ylabel(f"y ({units})")
-        ax.set_title(
-            title or (f"{fit.method} fit" if fit else f"fit failed: {fit.message}")
-        )
+        _label(ax, fit, title, units)
         if fit.ellipse is not None:
             ax.legend(loc="best")
         return ax
@@ -90,23 +85,31 @@ def plot_ellipse_fit(
         )
         ax.plot([e.xc], [e.yc], "+", color="#1f4e79")
         if ax_residuals is not None:
-            _, d, tf = e.foot_points(p)
-            ang = np.degrees(np.angle(np.exp(1j * (tf - tm))))
-            ax_residuals.axhline(0.0, color="0.6", lw=0.8)
-            ax_residuals.plot(ang[inl], d[inl], ".", ms=3, color="0.35")
-            if (~inl).any():
-                ax_residuals.plot(ang[~inl], d[~inl], "x", ms=4, color="#c0392b")
-            ax_residuals.set_xlabel(
-                "position along the ellipse (deg of eccentric anomaly)"
-            )
-            ax_residuals.set_ylabel(f"signed distance ({units})")
-            ax_residuals.set_title(f"residuals: rms {fit.rms:.3g} {units}")
+            _draw_residuals(ax_residuals, fit, p, inl, tm, units)
+    _label(ax, fit, title, units)
+    ax.legend(loc="best")
+    return ax
+
+
+def _label(ax, fit, title, units) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"x ({units})")
     ax.set_ylabel(f"y ({units})")
     ax.set_title(title or (f"{fit.method} fit" if fit else f"fit failed: {fit.message}"))
-    ax.legend(loc="best")
-    return ax
+
+
+def _draw_residuals(ax, fit, p, inl, tm, units) -> None:
+    """Signed distances against the position along the ellipse (anomaly about the
+    data's mean ``tm``), rejected points marked."""
+    _, d, tf = fit.ellipse.foot_points(p)
+    ang = np.degrees(np.angle(np.exp(1j * (tf - tm))))
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.plot(ang[inl], d[inl], ".", ms=3, color="0.35")
+    if (~inl).any():
+        ax.plot(ang[~inl], d[~inl], "x", ms=4, color="#c0392b")
+    ax.set_xlabel("position along the ellipse (deg of eccentric anomaly)")
+    ax.set_ylabel(f"signed distance ({units})")
+    ax.set_title(f"residuals: rms {fit.rms:.3g} {units}")
 
 
 def plot_fit_figure(points, fit):

@@ -311,6 +311,48 @@ def _design(design_d, src: str) -> tuple[str, dict]:
     return kind, options
 
 
+STUDY_KEYS = {
+    "name",
+    "seed",
+    "output",
+    "model",
+    "flexion",
+    "design",
+    "parameters",
+    "run",
+    "report",
+    "loads",
+}
+
+
+def _run_table(run, src: str) -> int | None:
+    """``[run]``: the batch size, if given."""
+    if not isinstance(run, dict):
+        raise _err(src, "[run]", "must be a table")
+    check_keys(run, {"batch_size"}, f"{src}: [run]", error=StudyError)
+    bs = run.get("batch_size")
+    if bs is not None:
+        bs = integer(bs, src, "[run] batch_size", low=1, error=StudyError)
+    return bs
+
+
+def _report_table(report, src: str) -> dict:
+    """``[report]``: the report's options, checked."""
+    if not isinstance(report, dict):
+        raise _err(src, "[report]", "must be a table")
+    check_keys(report, REPORT_KEYS, f"{src}: [report]", error=StudyError)
+    if "meniscus_flexion_deg" in report:
+        number(
+            report["meniscus_flexion_deg"],
+            src,
+            "[report] meniscus_flexion_deg",
+            low=-170,
+            high=170,
+            error=StudyError,
+        )
+    return report
+
+
 def study_from_dict(
     d: dict,
     *,
@@ -325,21 +367,9 @@ def study_from_dict(
     how the paper study runs its parameter study on the model it has just built.
     """
     base_dir = base_dir or Path.cwd()
-    allowed = {
-        "name",
-        "seed",
-        "output",
-        "model",
-        "flexion",
-        "design",
-        "parameters",
-        "run",
-        "report",
-        "loads",
-    }
     check_keys(
         d,
-        allowed,
+        STUDY_KEYS,
         src,
         required=("flexion", "design", "parameters") + (() if model else ("model",)),
         error=StudyError,
@@ -360,26 +390,8 @@ def study_from_dict(
         _loads(d["loads"], src, base_dir, len(flex)) if "loads" in d else (None, None)
     )
     params = _parameters(d["parameters"], src, model, kind)
-    run = d.get("run", {})
-    if not isinstance(run, dict):
-        raise _err(src, "[run]", "must be a table")
-    check_keys(run, {"batch_size"}, f"{src}: [run]", error=StudyError)
-    bs = run.get("batch_size")
-    if bs is not None:
-        bs = integer(bs, src, "[run] batch_size", low=1, error=StudyError)
-    report = d.get("report", {})
-    if not isinstance(report, dict):
-        raise _err(src, "[report]", "must be a table")
-    check_keys(report, REPORT_KEYS, f"{src}: [report]", error=StudyError)
-    if "meniscus_flexion_deg" in report:
-        number(
-            report["meniscus_flexion_deg"],
-            src,
-            "[report] meniscus_flexion_deg",
-            low=-170,
-            high=170,
-            error=StudyError,
-        )
+    bs = _run_table(d.get("run", {}), src)
+    report = _report_table(d.get("report", {}), src)
     out = output if output is not None else d.get("output")
     return StudySpec(
         name=name,

@@ -98,78 +98,90 @@ def solve_cases(
     """
     import pandas as pd
 
-    from condyle.solver.solve import solve_batch
-
-    models, ok_idx, errors = [], [], {}
-    for i in range(len(case_ids)):
-        try:
-            models.append(
-                base_model.with_params(
-                    **{n: float(values[i, j]) for j, n in enumerate(names)}
-                )
-            )
-            ok_idx.append(i)
-        except Exception as exc:  # a bad case is data, not a crash
-            errors[i] = f"{type(exc).__name__}: {exc}"
+    models, ok_idx, errors = _case_models(base_model, names, values, len(case_ids))
+    meta = (case_ids, names, values, varied, level, seeds, flex, time_s)
     frames = []
-    n_f = len(flex)
     if models:
         try:
-            batch = solve_batch(models, flex, loads=loads)
-            raw = {k: v for k, v in batch.raw.items()}
-            raw["side_sign"] = np.array([side_sign(m.side) for m in models])
-            raw["ligament_names"] = [lg.name for lg in base_model.ligaments]
-            sel = np.array(ok_idx)
-            cols = _columns(
-                [case_ids[i] for i in sel],
-                names,
-                values[sel],
-                [varied[i] for i in sel],
-                level[sel],
-                seeds[sel],
-                flex,
-                time_s,
-                raw,
-                len(sel) * n_f,
-            )
-            cols["case_status"] = np.full(len(sel) * n_f, "ok", dtype=object)
-            cols["error"] = np.full(len(sel) * n_f, "", dtype=object)
-            frames.append(pd.DataFrame(cols))
+            frames.append(_solved_cases(base_model, models, ok_idx, meta, loads))
         except Exception:
             tb = traceback.format_exc(limit=3)
             for i in ok_idx:
                 errors[i] = f"solver raised: {tb}"
     if errors:
-        sel = np.array(sorted(errors))
-        cols = _columns(
-            [case_ids[i] for i in sel],
-            names,
-            values[sel],
-            [varied[i] for i in sel],
-            level[sel],
-            seeds[sel],
-            flex,
-            time_s,
-            None,
-            len(sel) * n_f,
-        )
-        df = pd.DataFrame(cols)
-        if base_model.contact == "ligament":
-            groups = ligament_group_names(lg.name for lg in base_model.ligaments)
-            float_cols = (*SLIDING_FLOAT_COLUMNS, *(f"ligament_{g}_n" for g in groups))
-        else:
-            float_cols = FLOAT_COLUMNS
-        for c in float_cols:
-            df[c] = np.nan
-        df["converged"] = False
-        df["stable"] = False
-        if base_model.contact == "ligament":
-            for c in ("medial", "lateral"):
-                df[f"contact_{c}_on_fit"] = False
-        df["status"] = "error"
-        df["n_iter"] = 0
-        df["case_status"] = "error"
-        df["error"] = np.repeat([errors[i] for i in sel], n_f)
-        frames.append(df)
+        frames.append(_failed_cases(base_model, errors, meta))
     out = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
     return out.sort_values(["case_id", "flexion_deg"], kind="stable", ignore_index=True)
+
+
+def _case_models(base_model: KneeModel, names, values, n: int):
+    """Each case's model; a case whose model cannot be built is an error, not a crash."""
+    models, ok_idx, errors = [], [], {}
+    for i in range(n):
+        try:
+            models.append(
+                base_model.with_params(
+                    **{nm: float(values[i, j]) for j, nm in enumerate(names)}
+                )
+            )
+            ok_idx.append(i)
+        except Exception as exc:  # a bad case is data, not a crash
+            errors[i] = f"{type(exc).__name__}: {exc}"
+    return models, ok_idx, errors
+
+
+def _case_columns(meta, sel, raw) -> dict:
+    case_ids, names, values, varied, level, seeds, flex, time_s = meta
+    return _columns(
+        [case_ids[i] for i in sel],
+        names,
+        values[sel],
+        [varied[i] for i in sel],
+        level[sel],
+        seeds[sel],
+        flex,
+        time_s,
+        raw,
+        len(sel) * len(flex),
+    )
+
+
+def _solved_cases(base_model: KneeModel, models, ok_idx, meta, loads):
+    import pandas as pd
+
+    from condyle.solver.solve import solve_batch
+
+    batch = solve_batch(models, meta[6], loads=loads)
+    raw = {k: v for k, v in batch.raw.items()}
+    raw["side_sign"] = np.array([side_sign(m.side) for m in models])
+    raw["ligament_names"] = [lg.name for lg in base_model.ligaments]
+    cols = _case_columns(meta, np.array(ok_idx), raw)
+    n = len(ok_idx) * len(meta[6])
+    cols["case_status"] = np.full(n, "ok", dtype=object)
+    cols["error"] = np.full(n, "", dtype=object)
+    return pd.DataFrame(cols)
+
+
+def _failed_cases(base_model: KneeModel, errors: dict, meta):
+    """The rows of the cases that failed: NaN outputs, the reason in ``error``."""
+    import pandas as pd
+
+    sel = np.array(sorted(errors))
+    df = pd.DataFrame(_case_columns(meta, sel, None))
+    if base_model.contact == "ligament":
+        groups = ligament_group_names(lg.name for lg in base_model.ligaments)
+        float_cols = (*SLIDING_FLOAT_COLUMNS, *(f"ligament_{g}_n" for g in groups))
+    else:
+        float_cols = FLOAT_COLUMNS
+    for c in float_cols:
+        df[c] = np.nan
+    df["converged"] = False
+    df["stable"] = False
+    if base_model.contact == "ligament":
+        for c in ("medial", "lateral"):
+            df[f"contact_{c}_on_fit"] = False
+    df["status"] = "error"
+    df["n_iter"] = 0
+    df["case_status"] = "error"
+    df["error"] = np.repeat([errors[i] for i in sel], len(meta[6]))
+    return df

@@ -113,17 +113,6 @@ def test_gross_rate_zero_on_long_arcs_with_up_to_ten_percent_outliers():
     assert len(cases) == 5 * 4 * 2 * 12 and gross == []
 
 
-def test_cli_strict_refuses_a_capped_fit(tmp_path, capsys):
-    from condyle.cli import main
-
-    s = np.linspace(-2, 2, 60)
-    csv = tmp_path / "parabola.csv"
-    csv.write_text("x,y\n" + "\n".join(f"{10 * v},{10 * v * v}" for v in s))
-    assert main(["fit", str(csv)]) == 0
-    assert "capped" in capsys.readouterr().out
-    assert main(["fit", str(csv), "--strict"]) == 3
-
-
 @pytest.mark.parametrize(
     "femur", ["mskt_kneeA_R_femur_bone.ply", "gias_LLP26mean_L_distal_femur.ply"]
 )

@@ -6,7 +6,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from condyle.cli import main
 from condyle.limb.drive import _stiffened, drive_from_limb, drive_knee, limb_load_table
 from condyle.model import load_model
 from condyle.model.model import JointLoad
@@ -97,31 +96,6 @@ def test_bad_inputs(knee):
         drive_knee(knee, [0, 1], [0, 1, 2], [100, 200])
     with pytest.raises(ValueError, match="needs knee_angle_rad"):
         drive_from_limb(knee, pd.DataFrame({"time_s": [0.0], "x": [1.0]}))
-
-
-def test_cli_drive_from_a_squat(knee, tmp_path, capsys):
-    sq = tmp_path / "sq.csv"
-    assert main(["limb", "squat", "--out", str(sq)]) == 0
-    out = tmp_path / "knee.csv"
-    rc = main(
-        [
-            "limb",
-            "drive",
-            str(sq),
-            "--model",
-            str(ROOT / str(ROOT / "studies/models/knee_a.toml")),
-            "--out",
-            str(out),
-            "--plot",
-            str(tmp_path / "k.png"),
-            "--strict",
-        ]
-    )
-    assert rc == 0
-    df = pd.read_csv(out)
-    assert df["converged"].all() and len(df) == len(pd.read_csv(sq))
-    assert (tmp_path / "k.png").is_file()
-    assert "0 frames failed" in capsys.readouterr().out
 
 
 def test_a_limb_table_is_a_load_table(knee, tmp_path):

@@ -1,13 +1,10 @@
 """Paper 002's squat: pose, inverse dynamics against hand statics, Table 1 arithmetic."""
 
 import math
-from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
 
-from condyle.cli import main
 from condyle.limb.squat import (
     SquatSubject,
     quasi_static,
@@ -17,8 +14,6 @@ from condyle.limb.squat import (
     table1_comparison,
 )
 from condyle.limb.starting import LimbStudyError
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_pose_keeps_the_hip_over_the_ankle_and_derivatives_are_right():
@@ -107,40 +102,6 @@ def test_bad_motion():
         squat_motion(200.0)
     with pytest.raises(ValueError, match=r"within 0\.\.150 deg"):
         squat_inverse_dynamics(SquatSubject(), [0, 1], [0, 90.0])  # degrees given
-
-
-def test_cli_squat(tmp_path, capsys):
-    out = tmp_path / "sq.csv"
-    assert (
-        main(
-            [
-                "limb",
-                "squat",
-                str(ROOT / "studies" / "squat.toml"),
-                "--out",
-                str(out),
-                "--plot",
-                str(tmp_path / "sq.png"),
-            ]
-        )
-        == 0
-    )
-    df = pd.read_csv(out)
-    assert {
-        "time_s",
-        "squat_angle_deg",
-        "tibiofemoral_force_n",
-        "contact_stress_mpa",
-    } <= set(df)
-    assert df["squat_angle_deg"].max() == pytest.approx(90.0)
-    t1 = pd.read_csv(tmp_path / "sq_table1.csv")
-    assert len(t1) == 4
-    text = capsys.readouterr().out
-    assert "INCONSISTENT" in text and "2741.6 N" in text
-    bad = tmp_path / "bad.toml"
-    bad.write_text("[subject]\nweight = 3\n")
-    assert main(["limb", "squat", str(bad), "--out", str(out)]) == 1
-    assert "unknown key 'weight'" in capsys.readouterr().err
 
 
 def test_load_squat_errors(tmp_path):

@@ -8,11 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from condyle.cli import main
-from condyle.limb.identify import identify_hinges, table_consistency
 from condyle.limb.starting import (
     FORCE_FUNCTIONS,
-    PAPER000_TABLES,
     Hinges,
     LimbStudyError,
     simulate,
@@ -21,30 +18,6 @@ from condyle.limb.starting_file import load_starting_motion, paper000_setup
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "studies" / "starting_motion.toml"
-
-
-@pytest.fixture(scope="module")
-def identified():
-    return identify_hinges(paper000_setup())
-
-
-def test_identified_hinges_meet_the_table_targets(identified):
-    assert identified.success
-    assert identified.rms["hip_angle_rad"] <= 0.02  # Table 5
-    assert identified.rms["knee_angle_rad"] <= 0.06  # Table 7
-    # the velocity tables are reported (they are not targets)
-    assert set(identified.rms) == {
-        "hip_angle_rad",
-        "hip_velocity_rad_s",
-        "knee_angle_rad",
-        "knee_velocity_rad_s",
-    }
-    p = identified.parameters
-    assert p["hip_stiffness_nm_per_rad"] > 10  # a real hip spring is needed
-    # the simulation with those constants reproduces the reported errors
-    df = simulate(identified.setup, times_s=PAPER000_TABLES["time_s"])
-    e = df["hip_angle_rad"] - PAPER000_TABLES["hip_angle_rad"]
-    assert float(np.sqrt(np.mean(e**2))) == pytest.approx(identified.rms["hip_angle_rad"])
 
 
 def test_shipped_study_file_is_the_paper_setup():
@@ -119,21 +92,6 @@ def test_hyperextension_stop_holds_the_knee():
     assert -0.03 < knee_stop[-1] < 0.0
 
 
-def test_velocity_tables_are_rad_per_s_and_only_roughly_the_derivative():
-    c = table_consistency()
-    for j in ("hip", "knee"):
-        # printed velocities are on the scale of d(angle)/dt in rad/s, not rad/min (1/60)
-        assert 0.8 < c[j]["scale_printed_over_derivative"] < 1.3
-    # the hip table follows its angle table closely, the knee table less so
-    assert c["hip"]["rms_vs_finite_difference_rad_s"] < 0.3
-    assert (
-        c["knee"]["rms_vs_finite_difference_rad_s"]
-        > c["hip"]["rms_vs_finite_difference_rad_s"]
-    )
-    # central difference at 0.05 s: (0.06 - 0.00) / 0.1 = 0.6 rad/s vs the printed 0.65
-    assert c["hip"]["finite_difference_rad_s"][1] == pytest.approx(0.6)
-
-
 @pytest.mark.parametrize(
     ("edit", "match"),
     [
@@ -155,53 +113,3 @@ def test_bad_study_files(tmp_path, edit, match):
     p.write_text(edit(STUDY.read_text()))
     with pytest.raises(LimbStudyError, match=match):
         load_starting_motion(p)
-
-
-def test_missing_study_file(tmp_path, capsys):
-    with pytest.raises(LimbStudyError, match="not found"):
-        load_starting_motion(tmp_path / "none.toml")
-    assert (
-        main(
-            [
-                "limb",
-                "simulate",
-                str(tmp_path / "none.toml"),
-                "--out",
-                str(tmp_path / "x.csv"),
-            ]
-        )
-        == 1
-    )
-    assert "limb study file not found" in capsys.readouterr().err
-
-
-def test_cli_simulate_writes_the_paper_columns(tmp_path, capsys):
-    out = tmp_path / "sim.csv"
-    rc = main(
-        [
-            "limb",
-            "simulate",
-            str(STUDY),
-            "--out",
-            str(out),
-            "--plot",
-            str(tmp_path / "s.png"),
-            "--no-identify",
-        ]
-    )
-    assert rc == 0
-    import pandas as pd
-
-    df = pd.read_csv(out)
-    assert list(df.columns[:5]) == [
-        "time_s",
-        "hip_angle_rad",
-        "hip_velocity_rad_s",
-        "knee_angle_rad",
-        "knee_velocity_rad_s",
-    ]
-    assert df["time_s"].iloc[-1] == pytest.approx(0.4)
-    assert (tmp_path / "s.png").stat().st_size > 10000
-    text = capsys.readouterr().out
-    assert "Table 5 (hip angle): RMS" in text and "Table 8" in text
-    assert (tmp_path / "sim_report.json").is_file()

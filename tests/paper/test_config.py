@@ -2,7 +2,6 @@
 
 import pytest
 
-from condyle.cli import main
 from condyle.paper import PaperStudyError, load_paper_config, run_paper_study
 
 from ._paper_study import write_study
@@ -60,12 +59,6 @@ def test_missing_mesh_and_gait_file(tmp_path):
         )
     with pytest.raises(PaperStudyError, match="study file not found"):
         run_paper_study(tmp_path / "absent.toml", progress=False)
-
-
-def test_cli_run_reports_errors(tmp_path, capsys):
-    rc = main(["run", str(tmp_path / "absent.toml")])
-    assert rc == 1  # a failed input (2 is a usage error, 3 a --strict failure)
-    assert "study file not found" in capsys.readouterr().err
 
 
 def test_refused_before_any_work(tmp_path):

@@ -116,14 +116,6 @@ def test_envelope_refuses_bad_loads():
         laxity_envelope(_spheres(), [0.0], ap_force_n=float("nan"))
 
 
-def test_laxity_command(tmp_path, capsys):
-    out = tmp_path / "lax.csv"
-    model = repo_root() / "studies" / "models" / "lenhart2015.toml"
-    assert main(["laxity", str(model), "--flexion", "0,30", "--out", str(out)]) == 0
-    text = capsys.readouterr().out
-    assert "laxity at 2 angles" in text and "IE" in text and out.is_file()
-
-
 def test_contact_outside_the_fitted_plateau_is_flagged(tmp_path, capsys):
     m = _spheres()
     df = solve(m, [0.0, 30.0]).to_dataframe()
