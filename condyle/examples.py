@@ -101,10 +101,11 @@ def resolve(name_or_path: str | Path, kind: str) -> Path:
 _QUOTED = re.compile(r'"([^"\n]+)"')
 
 
-def copy_example(name: str, dest: str | Path) -> Path:
+def copy_example(name: str, dest: str | Path, *, force: bool = False) -> Path:
     """Copy a shipped study or model to ``dest`` (a folder, or a file name) for editing;
     its relative paths to shipped files (meshes, data, models) become absolute, so the
-    copy runs from wherever it is put. Returns the file written."""
+    copy runs from wherever it is put. An existing file (edits, perhaps) is kept:
+    ``FileExistsError`` unless ``force``. Returns the file written."""
     found = [e for e in examples() if e.name == name]
     if not found:
         raise FileNotFoundError(
@@ -113,6 +114,8 @@ def copy_example(name: str, dest: str | Path) -> Path:
     src = found[0].path
     d = Path(dest)
     out = d / src.name if d.is_dir() or not d.suffix else d
+    if out.exists() and not force:
+        raise FileExistsError(f"{out} exists: not overwritten (--force replaces it)")
     out.parent.mkdir(parents=True, exist_ok=True)
 
     def absolute(m: re.Match) -> str:

@@ -18,6 +18,7 @@ def add_parsers(sub, parent) -> None:
     c = esub.add_parser("copy", parents=[parent], help="copy one to edit it")
     c.add_argument("name", help="a name from `condyle examples`")
     c.add_argument("--to", default=".", help="folder or file to write (default: here)")
+    c.add_argument("--force", action="store_true", help="replace an existing file")
     p.set_defaults(func=run_examples)
 
 
@@ -25,8 +26,8 @@ def run_examples(args: argparse.Namespace) -> int:
     from condyle.examples import copy_example, examples
 
     if getattr(args, "examples_command", None) == "copy":
-        with inputs(FileNotFoundError):
-            out = copy_example(args.name, args.to)
+        with inputs(FileNotFoundError, FileExistsError):
+            out = copy_example(args.name, args.to, force=args.force)
         print(f"wrote {out} (its paths to shipped files are absolute; edit and run it)")
         return 0
     with inputs(FileNotFoundError):
