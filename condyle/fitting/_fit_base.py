@@ -5,6 +5,7 @@ helpers: robust weights, Cholesky, order statistics (the stages:
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
@@ -20,16 +21,26 @@ NOT_ELLIPSE = -3
 DIVERGED = -4
 NUMERICAL = -5
 CIRCLE = 3  # set by condyle.fitting.ellipse_fit: no ellipse fit converged, best circle
-_ROBUST = 9  # internal (fit_one -> fit_batch): outliers in the residuals, fit robustly
-_PLAIN = 10  # internal (fit_one -> fit_batch): no outliers after all, fit plainly
-_ROBUST_SHAPE = 11  # internal (fit_one -> fit_batch): a needle or hyperbola, ditto
+# hand-offs between LOSS_AUTO's passes (fit_one -> the batch loop; never returned)
+_ROBUST = 9  # outliers in the residuals: fit again in MODE_ROBUST
+_PLAIN = 10  # no outliers after all: fit again in MODE_PLAIN
+_ROBUST_SHAPE = 11  # a needle or hyperbola: fit again in MODE_ROBUST_SHAPE
 
 LOSS_LINEAR = 0
 LOSS_SOFT_L1 = 1
 LOSS_HUBER = 2
 LOSS_AUTO = 3  # linear, switching to soft-L1 when the residuals show outliers
-_LOSS_AUTO_ROBUST = 4  # internal: LOSS_AUTO's robust stages (fit_one's docstring)
-_LOSS_AUTO_SHAPE = 5  # internal: the same, after a least-squares needle or hyperbola
+
+# fit_one's pass (LOSS_AUTO's sequence: fit_one's docstring)
+MODE_FIRST = 0  # the loss as given; under LOSS_AUTO the plain pass that may hand off
+MODE_ROBUST = 1  # LOSS_AUTO's robust stages, after the plain pass saw outliers
+MODE_ROBUST_SHAPE = 2  # the same, after a least-squares needle or hyperbola
+MODE_PLAIN = 3  # plain least squares: LOSS_AUTO's answer where no outliers were seen
+
+# the options of a fit, as the kernels take them (ellipse_fit builds them)
+FitOptions = namedtuple(
+    "FitOptions", ("method", "loss", "f_scale", "trim", "max_iter", "size_bound")
+)
 
 # the outlier test of LOSS_AUTO: a residual beyond OUTLIER_Z robust standard deviations
 # (1.4826 x the median absolute residual); for 200 Gaussian residuals the chance of a

@@ -32,7 +32,7 @@ The geometric fit runs in stages, each cheap and each started from the previous 
 robust stages when the least-squares fit is a needle or hyperbola or its residuals
 show outliers; the robust stages hand it back (``_PLAIN``) when the residuals of every
 point from the inliers' fit show none, so that clean data get exactly the plain fit
-(:func:`fit_one`, :func:`fit_batch`).
+(:func:`fit_one`; the passes and retries: :func:`condyle.fitting.retry.fit_auto`).
 
 Robust losses are applied by iteratively reweighted least squares: weights
 ``rho'(r^2 / s^2)`` with soft-L1 ``rho(z) = 2 (sqrt(1 + z) - 1)`` or Huber, and the scale
@@ -41,10 +41,7 @@ Robust losses are applied by iteratively reweighted least squares: weights
 
 from __future__ import annotations
 
-from condyle._numba import jit
 from condyle.fitting._fit_base import (
-    _LOSS_AUTO_ROBUST,
-    _LOSS_AUTO_SHAPE,
     _PLAIN,
     _ROBUST,
     _ROBUST_SHAPE,
@@ -60,16 +57,21 @@ from condyle.fitting._fit_base import (
     METHOD_ALGEBRAIC,
     METHOD_DIRECT,
     METHOD_GEOMETRIC,
+    MODE_FIRST,
+    MODE_PLAIN,
+    MODE_ROBUST,
+    MODE_ROBUST_SHAPE,
     NOT_ELLIPSE,
     NUMERICAL,
     OK,
     TOO_FEW_DISTINCT,
+    FitOptions,
     _median_abs,
 )
 from condyle.fitting._fit_bounded import _pick_bounded, _pick_median
 from condyle.fitting._fit_conic import _circle_kasa, conic_to_params, params_to_conic
 from condyle.fitting._fit_inliers import _has_outliers, _suspect
-from condyle.fitting._fit_one import fit_one
+from condyle.fitting._fit_one import fit_batch, fit_one
 from condyle.fitting._fit_subsets import _arc_order, _conic_through_5, _folds
 from condyle.fitting._fit_summary import _spd_inverse_6
 from condyle.geometry._ellipse_kernels import foot_points_batch
@@ -88,10 +90,18 @@ __all__ = [
     "METHOD_ALGEBRAIC",
     "METHOD_DIRECT",
     "METHOD_GEOMETRIC",
+    "MODE_FIRST",
+    "MODE_PLAIN",
+    "MODE_ROBUST",
+    "MODE_ROBUST_SHAPE",
     "NOT_ELLIPSE",
     "NUMERICAL",
     "OK",
     "TOO_FEW_DISTINCT",
+    "_PLAIN",
+    "_ROBUST",
+    "_ROBUST_SHAPE",
+    "FitOptions",
     "_arc_order",
     "_circle_kasa",
     "_conic_through_5",
@@ -108,99 +118,3 @@ __all__ = [
     "foot_points_batch",
     "params_to_conic",
 ]
-
-
-@jit
-def fit_batch(
-    xs,
-    ys,
-    offsets,
-    method,
-    loss,
-    f_scale,
-    trim,
-    max_iter,
-    prior,
-    bounds,
-    size_bound,
-    params,
-    covs,
-    status,
-    n_iter,
-    rms,
-    span,
-    n_in,
-    rms_all,
-    inliers,
-    switched,
-):
-    """Fit every set ``xs[offsets[k]:offsets[k+1]]`` (one core, sequential).
-
-    ``LOSS_AUTO``: a plain least-squares fit; where it ends with ``_ROBUST`` or
-    ``_ROBUST_SHAPE``, the robust stages, and where those end with ``_PLAIN``, the
-    plain least-squares fit on every point (:func:`fit_one`); ``switched[k] = 1`` where
-    the returned fit is the robust one.
-    """
-    for k in range(offsets.shape[0] - 1):
-        lo = offsets[k]
-        hi = offsets[k + 1]
-        x = xs[lo:hi]
-        y = ys[lo:hi]
-        st, it, r, sp, m, ra = fit_one(
-            x,
-            y,
-            method,
-            loss,
-            f_scale,
-            trim,
-            max_iter,
-            prior,
-            bounds,
-            size_bound,
-            params[k],
-            covs[k],
-            inliers[lo:hi],
-            switched[k : k + 1],
-        )
-        if st == _ROBUST or st == _ROBUST_SHAPE:
-            st, it2, r, sp, m, ra = fit_one(
-                x,
-                y,
-                method,
-                _LOSS_AUTO_ROBUST if st == _ROBUST else _LOSS_AUTO_SHAPE,
-                f_scale,
-                trim,
-                max_iter,
-                prior,
-                bounds,
-                size_bound,
-                params[k],
-                covs[k],
-                inliers[lo:hi],
-                switched[k : k + 1],
-            )
-            it += it2
-        if st == _PLAIN:
-            st, it2, r, sp, m, ra = fit_one(
-                x,
-                y,
-                method,
-                LOSS_LINEAR,
-                f_scale,
-                trim,
-                max_iter,
-                prior,
-                bounds,
-                size_bound,
-                params[k],
-                covs[k],
-                inliers[lo:hi],
-                switched[k : k + 1],
-            )
-            it += it2
-        status[k] = st
-        n_iter[k] = it
-        rms[k] = r
-        span[k] = sp
-        n_in[k] = m
-        rms_all[k] = ra

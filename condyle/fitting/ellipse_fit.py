@@ -54,7 +54,7 @@ from condyle.fitting.results import (
     _validate_points,
     fit_plane,
 )
-from condyle.fitting.retry import rescue, run_kernel
+from condyle.fitting.retry import fit_auto, kernel_options
 
 __all__ = [
     "EllipseFit",
@@ -337,12 +337,15 @@ def _fit_arrays(arrays: list[FloatArray], opts: _FitOptions, planes, no_plane=()
     if not (math.isfinite(opts.size_bound) and opts.size_bound >= 1.0):
         raise ValueError(f"size_bound must be a number >= 1, got {opts.size_bound}")
     mcode, lcode, fs, mi, prior, bounds = codes
-    o = run_kernel(
-        arrays, mcode, lcode, fs, opts.trim, mi, prior, bounds, opts.size_bound
-    )
+    kopts = kernel_options(mcode, lcode, fs, opts.trim, mi, opts.size_bound)
     user_bounded = opts.semi_axis_bounds is not None or opts.semi_axis_prior is not None
-    if mcode == _k.METHOD_GEOMETRIC and not user_bounded:
-        rescue(arrays, o, codes, opts.size_bound)
+    o = fit_auto(
+        arrays,
+        kopts,
+        prior,
+        bounds,
+        rescue=mcode == _k.METHOD_GEOMETRIC and not user_bounded,
+    )
     for i in no_plane:  # 3-D sets that do not span a plane
         o["status"][i] = _k.COLLINEAR
         o["params"][i] = np.nan

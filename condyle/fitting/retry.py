@@ -1,8 +1,9 @@
-"""The compiled batch fit called from Python (:func:`run_kernel`), and the retries
-around it (:func:`rescue`): the other loss for fits that found no ellipse or stalled,
-ten times the iterations for default fits still at the limit, and the best circle as
-the bounded answer where the ellipse search diverged or stalled on a short noisy arc
-(the kernel's own rule keeps a hyperbola's verdict)."""
+"""The fit's whole policy in one place (:func:`fit_auto`): the compiled passes
+(:func:`run_kernel`) and ``LOSS_AUTO``'s hand-offs between them, then the retries: the
+other loss for fits that found no ellipse or stalled, ten times the iterations for
+default fits still at the limit, and the best circle as the bounded answer where the
+ellipse search diverged or stalled on a short noisy arc (the kernel's own rule keeps a
+hyperbola's verdict)."""
 
 from __future__ import annotations
 
@@ -12,11 +13,12 @@ from condyle._numba import kernels
 from condyle._typing import FloatArray
 from condyle.fitting import _kernels as _k
 
-__all__ = ["rescue", "run_kernel"]
+__all__ = ["fit_auto", "kernel_options", "run_kernel"]
 
 
-def run_kernel(arrays, mcode, lcode, fs, trim, mi, prior, bounds, size_bound) -> dict:
-    """The compiled batch fit of ``arrays``; its outputs by name."""
+def run_kernel(arrays, opts, mode: int, prior, bounds) -> dict:
+    """One compiled pass (``mode``) of the batch fit over ``arrays``; its outputs by
+    name."""
     n_sets = len(arrays)
     sizes = np.array([a.shape[0] for a in arrays], dtype=np.int64)
     offsets = np.zeros(n_sets + 1, dtype=np.int64)
@@ -40,35 +42,82 @@ def run_kernel(arrays, mcode, lcode, fs, trim, mi, prior, bounds, size_bound) ->
         np.ascontiguousarray(allp[:, 0]),
         np.ascontiguousarray(allp[:, 1]),
         offsets,
-        mcode,
-        lcode,
-        fs,
-        bool(trim and lcode != _k.LOSS_LINEAR),
-        mi,
+        opts,
+        mode,
         prior,
         bounds,
-        float(size_bound),
-        o["params"],
-        o["cov"],
-        o["status"],
-        o["n_iter"],
-        o["rms"],
-        o["span"],
-        o["n_in"],
-        o["rms_all"],
-        o["inliers"],
-        o["switched"],
+        tuple(o[k] for k in _OUTPUTS),
     )
     return o
 
 
-def _copy_set(o: dict, i: int, r: dict, j: int) -> None:
-    """Set ``i`` of the outputs ``o`` from set ``j`` of the outputs ``r``."""
-    for key in ("params", "cov", "status", "n_iter", "rms", "span", "n_in", "rms_all"):
-        o[key][i] = r[key][j]
-    o["switched"][i] = r["switched"][j]
-    lo, hi = o["offsets"][i], o["offsets"][i + 1]
-    o["inliers"][lo:hi] = r["inliers"][r["offsets"][j] : r["offsets"][j + 1]]
+_OUTPUTS = (
+    "params",
+    "cov",
+    "status",
+    "n_iter",
+    "rms",
+    "span",
+    "n_in",
+    "rms_all",
+    "inliers",
+    "switched",
+)
+
+
+def kernel_options(mcode, lcode, fs, trim, mi, size_bound):
+    """The kernels' options tuple, typed once (a change of a field's type would compile
+    the kernels again)."""
+    return _k.FitOptions(
+        int(mcode),
+        int(lcode),
+        float(fs),
+        bool(trim and lcode != _k.LOSS_LINEAR),
+        int(mi),
+        float(size_bound),
+    )
+
+
+def _passes(arrays, opts, prior, bounds) -> dict:
+    """The compiled passes of one fit: under ``LOSS_AUTO`` the plain pass, the robust
+    pass for the sets it hands off, and the plain pass again for the sets the robust
+    pass hands back (:func:`condyle.fitting._fit_one.fit_one`); iterations add up."""
+    o = run_kernel(arrays, opts, _k.MODE_FIRST, prior, bounds)
+    if opts.loss != _k.LOSS_AUTO or opts.method != _k.METHOD_GEOMETRIC:
+        return o
+    for hand_off, mode in (
+        (_k._ROBUST, _k.MODE_ROBUST),
+        (_k._ROBUST_SHAPE, _k.MODE_ROBUST_SHAPE),
+        (_k._PLAIN, _k.MODE_PLAIN),
+    ):
+        sel = np.flatnonzero(o["status"] == hand_off)
+        if sel.size:
+            r = run_kernel([arrays[i] for i in sel], opts, mode, prior, bounds)
+            before = o["n_iter"][sel]
+            _copy_sets(o, sel, r)
+            o["n_iter"][sel] += before
+    return o
+
+
+def _copy_sets(o: dict, idx, r: dict, ridx=None) -> None:
+    """Sets ``idx`` of the outputs ``o`` from sets ``ridx`` (default: all, in order)
+    of the outputs ``r`` (vectorised: a pass hands thousands of sets back)."""
+    idx = np.asarray(idx, dtype=np.int64)
+    ridx = np.arange(idx.size) if ridx is None else np.asarray(ridx, dtype=np.int64)
+    if idx.size == 0:
+        return
+    for key in _OUTPUTS:
+        if key != "inliers":
+            o[key][idx] = r[key][ridx]
+    o["inliers"][_points_of(o, idx)] = r["inliers"][_points_of(r, ridx)]
+
+
+def _points_of(o: dict, idx):
+    """The indices of the points of sets ``idx`` (in that order)."""
+    lo, hi = o["offsets"][idx], o["offsets"][idx + 1]
+    n = hi - lo
+    starts = np.repeat(lo - np.cumsum(n) + n, n)
+    return starts + np.arange(int(n.sum()))
 
 
 def _circle(points: FloatArray, o: dict, i: int) -> None:
@@ -126,59 +175,49 @@ def _conic_rms(points: FloatArray) -> float:
     return float(np.sqrt(np.mean(f * f / np.maximum(gx * gx + gy * gy, 1e-300)))) * sc
 
 
-def rescue(arrays, o: dict, codes, size_bound: float) -> None:
-    """Geometric fits that found no ellipse (and, under the default loss, fits that
-    reached the iteration limit): the other loss (plain least squares after a robust
-    fit, soft-L1 after a plain one) gets a chance; default fits still at the iteration
-    limit then run for ten times as many iterations; for a fit that diverges (not for
-    points on a hyperbola), the best circle is the bounded answer."""
-    mcode, lcode, fs, mi, prior, bounds = codes
-    bad = [_k.NOT_ELLIPSE, _k.DIVERGED] + ([_k.MAX_ITER] if lcode == _k.LOSS_AUTO else [])
+def fit_auto(arrays, opts, prior, bounds, rescue: bool) -> dict:
+    """The whole fit of ``arrays`` and every retry, in one place.
+
+    1. The compiled passes (:func:`_passes`; ``LOSS_AUTO``'s hand-offs between the
+       plain and robust stages).
+    2. With ``rescue`` (geometric fits without bounds or priors on the semi-axes):
+       fits that found no ellipse (and, under the default loss, fits that reached the
+       iteration limit) get the other loss (plain least squares after a robust fit,
+       soft-L1 after a plain one); default fits still at the iteration limit then run
+       for ten times as many iterations; for a fit that diverges (not for points on a
+       hyperbola), the best circle is the bounded answer.
+    """
+    o = _passes(arrays, opts, prior, bounds)
+    if not rescue:
+        return o
+    auto = opts.loss == _k.LOSS_AUTO
+    bad = [_k.NOT_ELLIPSE, _k.DIVERGED] + ([_k.MAX_ITER] if auto else [])
     failed = np.flatnonzero(np.isin(o["status"], bad))
-    robust_first = (lcode not in (_k.LOSS_LINEAR, _k.LOSS_AUTO)) | (o["switched"] > 0)
+    robust_first = (opts.loss not in (_k.LOSS_LINEAR, _k.LOSS_AUTO)) | (o["switched"] > 0)
     for alt in (_k.LOSS_LINEAR, _k.LOSS_SOFT_L1):
         sel = [i for i in failed if robust_first[i] == (alt == _k.LOSS_LINEAR)]
         if not sel:
             continue
-        r = run_kernel(
-            [arrays[i] for i in sel],
-            mcode,
-            alt,
-            fs,
-            True,
-            mi,
-            prior,
-            bounds,
-            size_bound,
-        )
+        alt_opts = opts._replace(loss=alt, trim=alt != _k.LOSS_LINEAR)
+        r = _passes([arrays[i] for i in sel], alt_opts, prior, bounds)
         for j, i in enumerate(sel):
             done = (_k.OK, _k.BOUNDED)
             if r["status"][j] in done or (
                 r["status"][j] == _k.MAX_ITER and o["status"][i] != _k.MAX_ITER
             ):
-                _copy_set(o, i, r, j)
+                _copy_sets(o, [i], r, [j])
                 o["switched"][i] = int(alt != _k.LOSS_LINEAR)
             elif o["status"][i] == _k.DIVERGED and r["status"][j] == _k.DIVERGED:
                 _circle(arrays[i], o, i)
-    if lcode == _k.LOSS_AUTO:
+    if auto:
         # where both losses stopped at the iteration limit (slow progress along a
         # valley, on short noisy arcs), the default fit goes on for ten times as long
         still = np.flatnonzero(o["status"] == _k.MAX_ITER)
         if still.size:
-            r = run_kernel(
-                [arrays[i] for i in still],
-                mcode,
-                lcode,
-                fs,
-                True,
-                10 * mi,
-                prior,
-                bounds,
-                size_bound,
-            )
-            for j, i in enumerate(still):
-                if r["status"][j] in (_k.OK, _k.BOUNDED):
-                    _copy_set(o, i, r, j)
+            long_opts = opts._replace(trim=True, max_iter=10 * opts.max_iter)
+            r = _passes([arrays[i] for i in still], long_opts, prior, bounds)
+            took = np.isin(r["status"], (_k.OK, _k.BOUNDED))
+            _copy_sets(o, still[took], r, np.flatnonzero(took))
     for i in np.flatnonzero(o["status"] == _k.NOT_ELLIPSE):
         # the verdict "hyperbola" stands when the best circle (an ellipse too) fits
         # more than twice as badly as the best conic, the kernel's own rule; otherwise
@@ -189,3 +228,4 @@ def rescue(arrays, o: dict, codes, size_bound: float) -> None:
         if o["rms"][i] > 2.0 * _conic_rms(arrays[i]):
             for k, v in keep.items():
                 o[k][i] = v
+    return o

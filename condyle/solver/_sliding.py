@@ -61,6 +61,7 @@ import numpy as np
 
 from condyle._numba import jit
 from condyle.solver import _kernels, _meniscus, _patella
+from condyle.solver._continuation import jumped, predict
 from condyle.solver._sliding_elements import _blankevoort
 from condyle.solver._sliding_layout import (
     COND_SIZE,
@@ -99,10 +100,8 @@ from condyle.solver._sliding_layout import (
     rotations,
 )
 from condyle.solver._sliding_newton import (
-    _jump,
     _load_phase,
     _path_ends,
-    _predict,
     _scaled_norm,
     _stiffness_min,
     _tolerance,
@@ -248,12 +247,12 @@ def solve_path(
                 hist_a[0] = hist_a[n_hist - 1]
                 hist_q[0, :] = hist_q[n_hist - 1, :]
                 n_hist = 1
-            _predict(hist_a, hist_q, n_hist, a_new, pred)
+            predict(hist_a, hist_q, n_hist, a_new, pred)
             qt[:] = pred
             uwt[:, :] = uw
             ok, it, rn = newton(params, a_new, qt, uwt, MAX_NEWTON, tol, ws, nw)
             total_it += it
-            if ok and _jump(qt, pred) > jump_mm + jump_per_rad * abs(stp):
+            if ok and jumped(qt, pred, stp, jump_mm, jump_per_rad):
                 ok = False
                 failed = 2
             elif not ok:

@@ -1,6 +1,6 @@
 """Newton's method on the ligament knee's potential, its tolerance and stiffness, and
-the path's predictor, jump test and load phase (the path itself:
-:mod:`condyle.solver._sliding`)."""
+the path's load phase (the path itself: :mod:`condyle.solver._sliding`; its predictor and
+jump test: :mod:`condyle.solver._continuation`)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 
 from condyle._numba import jit
 from condyle.solver import _kernels, _linalg
+from condyle.solver._continuation import state_distance
 from condyle.solver._sliding_layout import L_SCALE, MAX_NEWTON, S_LOAD, TOL_GRAD, UW_ROWS
 from condyle.solver._sliding_potential import evaluate
 from condyle.solver.outputs import ST_AFTER_FOLD, ST_FOLD, ST_NO_CONVERGENCE
@@ -134,29 +135,6 @@ def _tolerance(params):
 
 
 @jit
-def _jump(q1, q2):
-    s = 0.0
-    for j in range(5):
-        v = (q1[j] - q2[j]) * (L_SCALE if j < 2 else 1.0)
-        s = max(s, abs(v))
-    return s
-
-
-@jit
-def _predict(hist_a, hist_q, n_hist, a_new, out):
-    """Lagrange extrapolation through the last ``n_hist`` accepted states (<= N_HIST)."""
-    for j in range(5):
-        out[j] = 0.0
-    for i in range(n_hist):
-        w = 1.0
-        for k in range(n_hist):
-            if k != i:
-                w *= (a_new - hist_a[k]) / (hist_a[i] - hist_a[k])
-        for j in range(5):
-            out[j] += w * hist_q[i, j]
-
-
-@jit
 def _load_phase(params, loads, f, n_sub, alpha, q, uw, qt, uwt, jump_mm, ws, nw):
     """Continue the equilibrium at flexion ``alpha`` while the load goes from frame
     ``f - 1``'s row of ``loads`` to frame ``f``'s, in ``n_sub`` substeps (halved on a
@@ -177,7 +155,7 @@ def _load_phase(params, loads, f, n_sub, alpha, q, uw, qt, uwt, jump_mm, ws, nw)
         uwt[:, :] = uw
         ok, it, rn = newton(params, alpha, qt, uwt, MAX_NEWTON, tol, ws, nw)
         iters += it
-        jumped = ok and _jump(qt, q) > jump_mm
+        jumped = ok and state_distance(qt, q) > jump_mm
         if ok and not jumped:
             q[:] = qt
             uw[:, :] = uwt

@@ -5,6 +5,7 @@ meniscal contacts, load) and its output record (the equations:
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
@@ -42,78 +43,82 @@ def _blankevoort(eps, k, el):
     )
 
 
-@jit
-def evaluate(params, alpha, q, lam, mu, delta, active, jac, out):
-    """Residuals and (``jac``) the reduced Newton system at one state.
-
-    ``out`` is a tuple of arrays filled in place:
-    ``(res_q(5), res_g(4), res_h(niso), res_d(4,3), x(4,3), g(4), w(4,3), e(4,3),
-    E(4,3,5), f(4,3), A(4,5), Wm(4,3,5), Hqq(5,5), Hd(4,3,3), Dh(niso,5), Nmat, rhs)``.
-    With ``jac`` the reduced matrix ``Nmat`` (unknowns dq(5), dlam(4), dmu) and ``rhs``
-    are assembled (meniscal displacements eliminated: ``d delta_k = e_k + E_k dq +
-    f_k dlam_k``).
-    """
+# the evaluation's outputs (the residuals and the reduced system) and its scratch
+Evaluation = namedtuple(
+    "Evaluation",
     (
-        res_q,
-        res_g,
-        res_h,
-        res_d,
-        xs,
-        gs,
-        ws,
-        es,
-        Es,
-        fs,
-        As,
-        Wms,
-        hqq,
-        hds,
-        dh,
-        nmat,
-        rhs,
-        rz,
-        r,
-        rb,
-        rg,
-        rbb,
-        rbg,
-        rgg,
-        cmat,
-        ccen,
-        v3a,
-        v3b,
-        v3c,
-        m35a,
-        m35b,
-        m33a,
-        m33b,
-        m33c,
-        m33d,
-        m33e,
-        m33f,
-        v5,
-        cmat2,
-    ) = out
-    n_lig = int(params[P_NLIG])
-    rotations(alpha, q[0], q[1], rz, r, rb, rg, rbb, rbg, rgg)
-    t = q[2:5]
-    # ---- load, springs, ligaments: gradient and Hessian of V ---------------------
+        # residuals: equilibrium (5), contact gaps (4), isometric lengths, menisci (4, 3)
+        "res_q",
+        "res_g",
+        "res_h",
+        "res_d",
+        # per contact: the point, its gap, w = R^T grad g, the meniscus elimination
+        # d delta = e + E dq + f dlam, A = dg/dq, W = dw/dq
+        "xs",
+        "gs",
+        "ws",
+        "es",
+        "Es",
+        "fs",
+        "As",
+        "Wms",
+        # the Hessian of V in q, the menisci's R^T hess R, the isometric rows
+        "hqq",
+        "hds",
+        "dh",
+        # the reduced Newton system
+        "nmat",
+        "rhs",
+        # rotations and their derivatives, the condyle matrices and centres
+        "rz",
+        "r",
+        "rb",
+        "rg",
+        "rbb",
+        "rbg",
+        "rgg",
+        "cmat",
+        "ccen",
+        # scratch
+        "v3a",
+        "v3b",
+        "v3c",
+        "m35a",
+        "m35b",
+        "m33a",
+        "m33b",
+        "m33c",
+        "m33d",
+        "m33e",
+        "m33f",
+        "v5",
+        "cmat2",
+    ),
+)
+
+
+@jit
+def _load_terms(params, t, jac, out):
+    """The conservative load (force fixed in the femoral frame within a frame, the
+    generalised moments) and the mediolateral spring."""
+    res_q, hqq, rz = out.res_q, out.hqq, out.rz
     for i in range(5):
         res_q[i] = 0.0
         if jac:  # without jac the derivative arrays keep the last linearisation
             for j in range(5):
                 hqq[i, j] = 0.0
     ol = P_LOAD
-    fl = v3a
+    fl = out.v3a
     for i in range(3):
         fl[i] = (
             rz[i, 0] * params[ol] + rz[i, 1] * params[ol + 1] + rz[i, 2] * params[ol + 2]
         )
     ap = params[ol + 3 : ol + 6]
-    xa = v3b
-    dxa = m35a
-    ddxa = m33a
-    _point_derivs(ap, r, rb, rg, rbb, rbg, rgg, t, xa, dxa, ddxa)
+    dxa = out.m35a
+    ddxa = out.m33a
+    _point_derivs(
+        ap, out.r, out.rb, out.rg, out.rbb, out.rbg, out.rgg, t, out.v3b, dxa, ddxa
+    )
     for j in range(5):
         res_q[j] -= fl[0] * dxa[0, j] + fl[1] * dxa[1, j] + fl[2] * dxa[2, j]
     if jac:
@@ -128,14 +133,33 @@ def evaluate(params, alpha, q, lam, mu, delta, active, jac, out):
     res_q[4] += kml * (t[2] - params[P_ML + 1])
     if jac:
         hqq[4, 4] += kml
-    xt = v3b
-    dxt = m35a
-    ddxt = m33a
-    dl = v5
+
+
+@jit
+def _ligament_terms(params, t, mu, jac, out):
+    """The bundles: Blankevoort springs, or isometric constraints (Lagrange
+    multipliers ``mu``). Returns the number of isometric bundles."""
+    res_q, res_h, hqq, dh = out.res_q, out.res_h, out.hqq, out.dh
+    xt = out.v3b
+    dxt = out.m35a
+    ddxt = out.m33a
+    dl = out.v5
     i_iso = 0
-    for li in range(n_lig):
+    for li in range(int(params[P_NLIG])):
         o = P_LIG + LIG_SIZE * li
-        _point_derivs(params[o + 3 : o + 6], r, rb, rg, rbb, rbg, rgg, t, xt, dxt, ddxt)
+        _point_derivs(
+            params[o + 3 : o + 6],
+            out.r,
+            out.rb,
+            out.rg,
+            out.rbb,
+            out.rbg,
+            out.rgg,
+            t,
+            xt,
+            dxt,
+            ddxt,
+        )
         d0 = params[o] - xt[0]
         d1 = params[o + 1] - xt[1]
         d2 = params[o + 2] - xt[2]
@@ -175,133 +199,145 @@ def evaluate(params, alpha, q, lam, mu, delta, active, jac, out):
                     hqq[i, j] += fd * dl[i] * dl[j] + coef * d2l
         if iso:
             i_iso += 1
-    n_iso = i_iso
-    # ---- contacts ---------------------------------------------------------------
-    p = v3b
-    dxk = m35a
-    ddxk = m33a
-    grad = v3c
-    hess = m33b
-    mtmp = m33c
-    minv = m33d
-    hdx = m35b
-    sh = m33e
-    rh = m33f
-    for k in range(4):
-        oh = P_HORN + HORN_SIZE * k
-        ck = HORN_CONDYLE[k]
-        for i in range(3):
-            p[i] = params[oh + i] + delta[k, i]
-        _point_derivs(p, r, rb, rg, rbb, rbg, rgg, t, xs[k], dxk, ddxk)
-        g = ellipsoid_distance(xs[k], cmat[ck], cmat2[ck], ccen[ck], grad, hess, jac)
-        gs[k] = g
-        act = active[k]
-        lk = lam[k]
-        comp = params[oh + 3 : oh + 6]
-        # w = R^T grad g (tibial frame) and A = dg/dq; the meniscus and equilibrium
-        # residuals
-        for i in range(3):
-            wi = r[0, i] * grad[0] + r[1, i] * grad[1] + r[2, i] * grad[2]
-            res_d[k, i] = delta[k, i] - (lk * comp[i] * wi if act else 0.0)
-            if jac:
-                ws[k, i] = wi
-        for j in range(5):
-            aj = grad[0] * dxk[0, j] + grad[1] * dxk[1, j] + grad[2] * dxk[2, j]
-            res_q[j] -= lk * aj
-            if jac:
-                As[k, j] = aj
-        res_g[k] = g if act else lk
-        if not jac:
-            continue
-        # dx = [dx_rot | I] (two rotations, three translations), so
-        # hess dx = [hess dx_rot | hess]; only the rotational columns are computed
-        for i in range(3):
-            for j in range(2):
-                hdx[i, j] = (
-                    hess[i, 0] * dxk[0, j]
-                    + hess[i, 1] * dxk[1, j]
-                    + hess[i, 2] * dxk[2, j]
-                )
-            for j in range(3):
-                hdx[i, 2 + j] = hess[i, j]
-        # Hqq -= lam (dx^T hess dx + grad . ddx), by blocks (hess is symmetric)
-        for i in range(2):
-            for j in range(2):
-                v = dxk[0, i] * hdx[0, j] + dxk[1, i] * hdx[1, j] + dxk[2, i] * hdx[2, j]
-                kk = i + j
-                v += grad[0] * ddxk[0, kk] + grad[1] * ddxk[1, kk] + grad[2] * ddxk[2, kk]
-                hqq[i, j] -= lk * v
-            for j in range(3):
-                v = lk * hdx[j, i]
-                hqq[i, 2 + j] -= v
-                hqq[2 + j, i] -= v
-        for i in range(3):
-            for j in range(3):
-                hqq[2 + i, 2 + j] -= lk * hess[i, j]
-        # R^T hess (3x3): the translational columns of W and half of S
-        for i in range(3):
-            for j in range(3):
-                rh[i, j] = (
-                    r[0, i] * hess[0, j] + r[1, i] * hess[1, j] + r[2, i] * hess[2, j]
-                )
-        # W = d w / d q (3x5): R_j^T grad + R^T hess dx_j
-        for i in range(3):
-            for j in range(2):
-                v = r[0, i] * hdx[0, j] + r[1, i] * hdx[1, j] + r[2, i] * hdx[2, j]
-                if j == 0:
-                    v += rb[0, i] * grad[0] + rb[1, i] * grad[1] + rb[2, i] * grad[2]
-                else:
-                    v += rg[0, i] * grad[0] + rg[1, i] * grad[1] + rg[2, i] * grad[2]
-                Wms[k, i, j] = v
-            for j in range(3):
-                Wms[k, i, 2 + j] = rh[i, j]
-        # S = R^T hess R (3x3)
-        for i in range(3):
-            for j in range(3):
-                sh[i, j] = rh[i, 0] * r[0, j] + rh[i, 1] * r[1, j] + rh[i, 2] * r[2, j]
-                hds[k, i, j] = sh[i, j]
-        # meniscus block M = I - lam C S (only for active elastic contacts)
-        for i in range(3):
-            for j in range(3):
-                mtmp[i, j] = (1.0 if i == j else 0.0) - (
-                    lk * comp[i] * sh[i, j] if act else 0.0
-                )
-        if not _inv3(mtmp, minv):
-            for i in range(3):
-                for j in range(3):
-                    minv[i, j] = 1.0 if i == j else 0.0
-        for i in range(3):
-            es[k, i] = 0.0
-            fs[k, i] = 0.0
-            for j in range(5):
-                Es[k, i, j] = 0.0
-        if act:
-            for i in range(3):
-                acc_e = 0.0
-                acc_f = 0.0
-                for m in range(3):
-                    acc_e -= minv[i, m] * res_d[k, m]
-                    acc_f += minv[i, m] * comp[m] * ws[k, m]
-                es[k, i] = acc_e
-                fs[k, i] = acc_f
-                for j in range(5):
-                    acc = 0.0
-                    for m in range(3):
-                        acc += minv[i, m] * comp[m] * Wms[k, m, j]
-                    Es[k, i, j] = lk * acc
-        else:
-            for i in range(3):
-                es[k, i] = -res_d[k, i]
+    return i_iso
+
+
+@jit
+def _contact(params, k, t, lk, delta, act, jac, out):
+    """Horn ``k`` against its condyle: the gap, the meniscus and equilibrium
+    residuals, and (``jac``) the contact's Hessian terms, W and R^T hess R."""
+    r, rb, rg = out.r, out.rb, out.rg
+    res_q, res_d, hqq = out.res_q, out.res_d, out.hqq
+    p = out.v3b
+    dxk = out.m35a
+    ddxk = out.m33a
+    grad = out.v3c
+    hess = out.m33b
+    hdx = out.m35b
+    rh = out.m33f
+    oh = P_HORN + HORN_SIZE * k
+    ck = HORN_CONDYLE[k]
+    for i in range(3):
+        p[i] = params[oh + i] + delta[k, i]
+    _point_derivs(p, r, rb, rg, out.rbb, out.rbg, out.rgg, t, out.xs[k], dxk, ddxk)
+    g = ellipsoid_distance(
+        out.xs[k], out.cmat[ck], out.cmat2[ck], out.ccen[ck], grad, hess, jac
+    )
+    out.gs[k] = g
+    comp = params[oh + 3 : oh + 6]
+    # w = R^T grad g (tibial frame) and A = dg/dq; the meniscus and equilibrium
+    # residuals
+    for i in range(3):
+        wi = r[0, i] * grad[0] + r[1, i] * grad[1] + r[2, i] * grad[2]
+        res_d[k, i] = delta[k, i] - (lk * comp[i] * wi if act else 0.0)
+        if jac:
+            out.ws[k, i] = wi
+    for j in range(5):
+        aj = grad[0] * dxk[0, j] + grad[1] * dxk[1, j] + grad[2] * dxk[2, j]
+        res_q[j] -= lk * aj
+        if jac:
+            out.As[k, j] = aj
+    out.res_g[k] = g if act else lk
     if not jac:
-        return n_iso
-    # ---- assemble the reduced system -------------------------------------------
+        return
+    # dx = [dx_rot | I] (two rotations, three translations), so
+    # hess dx = [hess dx_rot | hess]; only the rotational columns are computed
+    for i in range(3):
+        for j in range(2):
+            hdx[i, j] = (
+                hess[i, 0] * dxk[0, j] + hess[i, 1] * dxk[1, j] + hess[i, 2] * dxk[2, j]
+            )
+        for j in range(3):
+            hdx[i, 2 + j] = hess[i, j]
+    # Hqq -= lam (dx^T hess dx + grad . ddx), by blocks (hess is symmetric)
+    for i in range(2):
+        for j in range(2):
+            v = dxk[0, i] * hdx[0, j] + dxk[1, i] * hdx[1, j] + dxk[2, i] * hdx[2, j]
+            kk = i + j
+            v += grad[0] * ddxk[0, kk] + grad[1] * ddxk[1, kk] + grad[2] * ddxk[2, kk]
+            hqq[i, j] -= lk * v
+        for j in range(3):
+            v = lk * hdx[j, i]
+            hqq[i, 2 + j] -= v
+            hqq[2 + j, i] -= v
+    for i in range(3):
+        for j in range(3):
+            hqq[2 + i, 2 + j] -= lk * hess[i, j]
+    # R^T hess (3x3): the translational columns of W and half of S
+    for i in range(3):
+        for j in range(3):
+            rh[i, j] = r[0, i] * hess[0, j] + r[1, i] * hess[1, j] + r[2, i] * hess[2, j]
+    # W = d w / d q (3x5): R_j^T grad + R^T hess dx_j
+    Wms = out.Wms
+    for i in range(3):
+        for j in range(2):
+            v = r[0, i] * hdx[0, j] + r[1, i] * hdx[1, j] + r[2, i] * hdx[2, j]
+            if j == 0:
+                v += rb[0, i] * grad[0] + rb[1, i] * grad[1] + rb[2, i] * grad[2]
+            else:
+                v += rg[0, i] * grad[0] + rg[1, i] * grad[1] + rg[2, i] * grad[2]
+            Wms[k, i, j] = v
+        for j in range(3):
+            Wms[k, i, 2 + j] = rh[i, j]
+    _meniscus_elimination(k, lk, act, comp, out)
+
+
+@jit
+def _meniscus_elimination(k, lk, act, comp, out):
+    """S = R^T hess R, the meniscus block M = I - lam C S (active elastic contacts),
+    and the elimination d delta_k = e_k + E_k dq + f_k dlam_k."""
+    r, rh, sh, mtmp, minv = out.r, out.m33f, out.m33e, out.m33c, out.m33d
+    res_d, ws, Wms, es, Es, fs = out.res_d, out.ws, out.Wms, out.es, out.Es, out.fs
+    for i in range(3):
+        for j in range(3):
+            sh[i, j] = rh[i, 0] * r[0, j] + rh[i, 1] * r[1, j] + rh[i, 2] * r[2, j]
+            out.hds[k, i, j] = sh[i, j]
+    for i in range(3):
+        for j in range(3):
+            mtmp[i, j] = (1.0 if i == j else 0.0) - (
+                lk * comp[i] * sh[i, j] if act else 0.0
+            )
+    if not _inv3(mtmp, minv):
+        for i in range(3):
+            for j in range(3):
+                minv[i, j] = 1.0 if i == j else 0.0
+    for i in range(3):
+        es[k, i] = 0.0
+        fs[k, i] = 0.0
+        for j in range(5):
+            Es[k, i, j] = 0.0
+    if act:
+        for i in range(3):
+            acc_e = 0.0
+            acc_f = 0.0
+            for m in range(3):
+                acc_e -= minv[i, m] * res_d[k, m]
+                acc_f += minv[i, m] * comp[m] * ws[k, m]
+            es[k, i] = acc_e
+            fs[k, i] = acc_f
+            for j in range(5):
+                acc = 0.0
+                for m in range(3):
+                    acc += minv[i, m] * comp[m] * Wms[k, m, j]
+                Es[k, i, j] = lk * acc
+    else:
+        for i in range(3):
+            es[k, i] = -res_d[k, i]
+
+
+@jit
+def _assemble(lam, active, n_iso, out):
+    """The reduced Newton system: unknowns dq (5), dlam (4), dmu (n_iso), the
+    meniscal displacements eliminated."""
+    nmat, rhs, hqq, dh = out.nmat, out.rhs, out.hqq, out.dh
+    Wms, Es, es, fs, As, ws = out.Wms, out.Es, out.es, out.fs, out.As, out.ws
     nn = 9 + n_iso
     for i in range(nn):
         rhs[i] = 0.0
         for j in range(nn):
             nmat[i, j] = 0.0
     for i in range(5):
-        rhs[i] = -res_q[i]
+        rhs[i] = -out.res_q[i]
         for j in range(5):
             nmat[i, j] = hqq[i, j]
     for k in range(4):
@@ -327,7 +363,7 @@ def evaluate(params, alpha, q, lam, mu, delta, active, jac, out):
             for m in range(3):
                 we += ws[k, m] * es[k, m]
                 wf += ws[k, m] * fs[k, m]
-            rhs[5 + k] = -res_g[k] - we
+            rhs[5 + k] = -out.res_g[k] - we
             nmat[5 + k, 5 + k] = wf
             for j in range(5):
                 acc = 0.0
@@ -338,17 +374,35 @@ def evaluate(params, alpha, q, lam, mu, delta, active, jac, out):
             rhs[5 + k] = -lam[k]
             nmat[5 + k, 5 + k] = 1.0
     for ii in range(n_iso):
-        rhs[9 + ii] = -res_h[ii]
+        rhs[9 + ii] = -out.res_h[ii]
         for j in range(5):
             nmat[9 + ii, j] = dh[ii, j]
             nmat[j, 9 + ii] = -dh[ii, j]
+
+
+@jit
+def evaluate(params, alpha, q, lam, mu, delta, active, jac, out):
+    """Residuals and (``jac``) the reduced Newton system at one state, into the
+    :data:`Evaluation` ``out``. With ``jac`` the reduced matrix ``nmat`` (unknowns
+    dq(5), dlam(4), dmu) and ``rhs`` are assembled (meniscal displacements eliminated:
+    ``d delta_k = e_k + E_k dq + f_k dlam_k``). Returns the number of isometric
+    bundles."""
+    rotations(alpha, q[0], q[1], out.rz, out.r, out.rb, out.rg, out.rbb, out.rbg, out.rgg)
+    t = q[2:5]
+    _load_terms(params, t, jac, out)
+    n_iso = _ligament_terms(params, t, mu, jac, out)
+    for k in range(4):
+        _contact(params, k, t, lam[k], delta, active[k], jac, out)
+    if jac:
+        _assemble(lam, active, n_iso, out)
     return n_iso
 
 
 @jit
 def make_out(n_iso):
+    """An :data:`Evaluation` workspace for a model with ``n_iso`` isometric bundles."""
     nn = 9 + n_iso
-    return (
+    return Evaluation(
         np.empty(5),
         np.empty(4),
         np.empty(max(n_iso, 1)),
@@ -394,7 +448,7 @@ def make_out(n_iso):
 @jit
 def prepare_out(params, out):
     """Per-model constants in the workspace: condyle matrices M, M^2 and centres."""
-    cmat, ccen, cmat2 = out[24], out[25], out[-1]
+    cmat, ccen, cmat2 = out.cmat, out.ccen, out.cmat2
     for k in range(2):
         condyle_matrix(params, k, cmat[k], ccen[k])
         for i in range(3):
@@ -424,7 +478,7 @@ def _scales(params, fscale):
 @jit
 def residual_norm(out, n_iso, active, lam, fref):
     """Scaled infinity norm: forces / F_ref, moments / (F_ref L), distances in mm."""
-    res_q, res_g, res_h, res_d = out[0], out[1], out[2], out[3]
+    res_q, res_g, res_h, res_d = out.res_q, out.res_g, out.res_h, out.res_d
     m = 0.0
     for i in range(5):
         s = fref * L_SCALE if i < 2 else fref

@@ -6,7 +6,8 @@ from __future__ import annotations
 import math
 
 from condyle._numba import jit
-from condyle.solver._solver_base import L_SCALE, P_LOAD
+from condyle.solver._continuation import state_distance
+from condyle.solver._solver_base import P_LOAD
 from condyle.solver._solver_eval import _scales
 from condyle.solver._solver_newton import solve_frame
 from condyle.solver.outputs import ST_FOLD, ST_NO_CONVERGENCE, ST_OK
@@ -50,17 +51,6 @@ def set_frame_load(params, off, loads, f0, f1, s):
 
 
 @jit
-def _state_distance(q1, q2):
-    return max(
-        abs(q1[0] - q2[0]) * L_SCALE,
-        abs(q1[1] - q2[1]) * L_SCALE,
-        abs(q1[2] - q2[2]),
-        abs(q1[3] - q2[3]),
-        abs(q1[4] - q2[4]),
-    )
-
-
-@jit
 def _load_phase(params, loads, f, n_sub, alpha, out, n_iso, nws, state, flags, jump_mm):
     """Continue the equilibrium at flexion ``alpha`` while the load goes from frame
     ``f - 1``'s row of ``loads`` to frame ``f``'s, in ``n_sub`` substeps (halved on a
@@ -88,7 +78,7 @@ def _load_phase(params, loads, f, n_sub, alpha, out, n_iso, nws, state, flags, j
             params, alpha, q, lam, mu, delta, active, out, n_iso, fref, nws
         )
         iters += it
-        if st == ST_OK and _state_distance(q, sq) <= jump_mm:
+        if st == ST_OK and state_distance(q, sq) <= jump_mm:
             s_cur = s_new
             hs = min(2.0 * hs, 1.0 / n_sub)
             continue

@@ -67,7 +67,7 @@ def newton(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, max_iter,
     for it in range(1, max_iter + 1):
         if rn < TOL_RES:
             return True, it - 1, rn
-        nmat, rhs = out[15], out[16]
+        nmat, rhs = out.nmat, out.rhs
         # scaling: columns by the variable scales, rows by the equation scales
         for i in range(nn):
             if i < 2:
@@ -85,7 +85,7 @@ def newton(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, max_iter,
             b[j] *= col[j]
         # the meniscal step from the elimination (before the trial evaluations
         # overwrite the blocks)
-        es, Es, fs = out[7], out[8], out[9]
+        es, Es, fs = out.es, out.Es, out.fs
         for k in range(4):
             for i in range(3):
                 acc = es[k, i] + fs[k, i] * b[5 + k]
@@ -178,7 +178,7 @@ def stability(params, lam, active, out, n_iso, sws):
     Rotations are scaled to arc lengths at L_SCALE so that the eigenvalue is a
     stiffness in N/mm.
     """
-    hqq, hds, As, ws, Wms, dh = out[12], out[13], out[10], out[6], out[11], out[14]
+    hqq, hds, As, ws, Wms, dh = out.hqq, out.hds, out.As, out.ws, out.Wms, out.dh
     e, rows, kinv, hdd, hqd, hk, bvec, basis, vw, red, jac_m, eig_v, eig_state = sws
     for i in range(5):
         for j in range(5):
@@ -325,7 +325,7 @@ def solve_frame(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, nws)
                 if active[k]:
                     n_act += 1
             return (ST_LOST_CONTACT if n_act < 3 else ST_NO_CONVERGENCE), total, rn
-        gs = out[5]
+        gs = out.gs
         worst = -1
         wv = -1e-6 * fref
         for k in range(4):
