@@ -196,7 +196,7 @@ def _start(params, a0, max_step, n_iso, wks, state, flags, fref):
     for s_ in range(n_start + 1):
         a_try = a0 * s_ / n_start
         st, it, _ = solve_frame(
-            params, a_try, q, lam, mu, delta, active, out, n_iso, fref, nws
+            params, a_try, (q, lam, mu, delta, active), out, n_iso, fref, nws
         )
         it_start += it
         if st != ST_OK:
@@ -299,7 +299,7 @@ def _continue_to(params, target, a_cur, n_hist, steps, n_iso, wks, state, flags,
                 a_new = target  # land exactly: a_cur + (target - a_cur) may not
             _predict_state(state, flags, n_hist, a_new)
             st, it, rn = solve_frame(
-                params, a_new, q, lam, mu, delta, active, out, n_iso, fref, nws
+                params, a_new, (q, lam, mu, delta, active), out, n_iso, fref, nws
             )
             iters += it
             if st == ST_OK and not jumped(q, qp, h, jump_mm, jump_mm_per_rad):
@@ -361,7 +361,7 @@ def _path(params, alphas, loads, steps, o, n_iso, wks, state, flags):
     ``state`` (zeroed by the caller) the current, saved (last converged) and history
     arrays of the predictor; ``flags`` the active set and its saved copy.
     """
-    out, nws, _ = wks
+    out = wks[0]
     o_status, o_iter, o_res = o[7], o[8], o[9]
     prepare_out(params, out)
     varying = loads.shape[0] > 0
@@ -387,7 +387,7 @@ def _path(params, alphas, loads, steps, o, n_iso, wks, state, flags):
         n_sub = load_substeps(loads, f - 1, f) if varying and f > 0 else 0
         if n_sub > 0:
             status, it, rn, fref = _load_phase(
-                params, loads, f, n_sub, a_cur, out, n_iso, nws, state, flags, steps[2]
+                params, loads, f, n_sub, a_cur, wks, n_iso, state, flags, steps[2]
             )
             iters += it
             # the history belongs to the old load: restart it from this state
@@ -432,32 +432,16 @@ def _borrow_each_impl(t):
 
 
 @jit
-def solve_path(
-    params,
-    alphas,
-    loads,
-    max_step,
-    min_step,
-    jump_mm,
-    jump_mm_per_rad,
-    o_q,
-    o_lam,
-    o_mu,
-    o_delta,
-    o_x,
-    o_g,
-    o_active,
-    o_status,
-    o_iter,
-    o_res,
-    o_stable,
-    o_kmin,
-):
-    """Solve one model along the flexion grid ``alphas`` (radians): see ``_path``.
+def solve_path(params, alphas, loads, steps, o):
+    """Solve one model along the flexion grid ``alphas`` (radians): see ``_path``;
+    ``steps`` is (max_step, min_step, jump_mm, jump_mm_per_rad), ``o`` the output rows
+    (q, lam, mu, delta, x, g, active, status, iter, res, stable, kmin).
 
     Owns the workspace for the call and hands borrowed views of it (and of the
     arguments) to ``_path``.
     """
+    o_q, o_lam, o_mu, o_delta, o_x, o_g, o_active, o_status = o[:8]
+    o_iter, o_res, o_stable, o_kmin = o[8], o[9], o[10], o[11]
     n_iso = count_iso(params)
     ni = max(n_iso, 1)
     out = make_out(n_iso)
@@ -480,7 +464,7 @@ def solve_path(
     )
     fl = (np.ones(4, dtype=np.bool_), np.ones(4, dtype=np.bool_))
     pw = params.copy()  # the work copy whose load a load table rewrites
-    o = (
+    ob = (
         _borrow(o_q),
         _borrow(o_lam),
         _borrow(o_mu),
@@ -498,8 +482,8 @@ def solve_path(
         _borrow(pw),
         _borrow(alphas),
         _borrow(loads),
-        (max_step, min_step, jump_mm, jump_mm_per_rad),
-        o,
+        steps,
+        ob,
         n_iso,
         (_borrow_each(out), _borrow_each(nws), _borrow_each(sws)),
         _borrow_each(st),
@@ -518,38 +502,14 @@ def _keep(owners):
 
 
 @jit
-def solve_batch(
-    params_all,
-    alphas,
-    loads,
-    max_step,
-    min_step,
-    jump_mm,
-    jump_mm_per_rad,
-    o_q,
-    o_lam,
-    o_mu,
-    o_delta,
-    o_x,
-    o_g,
-    o_active,
-    o_status,
-    o_iter,
-    o_res,
-    o_stable,
-    o_kmin,
-):
+def solve_batch(params_all, alphas, loads, steps, o):
     """Every model of ``params_all`` along the same grid (sequential, one core);
-    ``loads[m]`` is model m's load table (n_frames x 8, or no rows)."""
+    ``loads[m]`` is model m's load table (n_frames x 8, or no rows); ``steps`` and the
+    outputs ``o`` (one row per model) as in :func:`solve_path`."""
+    o_q, o_lam, o_mu, o_delta, o_x, o_g, o_active, o_status = o[:8]
+    o_iter, o_res, o_stable, o_kmin = o[8], o[9], o[10], o[11]
     for m in range(params_all.shape[0]):
-        solve_path(
-            params_all[m],
-            alphas,
-            loads[m],
-            max_step,
-            min_step,
-            jump_mm,
-            jump_mm_per_rad,
+        om = (
             o_q[m],
             o_lam[m],
             o_mu[m],
@@ -563,3 +523,4 @@ def solve_batch(
             o_stable[m],
             o_kmin[m],
         )
+        solve_path(params_all[m], alphas, loads[m], steps, om)

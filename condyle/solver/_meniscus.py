@@ -179,7 +179,7 @@ def _sums(params, o, s, tib, u, want, du, g, h, ws):
         if want >= 1:
             for i in range(3):
                 fsum[k, i] -= kap * phi * grad[i]
-            _kernels._point_derivs(p, r, rb, rg, rbb, rbg, rgg, t, x, dx, ddx)
+            _kernels._point_derivs(p, (r, rb, rg, rbb, rbg, rgg), t, x, dx, ddx)
             _add_point(kap, phi, grad, hess, dx, ddx, want, g, h)
             if du >= 1 and want >= 2:
                 _add_cross(kap, phi, grad, hp, dx, pm, hqu)

@@ -111,7 +111,7 @@ def _bundle(params, ob, rp, tp, tib, want, acc, wk):
     """Energy and force of bundle ``ob``; adds to the patella's gradient and Hessian
     (``acc``: gp, hpp, gq, hqq, hpq) and, for the tendon, the tibia's terms."""
     gp, hpp, gq, hqq, hpq = acc
-    r, rb, rg, rbb, rbg, rgg, t = tib
+    t = tib[6]
     v3, jp, jq, ddq, kk = wk
     s, u, xa, xb, n, tau = v3[0], v3[1], v3[2], v3[3], v3[4], v3[5]
     for i in range(3):
@@ -123,7 +123,7 @@ def _bundle(params, ob, rp, tp, tib, want, acc, wk):
     if on_tibia:
         for i in range(3):
             tau[i] = params[ob + 4 + i]
-        _kernels._point_derivs(tau, r, rb, rg, rbb, rbg, rgg, t, xb, jq, ddq)
+        _kernels._point_derivs(tau, tib[:6], t, xb, jq, ddq)
     else:
         for i in range(3):
             xb[i] = params[ob + 4 + i]

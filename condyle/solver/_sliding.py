@@ -159,53 +159,144 @@ __all__ = [
 ]
 
 
+# the ligament-mode kernels' output rows, in their order
+OUTPUTS = (
+    "q",
+    "status",
+    "iter",
+    "res",
+    "stable",
+    "kmin",
+    "x",
+    "depth",
+    "lam",
+    "meniscus",
+    "ligament",
+    "extra",
+)
+
+
 @jit
-def solve_path(
-    params,
-    alphas,
-    loads,
-    max_step,
-    min_step,
-    jump_mm,
-    jump_per_rad,
-    q_out,
-    status,
-    iters,
-    res,
-    stable,
-    kmin,
-    pts,
-    depth,
-    cforce,
-    menf,
-    ligf,
-    extf,
-):
-    """One model's flexion path: continuation from the reference pose at zero
-    flexion through the frames in order; fills the output rows. ``loads`` (n_f x 8,
-    or no rows for the model's own load) gives each frame its load, changed between
-    frames at the previous frame's flexion before the flexion moves (see
-    ``_kernels.load_substeps``)."""
-    n_f = alphas.shape[0]
-    varying = loads.shape[0] > 0
-    if varying:
-        params = params.copy()  # a work copy: its load is rewritten frame by frame
-        _kernels.set_frame_load(params, S_LOAD, loads, 0, 0, 0.0)
-    nl = int(params[S_NLIG])
-    ws = make_ws(nl)
-    nw = make_newton_ws()
-    pt, dep, frc, mf, lf = ws[0], ws[1], ws[2], ws[3], ws[4]
-    tol = _tolerance(params)
+def _start(params, tol, ws, nw):
+    """The equilibrium at zero flexion from the reference pose, the contacts' foot
+    points from the plateau centres. Returns (converged, q, uw)."""
     q = np.zeros(5)
     q[2], q[3], q[4] = params[S_REF], params[S_REF + 1], params[S_REF + 2]
-    uw = np.zeros((UW_ROWS, 2))  # the contacts' foot points, from the plateau centres
+    uw = np.zeros((UW_ROWS, 2))
     uw[0, 0] = params[S_PLAT]
     uw[0, 1] = params[S_PLAT + 1]
     uw[1, 0] = params[S_PLAT + PLAT_SIZE]
     uw[1, 1] = params[S_PLAT + PLAT_SIZE + 1]
     if params[S_PAT] > 0:
         _patella.start_state(params, int(params[S_PAT]), uw, UW_PATELLA)
-    ok, _, rn = newton(params, 0.0, q, uw, MAX_NEWTON_START, tol, ws, nw)
+    ok, _, _ = newton(params, 0.0, q, uw, MAX_NEWTON_START, tol, ws, nw)
+    return ok, q, uw
+
+
+@jit
+def _step_to(params, target, a_cur, steps, tol, path, ws, nw):
+    """Continue from ``a_cur`` to ``target``: predicted steps corrected by Newton,
+    doubled after a success up to ``max_step``, halved on a failure or a jump down to
+    ``min_step``. ``path`` is (q, uw, history angles, history states, node count in
+    a one-element array, and scratch). Returns (0 when it got there, 1 when Newton
+    failed at the smallest step, 2 when it converged there but jumped; the angle
+    reached, iterations, residual)."""
+    max_step, min_step, jump_mm, jump_per_rad = steps
+    q, uw, hist_a, hist_q, nh, qt, pred, uwt = path
+    n_hist = nh[0]
+    h = max_step
+    failed = 0
+    total_it = 0
+    rn = 0.0
+    while a_cur != target:
+        d = target - a_cur
+        stp = d if abs(d) <= h else math.copysign(h, d)
+        a_new = a_cur + stp
+        # the predictor uses the history only while the path keeps its direction
+        if n_hist > 1 and (hist_a[n_hist - 1] - hist_a[n_hist - 2]) * stp <= 0.0:
+            hist_a[0] = hist_a[n_hist - 1]
+            hist_q[0, :] = hist_q[n_hist - 1, :]
+            n_hist = 1
+        predict(hist_a, hist_q, n_hist, a_new, pred)
+        qt[:] = pred
+        uwt[:, :] = uw
+        ok, it, rn = newton(params, a_new, qt, uwt, MAX_NEWTON, tol, ws, nw)
+        total_it += it
+        if ok and jumped(qt, pred, stp, jump_mm, jump_per_rad):
+            ok = False
+            failed = 2
+        elif not ok:
+            failed = 1
+        if ok:
+            if n_hist == N_HIST:
+                for k in range(N_HIST - 1):
+                    hist_a[k] = hist_a[k + 1]
+                    hist_q[k, :] = hist_q[k + 1, :]
+                n_hist = N_HIST - 1
+            hist_a[n_hist] = a_new
+            hist_q[n_hist, :] = qt
+            n_hist += 1
+            q[:] = qt
+            uw[:, :] = uwt
+            a_cur = a_new
+            h = min(max_step, 2.0 * h)
+        else:
+            h *= 0.5
+            if h < min_step:
+                nh[0] = n_hist
+                return failed, a_cur, total_it, rn
+    nh[0] = n_hist
+    return 0, a_cur, total_it, rn
+
+
+@jit
+def _record(params, fi, q, uw, o, ws, nw, hs):
+    """Frame ``fi``'s outputs; the last Newton call (this frame's, or an earlier one
+    when the path did not move) left the outputs of the converged state in ``ws`` and
+    its Hessian in ``nw``."""
+    q_out, status, _, res, stable, kmin, pts, depth, cforce, menf, ligf, extf = o
+    pt, dep, frc, mf, lf = ws[0], ws[1], ws[2], ws[3], ws[4]
+    q_out[fi, :] = q
+    res[fi] = _scaled_norm(nw[0][0])
+    for k in range(2):
+        cforce[fi, k] = frc[k]
+        depth[fi, k] = dep[k]
+        menf[fi, k] = mf[k]
+        for j in range(3):
+            pts[fi, k, j] = pt[k, j]
+    for j in range(int(params[S_NLIG])):
+        ligf[fi, j] = lf[j]
+    if params[S_PAT] > 0:
+        extf[fi, EXT_PATELLA : EXT_PATELLA + _patella.OUT_SIZE] = ws[7][0][4]
+    if params[S_WEDGE] > 0:
+        extf[fi, EXT_WEDGE : EXT_WEDGE + 2] = ws[8][1]
+        for k in range(_meniscus.N_SEG):
+            extf[fi, EXT_HORN + 2 * k] = uw[UW_MENISCUS + k, 0]
+            extf[fi, EXT_HORN + 2 * k + 1] = uw[UW_MENISCUS + k, 1]
+    km = _stiffness_min(nw[1][0], hs)
+    kmin[fi] = km
+    stable[fi] = km > 0.0
+    status[fi] = ST_OK if km > 0.0 else ST_UNSTABLE
+
+
+@jit
+def solve_path(params, alphas, loads, steps, o):
+    """One model's flexion path: continuation from the reference pose at zero
+    flexion through the frames in order; fills the output rows ``o`` (``OUTPUTS``).
+    ``loads`` (n_f x 8, or no rows for the model's own load) gives each frame its
+    load, changed between frames at the previous frame's flexion before the flexion
+    moves (see ``_kernels.load_substeps``); ``steps`` is (max_step, min_step, jump_mm,
+    jump_mm_per_rad)."""
+    status, iters, res = o[1], o[2], o[3]
+    n_f = alphas.shape[0]
+    varying = loads.shape[0] > 0
+    if varying:
+        params = params.copy()  # a work copy: its load is rewritten frame by frame
+        _kernels.set_frame_load(params, S_LOAD, loads, 0, 0, 0.0)
+    ws = make_ws(int(params[S_NLIG]))
+    nw = make_newton_ws()
+    tol = _tolerance(params)
+    ok, q, uw = _start(params, tol, ws, nw)
     if not ok:
         for i in range(n_f):
             status[i] = ST_BAD_START
@@ -213,22 +304,18 @@ def solve_path(
     a_cur = 0.0
     hist_a = np.zeros(N_HIST)
     hist_q = np.zeros((N_HIST, 5))
-    hist_a[0] = 0.0
     hist_q[0, :] = q
-    n_hist = 1
+    nh = np.ones(1, dtype=np.int64)
     qt = np.empty(5)
-    pred = np.empty(5)
     uwt = np.empty((UW_ROWS, 2))
+    path = (q, uw, hist_a, hist_q, nh, qt, np.empty(5), uwt)
     hs = np.empty((5, 5))
     for fi in range(n_f):
-        target = alphas[fi]
-        h = max_step
-        failed = 0
         total_it = 0
         n_sub = _kernels.load_substeps(loads, fi - 1, fi) if varying and fi > 0 else 0
         if n_sub > 0:
             lp, it, rn, tol = _load_phase(
-                params, loads, fi, n_sub, a_cur, q, uw, qt, uwt, jump_mm, ws, nw
+                params, loads, fi, n_sub, a_cur, path, steps[2], ws, nw
             )
             total_it += it
             if lp != 0:
@@ -237,103 +324,26 @@ def solve_path(
             # the history belongs to the old load: restart it from this state
             hist_a[0] = a_cur
             hist_q[0, :] = q
-            n_hist = 1
-        while a_cur != target:
-            d = target - a_cur
-            stp = d if abs(d) <= h else math.copysign(h, d)
-            a_new = a_cur + stp
-            # the predictor uses the history only while the path keeps its direction
-            if n_hist > 1 and (hist_a[n_hist - 1] - hist_a[n_hist - 2]) * stp <= 0.0:
-                hist_a[0] = hist_a[n_hist - 1]
-                hist_q[0, :] = hist_q[n_hist - 1, :]
-                n_hist = 1
-            predict(hist_a, hist_q, n_hist, a_new, pred)
-            qt[:] = pred
-            uwt[:, :] = uw
-            ok, it, rn = newton(params, a_new, qt, uwt, MAX_NEWTON, tol, ws, nw)
-            total_it += it
-            if ok and jumped(qt, pred, stp, jump_mm, jump_per_rad):
-                ok = False
-                failed = 2
-            elif not ok:
-                failed = 1
-            if ok:
-                if n_hist == N_HIST:
-                    for k in range(N_HIST - 1):
-                        hist_a[k] = hist_a[k + 1]
-                        hist_q[k, :] = hist_q[k + 1, :]
-                    n_hist = N_HIST - 1
-                hist_a[n_hist] = a_new
-                hist_q[n_hist, :] = qt
-                n_hist += 1
-                q[:] = qt
-                uw[:, :] = uwt
-                a_cur = a_new
-                h = min(max_step, 2.0 * h)
-            else:
-                h *= 0.5
-                if h < min_step:
-                    _path_ends(status, iters, res, fi, failed == 2, total_it, rn)
-                    return
-        # the last Newton call (this frame's, or an earlier one when the path did not
-        # move) left the outputs of the converged state in ws and its Hessian in nw
-        q_out[fi, :] = q
+            nh[0] = 1
+        failed, a_cur, it, rn = _step_to(
+            params, alphas[fi], a_cur, steps, tol, path, ws, nw
+        )
+        total_it += it
+        if failed != 0:
+            _path_ends(status, iters, res, fi, failed == 2, total_it, rn)
+            return
         iters[fi] = total_it
-        res[fi] = _scaled_norm(nw[0][0])
-        for k in range(2):
-            cforce[fi, k] = frc[k]
-            depth[fi, k] = dep[k]
-            menf[fi, k] = mf[k]
-            for j in range(3):
-                pts[fi, k, j] = pt[k, j]
-        for j in range(nl):
-            ligf[fi, j] = lf[j]
-        if params[S_PAT] > 0:
-            extf[fi, EXT_PATELLA : EXT_PATELLA + _patella.OUT_SIZE] = ws[7][0][4]
-        if params[S_WEDGE] > 0:
-            extf[fi, EXT_WEDGE : EXT_WEDGE + 2] = ws[8][1]
-            for k in range(_meniscus.N_SEG):
-                extf[fi, EXT_HORN + 2 * k] = uw[UW_MENISCUS + k, 0]
-                extf[fi, EXT_HORN + 2 * k + 1] = uw[UW_MENISCUS + k, 1]
-        km = _stiffness_min(nw[1][0], hs)
-        kmin[fi] = km
-        stable[fi] = km > 0.0
-        status[fi] = ST_OK if km > 0.0 else ST_UNSTABLE
+        _record(params, fi, q, uw, o, ws, nw, hs)
 
 
 @jit
-def solve_batch(
-    params_all,
-    alphas,
-    loads,
-    max_step,
-    min_step,
-    jump_mm,
-    jump_per_rad,
-    q_out,
-    status,
-    iters,
-    res,
-    stable,
-    kmin,
-    pts,
-    depth,
-    cforce,
-    menf,
-    ligf,
-    extf,
-):
+def solve_batch(params_all, alphas, loads, steps, o):
     """Every model's path (rows of ``params_all``), one after the other;
-    ``loads[m]`` is model m's load table (n_frames x 8, or no rows)."""
+    ``loads[m]`` is model m's load table (n_frames x 8, or no rows); ``steps`` and the
+    outputs ``o`` (one row per model) as in :func:`solve_path`."""
+    q_out, status, iters, res, stable, kmin, pts, depth, cforce, menf, ligf, extf = o
     for m in range(params_all.shape[0]):
-        solve_path(
-            params_all[m],
-            alphas,
-            loads[m],
-            max_step,
-            min_step,
-            jump_mm,
-            jump_per_rad,
+        om = (
             q_out[m],
             status[m],
             iters[m],
@@ -347,3 +357,4 @@ def solve_batch(
             ligf[m],
             extf[m],
         )
+        solve_path(params_all[m], alphas, loads[m], steps, om)

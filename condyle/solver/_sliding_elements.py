@@ -36,8 +36,9 @@ def _blankevoort(eps, k, et):
 
 
 @jit
-def _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces, sc, wr):
+def _ligaments(params, rot, t, g, h, want, forces, sc, wr):
     """Energy of the bundles; adds gradient (want >= 1) and Hessian (want >= 2)."""
+    r = rot[0]
     n = int(params[S_NLIG])
     x = sc[2][0]
     p = sc[2][1]
@@ -48,7 +49,7 @@ def _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces, sc, wr):
     for i in range(n):
         o = S_LIG + LIG_SIZE * i
         if params[o + L_WRAP] != WRAP_NONE:
-            ew, f = _wrapped(params, o, i, r, rb, rg, rbb, rbg, rgg, t, g, h, want, wr)
+            ew, f = _wrapped(params, o, i, rot, t, g, h, want, wr)
             forces[i] = f
             e += ew
             continue
@@ -66,7 +67,7 @@ def _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces, sc, wr):
         if want == 0 or f == 0.0:
             continue
         p[0], p[1], p[2] = p0, p1, p2
-        _point_derivs(p, r, rb, rg, rbb, rbg, rgg, t, x, dx, ddx)
+        _point_derivs(p, rot, t, x, dx, ddx)
         n0, n1, n2 = d0 / ls, d1 / ls, d2 / ls
         nd[0] = n0 * dx[0, 0] + n1 * dx[1, 0] + n2 * dx[2, 0]
         nd[1] = n0 * dx[0, 1] + n1 * dx[1, 1] + n2 * dx[2, 1]
@@ -108,12 +109,13 @@ def _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces, sc, wr):
 
 
 @jit
-def _moving_end(params, o, r, rb, rg, rbb, rbg, rgg, t, m, dm, ddm, cross):
+def _moving_end(params, o, rot, t, m, dm, ddm, cross):
     """The end of bundle ``o`` that moves relative to its wrap obstacle, in the
     obstacle body's frame, with its derivatives: ``dm`` (3, 5), ``ddm`` (3, 3: the
     rotation pairs bb, bg, gg) and ``cross`` (2, 3, 3: d2m_i / d rot_a d t_j). On a
     femoral obstacle that is the tibial insertion ``R p_t + t``; on a tibial one the
     femoral insertion ``R^T (p_f - t)``. Returns the fixed end's offset in ``params``."""
+    r, rb, rg, rbb, rbg, rgg = rot
     if params[o + L_WRAP + 1] == 0.0:
         x0, x1, x2 = params[o + 3], params[o + 4], params[o + 5]
         for i in range(3):
@@ -144,7 +146,7 @@ def _moving_end(params, o, r, rb, rg, rbb, rbg, rgg, t, m, dm, ddm, cross):
 
 
 @jit
-def _wrapped(params, o, i, r, rb, rg, rbb, rbg, rgg, t, g, h, want, wr):
+def _wrapped(params, o, i, rot, t, g, h, want, wr):
     """Energy and force of bundle ``i`` (offset ``o``) wrapped over its obstacle
     (:mod:`condyle.solver._wrap`); adds gradient and Hessian. The length ``L`` is a
     function of the moving end ``m`` (:func:`_moving_end`) in the obstacle's body, with
@@ -154,7 +156,7 @@ def _wrapped(params, o, i, r, rb, rg, rbb, rbg, rgg, t, g, h, want, wr):
     wst, wji, ews, vv, mats, dm, ddm, cross = wr
     m, ml, fl, ul, us, u, ax, sc3 = vv[0], vv[1], vv[2], vv[3], vv[4], vv[5], vv[6], vv[7]
     wm, gl, gb = mats[0], mats[1], mats[2]
-    of = _moving_end(params, o, r, rb, rg, rbb, rbg, rgg, t, m, dm, ddm, cross)
+    of = _moving_end(params, o, rot, t, m, dm, ddm, cross)
     ow = o + L_WRAP
     for a in range(3):
         for b in range(3):
@@ -243,9 +245,10 @@ def _wrapped(params, o, i, r, rb, rg, rbb, rbg, rgg, t, g, h, want, wr):
 
 
 @jit
-def _menisci(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, forces, sc):
+def _menisci(params, rot, t, g, h, want, forces, sc):
     """Energy of the two meniscus springs (flexion-facet centre vs meniscus centre, in
     the tibial transverse plane); adds gradient and Hessian."""
+    r, rb, rg, rbb, rbg, rgg = rot
     e = 0.0
     dy = sc[3]
     v = sc[2][2]

@@ -135,13 +135,14 @@ def _tolerance(params):
 
 
 @jit
-def _load_phase(params, loads, f, n_sub, alpha, q, uw, qt, uwt, jump_mm, ws, nw):
+def _load_phase(params, loads, f, n_sub, alpha, path, jump_mm, ws, nw):
     """Continue the equilibrium at flexion ``alpha`` while the load goes from frame
     ``f - 1``'s row of ``loads`` to frame ``f``'s, in ``n_sub`` substeps (halved on a
     failure or a jump, down to ``_kernels.MIN_LOAD_FRACTION``). Updates ``q`` and
     ``uw``; returns (0 when it got there, 1 when Newton failed at the smallest
     substep, 2 when it converged there but jumped; Newton iterations, residual, the
-    new tolerance)."""
+    new tolerance). ``path`` is the path's state (``_sliding._step_to``)."""
+    q, uw, qt, uwt = path[0], path[1], path[5], path[7]
     s_cur = 0.0
     hs = 1.0 / n_sub
     iters = 0

@@ -27,7 +27,7 @@ from condyle.solver._sliding_layout import (
 
 # ------------------------------------------------------------------ the potential
 @jit
-def _load(params, rz, r, rb, rg, rbb, rbg, rgg, q, g, h, want, sc):
+def _load(params, rz, rot, q, g, h, want, sc):
     fl = sc[2][2]
     for i in range(3):
         fl[i] = (
@@ -41,7 +41,7 @@ def _load(params, rz, r, rb, rg, rbb, rbg, rgg, q, g, h, want, sc):
     x = sc[2][0]
     dx = sc[3]
     ddx = sc[4]
-    _point_derivs(pa, r, rb, rg, rbb, rbg, rgg, t, x, dx, ddx)
+    _point_derivs(pa, rot, t, x, dx, ddx)
     madd, mrot = params[S_LOAD + 6], params[S_LOAD + 7]
     e = -(fl[0] * x[0] + fl[1] * x[1] + fl[2] * x[2]) - madd * q[0] - mrot * q[1]
     kml, neut = params[S_ML], params[S_ML + 1]
@@ -93,9 +93,10 @@ def evaluate(params, alpha, q, uw, g, h, want, ws):
         g[j] = 0.0
         for i in range(5):
             h[i, j] = 0.0
-    e = _load(params, rz, r, rb, rg, rbb, rbg, rgg, q, g, h, want, sc)
-    e += _ligaments(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, ligf, sc, wr)
-    e += _menisci(params, r, rb, rg, rbb, rbg, rgg, t, g, h, want, menf, sc)
+    rot = (r, rb, rg, rbb, rbg, rgg)
+    e = _load(params, rz, rot, q, g, h, want, sc)
+    e += _ligaments(params, rot, t, g, h, want, ligf, sc, wr)
+    e += _menisci(params, rot, t, g, h, want, menf, sc)
     op = int(params[S_PAT])
     if op > 0:
         st = pw[1]

@@ -292,8 +292,10 @@ def rotations(alpha, beta, gamma, rz, r, rb, rg, rbb, rbg, rgg):
 
 
 @jit(inline="always")
-def _point_derivs(p, r, rb, rg, rbb, rbg, rgg, t, x, dx, ddx):
-    """x = R p + t; dx[:, j] = dx/dq_j (3x5); ddx[:, i, j] only for the rotations."""
+def _point_derivs(p, rot, t, x, dx, ddx):
+    """x = R p + t; dx[:, j] = dx/dq_j (3x5); ddx[:, i, j] only for the rotations.
+    ``rot`` is (R, dR/dbeta, dR/dgamma, and the second derivatives bb, bg, gg)."""
+    r, rb, rg, rbb, rbg, rgg = rot
     for i in range(3):
         x[i] = r[i, 0] * p[0] + r[i, 1] * p[1] + r[i, 2] * p[2] + t[i]
         dx[i, 0] = rb[i, 0] * p[0] + rb[i, 1] * p[1] + rb[i, 2] * p[2]

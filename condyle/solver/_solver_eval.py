@@ -98,6 +98,12 @@ Evaluation = namedtuple(
 
 
 @jit
+def _rot(out):
+    """The rotation and its derivatives, as :func:`_point_derivs` takes them."""
+    return (out.r, out.rb, out.rg, out.rbb, out.rbg, out.rgg)
+
+
+@jit
 def _load_terms(params, t, jac, out):
     """The conservative load (force fixed in the femoral frame within a frame, the
     generalised moments) and the mediolateral spring."""
@@ -116,9 +122,7 @@ def _load_terms(params, t, jac, out):
     ap = params[ol + 3 : ol + 6]
     dxa = out.m35a
     ddxa = out.m33a
-    _point_derivs(
-        ap, out.r, out.rb, out.rg, out.rbb, out.rbg, out.rgg, t, out.v3b, dxa, ddxa
-    )
+    _point_derivs(ap, _rot(out), t, out.v3b, dxa, ddxa)
     for j in range(5):
         res_q[j] -= fl[0] * dxa[0, j] + fl[1] * dxa[1, j] + fl[2] * dxa[2, j]
     if jac:
@@ -144,22 +148,11 @@ def _ligament_terms(params, t, mu, jac, out):
     dxt = out.m35a
     ddxt = out.m33a
     dl = out.v5
+    rot = _rot(out)
     i_iso = 0
     for li in range(int(params[P_NLIG])):
         o = P_LIG + LIG_SIZE * li
-        _point_derivs(
-            params[o + 3 : o + 6],
-            out.r,
-            out.rb,
-            out.rg,
-            out.rbb,
-            out.rbg,
-            out.rgg,
-            t,
-            xt,
-            dxt,
-            ddxt,
-        )
+        _point_derivs(params[o + 3 : o + 6], rot, t, xt, dxt, ddxt)
         d0 = params[o] - xt[0]
         d1 = params[o + 1] - xt[1]
         d2 = params[o + 2] - xt[2]
@@ -219,7 +212,7 @@ def _contact(params, k, t, lk, delta, act, jac, out):
     ck = HORN_CONDYLE[k]
     for i in range(3):
         p[i] = params[oh + i] + delta[k, i]
-    _point_derivs(p, r, rb, rg, out.rbb, out.rbg, out.rgg, t, out.xs[k], dxk, ddxk)
+    _point_derivs(p, _rot(out), t, out.xs[k], dxk, ddxk)
     g = ellipsoid_distance(
         out.xs[k], out.cmat[ck], out.cmat2[ck], out.ccen[ck], grad, hess, jac
     )

@@ -51,7 +51,7 @@ def set_frame_load(params, off, loads, f0, f1, s):
 
 
 @jit
-def _load_phase(params, loads, f, n_sub, alpha, out, n_iso, nws, state, flags, jump_mm):
+def _load_phase(params, loads, f, n_sub, alpha, wks, n_iso, state, flags, jump_mm):
     """Continue the equilibrium at flexion ``alpha`` while the load goes from frame
     ``f - 1``'s row of ``loads`` to frame ``f``'s, in ``n_sub`` substeps (halved on a
     failure or a jump, down to MIN_LOAD_FRACTION). Returns (status, Newton iterations,
@@ -60,6 +60,8 @@ def _load_phase(params, loads, f, n_sub, alpha, out, n_iso, nws, state, flags, j
     q, lam, mu, delta = state[0], state[1], state[2], state[3]
     sq, sl, sm, sd = state[4], state[5], state[6], state[7]
     active, sa = flags
+    out, nws = wks[0], wks[1]
+    st5 = (q, lam, mu, delta, active)
     s_cur = 0.0
     hs = 1.0 / n_sub
     iters = 0
@@ -74,9 +76,7 @@ def _load_phase(params, loads, f, n_sub, alpha, out, n_iso, nws, state, flags, j
         sa[:] = active
         set_frame_load(params, P_LOAD, loads, f - 1, f, s_new)
         fref = _scales(params, 1.0)
-        st, it, rn = solve_frame(
-            params, alpha, q, lam, mu, delta, active, out, n_iso, fref, nws
-        )
+        st, it, rn = solve_frame(params, alpha, st5, out, n_iso, fref, nws)
         iters += it
         if st == ST_OK and state_distance(q, sq) <= jump_mm:
             s_cur = s_new

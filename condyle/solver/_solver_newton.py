@@ -46,7 +46,7 @@ def make_newton_ws(n_iso):
 
 
 @jit
-def newton(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, max_iter, nws):
+def newton(params, alpha, st, out, n_iso, fref, max_iter, nws):
     """Newton with line search at fixed active set. Returns (converged, iterations,
     residual norm).
 
@@ -57,6 +57,7 @@ def newton(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, max_iter,
     direction that does not reduce the residual even then comes from a nearly singular
     Jacobian, and the continuation's step cutting (``_path``) is the better remedy.
     """
+    q, lam, mu, delta, active = st
     nn = 9 + n_iso
     a, b, q0, l0, m0, d0, col, dd = nws
     for i in range(nn):
@@ -305,19 +306,18 @@ def stability(params, lam, active, out, n_iso, sws):
 
 # -------------------------------------------------------------------- one frame
 @jit
-def solve_frame(params, alpha, q, lam, mu, delta, active, out, n_iso, fref, nws):
+def solve_frame(params, alpha, st, out, n_iso, fref, nws):
     """Newton plus active-set changes at one flexion. Returns (status, iterations, res).
 
     A contact whose force would pull is released (the most negative first); a released
     contact that penetrates is re-activated; the frame counts as converged only once
     the active set has settled.
     """
+    lam, active = st[1], st[4]
     total = 0
     rn = np.inf
     for _ in range(10):
-        conv, it, rn = newton(
-            params, alpha, q, lam, mu, delta, active, out, n_iso, fref, MAX_NEWTON, nws
-        )
+        conv, it, rn = newton(params, alpha, st, out, n_iso, fref, MAX_NEWTON, nws)
         total += it
         if not conv:
             n_act = 0

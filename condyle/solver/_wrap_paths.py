@@ -269,8 +269,10 @@ def _start(p, s, t_in, t_out, ax, st, rows):
 
 
 @jit
-def _fd_jacobian(p, s, st, z, res, ax, steps, jac, zt, rt, w, geo):
-    """Forward-difference Jacobian of the residuals at ``z`` (``res`` holds them)."""
+def _fd_jacobian(p, s, st, z, res, ax, steps, jac, scr):
+    """Forward-difference Jacobian of the residuals at ``z`` (``res`` holds them);
+    ``scr`` is scratch (zt, rt, w, geo)."""
+    zt, rt, w, geo = scr
     for j in range(4):
         for k in range(4):
             zt[k] = z[k]
@@ -340,7 +342,7 @@ def ellipsoid_wrap(p, s, ax, st, jinv, steps, up, us, ws):
         if ok:
             break
         if need_jac:
-            _fd_jacobian(p, s, st, z, res, ax, steps, jac, zt, rt, w, geo)
+            _fd_jacobian(p, s, st, z, res, ax, steps, jac, (zt, rt, w, geo))
             jinv[:, :] = np.linalg.inv(jac)
             need_jac = False
         for i in range(4):

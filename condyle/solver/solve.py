@@ -59,6 +59,32 @@ class _Options:
     jump_mm: float = 1.0
     jump_mm_per_deg: float = 1.5
 
+    def kernel_steps(self) -> tuple[float, float, float, float]:
+        """(max_step, min_step, jump_mm, jump_mm_per_rad) as the kernels take them."""
+        return (
+            math.radians(self.max_step_deg),
+            math.radians(self.min_step_deg),
+            float(self.jump_mm),
+            float(self.jump_mm_per_deg) * 180.0 / math.pi,
+        )
+
+
+# the paper-mode kernels' output rows, in their order
+PAPER_OUTPUTS = (
+    "q",
+    "lam",
+    "mu",
+    "delta",
+    "x",
+    "g",
+    "active",
+    "status",
+    "iter",
+    "res",
+    "stable",
+    "kmin",
+)
+
 
 def _run(
     params_all: FloatArray,
@@ -86,22 +112,8 @@ def _run(
         params_all,
         alphas,
         loads,
-        math.radians(opts.max_step_deg),
-        math.radians(opts.min_step_deg),
-        opts.jump_mm,
-        opts.jump_mm_per_deg * 180.0 / math.pi,
-        o["q"],
-        o["lam"],
-        o["mu"],
-        o["delta"],
-        o["x"],
-        o["g"],
-        o["active"],
-        o["status"],
-        o["iter"],
-        o["res"],
-        o["stable"],
-        o["kmin"],
+        opts.kernel_steps(),
+        tuple(o[k] for k in PAPER_OUTPUTS),
     )
     return o
 
