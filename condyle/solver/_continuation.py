@@ -34,7 +34,7 @@ def jumped(q, q_pred, step, jump_mm, jump_mm_per_rad):
     return state_distance(q, q_pred) > jump_mm + jump_mm_per_rad * abs(step)
 
 
-@jit
+@jit(inline="always")
 def lagrange_weight(hist_a, n, j, a_new):
     """The weight of node ``j`` of the ``n`` nodes ``hist_a`` in the Lagrange
     extrapolation to ``a_new``."""
@@ -57,7 +57,7 @@ def predict(hist_a, hist_q, n_hist, a_new, out):
             out[j] += w * hist_q[i, j]
 
 
-@jit
+@jit(inline="always")
 def distinct_nodes(hist_a, nh):
     """How many of the newest ``nh`` nodes (newest first) the predictor can use: a
     reversal of the path revisits an angle, and two equal (or nearly equal) nodes make

@@ -98,31 +98,79 @@ Evaluation = namedtuple(
 
 
 @jit
-def _rot(out):
-    """The rotation and its derivatives, as :func:`_point_derivs` takes them."""
-    return (out.r, out.rb, out.rg, out.rbb, out.rbg, out.rgg)
+def evaluate(params, alpha, q, lam, mu, delta, active, jac, out):
+    """Residuals and (``jac``) the reduced Newton system at one state (one body on
+    purpose: split into stages, with the :data:`Evaluation` tuple passed to each, the
+    paper mode ran at three quarters of its speed even with the stages inlined).
 
-
-@jit
-def _load_terms(params, t, jac, out):
-    """The conservative load (force fixed in the femoral frame within a frame, the
-    generalised moments) and the mediolateral spring."""
-    res_q, hqq, rz = out.res_q, out.hqq, out.rz
+    ``out`` is the :data:`Evaluation` workspace, filled in place:
+    ``(res_q(5), res_g(4), res_h(niso), res_d(4,3), x(4,3), g(4), w(4,3), e(4,3),
+    E(4,3,5), f(4,3), A(4,5), Wm(4,3,5), Hqq(5,5), Hd(4,3,3), Dh(niso,5), Nmat, rhs)``.
+    With ``jac`` the reduced matrix ``Nmat`` (unknowns dq(5), dlam(4), dmu) and ``rhs``
+    are assembled (meniscal displacements eliminated: ``d delta_k = e_k + E_k dq +
+    f_k dlam_k``).
+    """
+    (
+        res_q,
+        res_g,
+        res_h,
+        res_d,
+        xs,
+        gs,
+        ws,
+        es,
+        Es,
+        fs,
+        As,
+        Wms,
+        hqq,
+        hds,
+        dh,
+        nmat,
+        rhs,
+        rz,
+        r,
+        rb,
+        rg,
+        rbb,
+        rbg,
+        rgg,
+        cmat,
+        ccen,
+        v3a,
+        v3b,
+        v3c,
+        m35a,
+        m35b,
+        m33a,
+        m33b,
+        m33c,
+        m33d,
+        m33e,
+        m33f,
+        v5,
+        cmat2,
+    ) = out
+    n_lig = int(params[P_NLIG])
+    rotations(alpha, q[0], q[1], rz, r, rb, rg, rbb, rbg, rgg)
+    t = q[2:5]
+    # ---- load, springs, ligaments: gradient and Hessian of V ---------------------
     for i in range(5):
         res_q[i] = 0.0
         if jac:  # without jac the derivative arrays keep the last linearisation
             for j in range(5):
                 hqq[i, j] = 0.0
     ol = P_LOAD
-    fl = out.v3a
+    fl = v3a
     for i in range(3):
         fl[i] = (
             rz[i, 0] * params[ol] + rz[i, 1] * params[ol + 1] + rz[i, 2] * params[ol + 2]
         )
     ap = params[ol + 3 : ol + 6]
-    dxa = out.m35a
-    ddxa = out.m33a
-    _point_derivs(ap, _rot(out), t, out.v3b, dxa, ddxa)
+    xa = v3b
+    dxa = m35a
+    ddxa = m33a
+    _point_derivs(ap, (r, rb, rg, rbb, rbg, rgg), t, xa, dxa, ddxa)
     for j in range(5):
         res_q[j] -= fl[0] * dxa[0, j] + fl[1] * dxa[1, j] + fl[2] * dxa[2, j]
     if jac:
@@ -137,22 +185,14 @@ def _load_terms(params, t, jac, out):
     res_q[4] += kml * (t[2] - params[P_ML + 1])
     if jac:
         hqq[4, 4] += kml
-
-
-@jit
-def _ligament_terms(params, t, mu, jac, out):
-    """The bundles: Blankevoort springs, or isometric constraints (Lagrange
-    multipliers ``mu``). Returns the number of isometric bundles."""
-    res_q, res_h, hqq, dh = out.res_q, out.res_h, out.hqq, out.dh
-    xt = out.v3b
-    dxt = out.m35a
-    ddxt = out.m33a
-    dl = out.v5
-    rot = _rot(out)
+    xt = v3b
+    dxt = m35a
+    ddxt = m33a
+    dl = v5
     i_iso = 0
-    for li in range(int(params[P_NLIG])):
+    for li in range(n_lig):
         o = P_LIG + LIG_SIZE * li
-        _point_derivs(params[o + 3 : o + 6], rot, t, xt, dxt, ddxt)
+        _point_derivs(params[o + 3 : o + 6], (r, rb, rg, rbb, rbg, rgg), t, xt, dxt, ddxt)
         d0 = params[o] - xt[0]
         d1 = params[o + 1] - xt[1]
         d2 = params[o + 2] - xt[2]
@@ -192,145 +232,133 @@ def _ligament_terms(params, t, mu, jac, out):
                     hqq[i, j] += fd * dl[i] * dl[j] + coef * d2l
         if iso:
             i_iso += 1
-    return i_iso
-
-
-@jit
-def _contact(params, k, t, lk, delta, act, jac, out):
-    """Horn ``k`` against its condyle: the gap, the meniscus and equilibrium
-    residuals, and (``jac``) the contact's Hessian terms, W and R^T hess R."""
-    r, rb, rg = out.r, out.rb, out.rg
-    res_q, res_d, hqq = out.res_q, out.res_d, out.hqq
-    p = out.v3b
-    dxk = out.m35a
-    ddxk = out.m33a
-    grad = out.v3c
-    hess = out.m33b
-    hdx = out.m35b
-    rh = out.m33f
-    oh = P_HORN + HORN_SIZE * k
-    ck = HORN_CONDYLE[k]
-    for i in range(3):
-        p[i] = params[oh + i] + delta[k, i]
-    _point_derivs(p, _rot(out), t, out.xs[k], dxk, ddxk)
-    g = ellipsoid_distance(
-        out.xs[k], out.cmat[ck], out.cmat2[ck], out.ccen[ck], grad, hess, jac
-    )
-    out.gs[k] = g
-    comp = params[oh + 3 : oh + 6]
-    # w = R^T grad g (tibial frame) and A = dg/dq; the meniscus and equilibrium
-    # residuals
-    for i in range(3):
-        wi = r[0, i] * grad[0] + r[1, i] * grad[1] + r[2, i] * grad[2]
-        res_d[k, i] = delta[k, i] - (lk * comp[i] * wi if act else 0.0)
-        if jac:
-            out.ws[k, i] = wi
-    for j in range(5):
-        aj = grad[0] * dxk[0, j] + grad[1] * dxk[1, j] + grad[2] * dxk[2, j]
-        res_q[j] -= lk * aj
-        if jac:
-            out.As[k, j] = aj
-    out.res_g[k] = g if act else lk
-    if not jac:
-        return
-    # dx = [dx_rot | I] (two rotations, three translations), so
-    # hess dx = [hess dx_rot | hess]; only the rotational columns are computed
-    for i in range(3):
-        for j in range(2):
-            hdx[i, j] = (
-                hess[i, 0] * dxk[0, j] + hess[i, 1] * dxk[1, j] + hess[i, 2] * dxk[2, j]
-            )
-        for j in range(3):
-            hdx[i, 2 + j] = hess[i, j]
-    # Hqq -= lam (dx^T hess dx + grad . ddx), by blocks (hess is symmetric)
-    for i in range(2):
-        for j in range(2):
-            v = dxk[0, i] * hdx[0, j] + dxk[1, i] * hdx[1, j] + dxk[2, i] * hdx[2, j]
-            kk = i + j
-            v += grad[0] * ddxk[0, kk] + grad[1] * ddxk[1, kk] + grad[2] * ddxk[2, kk]
-            hqq[i, j] -= lk * v
-        for j in range(3):
-            v = lk * hdx[j, i]
-            hqq[i, 2 + j] -= v
-            hqq[2 + j, i] -= v
-    for i in range(3):
-        for j in range(3):
-            hqq[2 + i, 2 + j] -= lk * hess[i, j]
-    # R^T hess (3x3): the translational columns of W and half of S
-    for i in range(3):
-        for j in range(3):
-            rh[i, j] = r[0, i] * hess[0, j] + r[1, i] * hess[1, j] + r[2, i] * hess[2, j]
-    # W = d w / d q (3x5): R_j^T grad + R^T hess dx_j
-    Wms = out.Wms
-    for i in range(3):
-        for j in range(2):
-            v = r[0, i] * hdx[0, j] + r[1, i] * hdx[1, j] + r[2, i] * hdx[2, j]
-            if j == 0:
-                v += rb[0, i] * grad[0] + rb[1, i] * grad[1] + rb[2, i] * grad[2]
-            else:
-                v += rg[0, i] * grad[0] + rg[1, i] * grad[1] + rg[2, i] * grad[2]
-            Wms[k, i, j] = v
-        for j in range(3):
-            Wms[k, i, 2 + j] = rh[i, j]
-    _meniscus_elimination(k, lk, act, comp, out)
-
-
-@jit
-def _meniscus_elimination(k, lk, act, comp, out):
-    """S = R^T hess R, the meniscus block M = I - lam C S (active elastic contacts),
-    and the elimination d delta_k = e_k + E_k dq + f_k dlam_k."""
-    r, rh, sh, mtmp, minv = out.r, out.m33f, out.m33e, out.m33c, out.m33d
-    res_d, ws, Wms, es, Es, fs = out.res_d, out.ws, out.Wms, out.es, out.Es, out.fs
-    for i in range(3):
-        for j in range(3):
-            sh[i, j] = rh[i, 0] * r[0, j] + rh[i, 1] * r[1, j] + rh[i, 2] * r[2, j]
-            out.hds[k, i, j] = sh[i, j]
-    for i in range(3):
-        for j in range(3):
-            mtmp[i, j] = (1.0 if i == j else 0.0) - (
-                lk * comp[i] * sh[i, j] if act else 0.0
-            )
-    if not _inv3(mtmp, minv):
+    n_iso = i_iso
+    # ---- contacts ---------------------------------------------------------------
+    p = v3b
+    dxk = m35a
+    ddxk = m33a
+    grad = v3c
+    hess = m33b
+    mtmp = m33c
+    minv = m33d
+    hdx = m35b
+    sh = m33e
+    rh = m33f
+    for k in range(4):
+        oh = P_HORN + HORN_SIZE * k
+        ck = HORN_CONDYLE[k]
+        for i in range(3):
+            p[i] = params[oh + i] + delta[k, i]
+        _point_derivs(p, (r, rb, rg, rbb, rbg, rgg), t, xs[k], dxk, ddxk)
+        g = ellipsoid_distance(xs[k], cmat[ck], cmat2[ck], ccen[ck], grad, hess, jac)
+        gs[k] = g
+        act = active[k]
+        lk = lam[k]
+        comp = params[oh + 3 : oh + 6]
+        # w = R^T grad g (tibial frame) and A = dg/dq; the meniscus and equilibrium
+        # residuals
+        for i in range(3):
+            wi = r[0, i] * grad[0] + r[1, i] * grad[1] + r[2, i] * grad[2]
+            res_d[k, i] = delta[k, i] - (lk * comp[i] * wi if act else 0.0)
+            if jac:
+                ws[k, i] = wi
+        for j in range(5):
+            aj = grad[0] * dxk[0, j] + grad[1] * dxk[1, j] + grad[2] * dxk[2, j]
+            res_q[j] -= lk * aj
+            if jac:
+                As[k, j] = aj
+        res_g[k] = g if act else lk
+        if not jac:
+            continue
+        # dx = [dx_rot | I] (two rotations, three translations), so
+        # hess dx = [hess dx_rot | hess]; only the rotational columns are computed
+        for i in range(3):
+            for j in range(2):
+                hdx[i, j] = (
+                    hess[i, 0] * dxk[0, j]
+                    + hess[i, 1] * dxk[1, j]
+                    + hess[i, 2] * dxk[2, j]
+                )
+            for j in range(3):
+                hdx[i, 2 + j] = hess[i, j]
+        # Hqq -= lam (dx^T hess dx + grad . ddx), by blocks (hess is symmetric)
+        for i in range(2):
+            for j in range(2):
+                v = dxk[0, i] * hdx[0, j] + dxk[1, i] * hdx[1, j] + dxk[2, i] * hdx[2, j]
+                kk = i + j
+                v += grad[0] * ddxk[0, kk] + grad[1] * ddxk[1, kk] + grad[2] * ddxk[2, kk]
+                hqq[i, j] -= lk * v
+            for j in range(3):
+                v = lk * hdx[j, i]
+                hqq[i, 2 + j] -= v
+                hqq[2 + j, i] -= v
         for i in range(3):
             for j in range(3):
-                minv[i, j] = 1.0 if i == j else 0.0
-    for i in range(3):
-        es[k, i] = 0.0
-        fs[k, i] = 0.0
-        for j in range(5):
-            Es[k, i, j] = 0.0
-    if act:
+                hqq[2 + i, 2 + j] -= lk * hess[i, j]
+        # R^T hess (3x3): the translational columns of W and half of S
         for i in range(3):
-            acc_e = 0.0
-            acc_f = 0.0
-            for m in range(3):
-                acc_e -= minv[i, m] * res_d[k, m]
-                acc_f += minv[i, m] * comp[m] * ws[k, m]
-            es[k, i] = acc_e
-            fs[k, i] = acc_f
+            for j in range(3):
+                rh[i, j] = (
+                    r[0, i] * hess[0, j] + r[1, i] * hess[1, j] + r[2, i] * hess[2, j]
+                )
+        # W = d w / d q (3x5): R_j^T grad + R^T hess dx_j
+        for i in range(3):
+            for j in range(2):
+                v = r[0, i] * hdx[0, j] + r[1, i] * hdx[1, j] + r[2, i] * hdx[2, j]
+                if j == 0:
+                    v += rb[0, i] * grad[0] + rb[1, i] * grad[1] + rb[2, i] * grad[2]
+                else:
+                    v += rg[0, i] * grad[0] + rg[1, i] * grad[1] + rg[2, i] * grad[2]
+                Wms[k, i, j] = v
+            for j in range(3):
+                Wms[k, i, 2 + j] = rh[i, j]
+        # S = R^T hess R (3x3)
+        for i in range(3):
+            for j in range(3):
+                sh[i, j] = rh[i, 0] * r[0, j] + rh[i, 1] * r[1, j] + rh[i, 2] * r[2, j]
+                hds[k, i, j] = sh[i, j]
+        # meniscus block M = I - lam C S (only for active elastic contacts)
+        for i in range(3):
+            for j in range(3):
+                mtmp[i, j] = (1.0 if i == j else 0.0) - (
+                    lk * comp[i] * sh[i, j] if act else 0.0
+                )
+        if not _inv3(mtmp, minv):
+            for i in range(3):
+                for j in range(3):
+                    minv[i, j] = 1.0 if i == j else 0.0
+        for i in range(3):
+            es[k, i] = 0.0
+            fs[k, i] = 0.0
             for j in range(5):
-                acc = 0.0
+                Es[k, i, j] = 0.0
+        if act:
+            for i in range(3):
+                acc_e = 0.0
+                acc_f = 0.0
                 for m in range(3):
-                    acc += minv[i, m] * comp[m] * Wms[k, m, j]
-                Es[k, i, j] = lk * acc
-    else:
-        for i in range(3):
-            es[k, i] = -res_d[k, i]
-
-
-@jit
-def _assemble(lam, active, n_iso, out):
-    """The reduced Newton system: unknowns dq (5), dlam (4), dmu (n_iso), the
-    meniscal displacements eliminated."""
-    nmat, rhs, hqq, dh = out.nmat, out.rhs, out.hqq, out.dh
-    Wms, Es, es, fs, As, ws = out.Wms, out.Es, out.es, out.fs, out.As, out.ws
+                    acc_e -= minv[i, m] * res_d[k, m]
+                    acc_f += minv[i, m] * comp[m] * ws[k, m]
+                es[k, i] = acc_e
+                fs[k, i] = acc_f
+                for j in range(5):
+                    acc = 0.0
+                    for m in range(3):
+                        acc += minv[i, m] * comp[m] * Wms[k, m, j]
+                    Es[k, i, j] = lk * acc
+        else:
+            for i in range(3):
+                es[k, i] = -res_d[k, i]
+    if not jac:
+        return n_iso
+    # ---- assemble the reduced system -------------------------------------------
     nn = 9 + n_iso
     for i in range(nn):
         rhs[i] = 0.0
         for j in range(nn):
             nmat[i, j] = 0.0
     for i in range(5):
-        rhs[i] = -out.res_q[i]
+        rhs[i] = -res_q[i]
         for j in range(5):
             nmat[i, j] = hqq[i, j]
     for k in range(4):
@@ -356,7 +384,7 @@ def _assemble(lam, active, n_iso, out):
             for m in range(3):
                 we += ws[k, m] * es[k, m]
                 wf += ws[k, m] * fs[k, m]
-            rhs[5 + k] = -out.res_g[k] - we
+            rhs[5 + k] = -res_g[k] - we
             nmat[5 + k, 5 + k] = wf
             for j in range(5):
                 acc = 0.0
@@ -367,27 +395,10 @@ def _assemble(lam, active, n_iso, out):
             rhs[5 + k] = -lam[k]
             nmat[5 + k, 5 + k] = 1.0
     for ii in range(n_iso):
-        rhs[9 + ii] = -out.res_h[ii]
+        rhs[9 + ii] = -res_h[ii]
         for j in range(5):
             nmat[9 + ii, j] = dh[ii, j]
             nmat[j, 9 + ii] = -dh[ii, j]
-
-
-@jit
-def evaluate(params, alpha, q, lam, mu, delta, active, jac, out):
-    """Residuals and (``jac``) the reduced Newton system at one state, into the
-    :data:`Evaluation` ``out``. With ``jac`` the reduced matrix ``nmat`` (unknowns
-    dq(5), dlam(4), dmu) and ``rhs`` are assembled (meniscal displacements eliminated:
-    ``d delta_k = e_k + E_k dq + f_k dlam_k``). Returns the number of isometric
-    bundles."""
-    rotations(alpha, q[0], q[1], out.rz, out.r, out.rb, out.rg, out.rbb, out.rbg, out.rgg)
-    t = q[2:5]
-    _load_terms(params, t, jac, out)
-    n_iso = _ligament_terms(params, t, mu, jac, out)
-    for k in range(4):
-        _contact(params, k, t, lam[k], delta, active[k], jac, out)
-    if jac:
-        _assemble(lam, active, n_iso, out)
     return n_iso
 
 

@@ -12,6 +12,7 @@ from condyle.cli import main
 from condyle.model import load_model
 
 ROOT = repo_root()
+LENHART = ROOT / "studies" / "models" / "lenhart2015.toml"
 
 
 def test_extract_writes_geometry_and_figure(tmp_path, capsys):
@@ -64,9 +65,6 @@ def test_extract_errors(tmp_path, capsys):
         == 1
     )
     assert "bone file not found" in capsys.readouterr().err
-
-
-LENHART = ROOT / "studies" / "models" / "lenhart2015.toml"
 
 
 def test_extract_with_given_frames(tmp_path, capsys):

@@ -118,7 +118,7 @@ def test_cli_drive_from_a_squat(knee, tmp_path, capsys):
             "drive",
             str(sq),
             "--model",
-            str(ROOT / str(ROOT / "studies/models/knee_a.toml")),
+            str(ROOT / "studies/models/knee_a.toml"),
             "--out",
             str(out),
             "--plot",

@@ -8,6 +8,7 @@ from condyle._paths import repo_root
 from condyle.cli import main
 
 ROOT = repo_root()
+LENHART = ROOT / "studies" / "models" / "lenhart2015.toml"
 
 
 def test_solve_command(tmp_path, capsys):
@@ -58,9 +59,6 @@ def test_solve_command_errors(tmp_path, capsys):
         == 1
     )
     assert "--flexion" in capsys.readouterr().err
-
-
-LENHART = ROOT / "studies" / "models" / "lenhart2015.toml"
 
 
 def test_solve_passive_and_loaded(tmp_path, capsys):
