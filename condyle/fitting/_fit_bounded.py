@@ -64,7 +64,7 @@ def _n_in(w):
 def _bounded_lm(c, x, y, w, loss, s2, max_iter, res, jtj6, cap):
     """The bounded search's fit: :func:`conic_lm` on exact distances over ellipses
     whose semi-axes stay below ``cap``."""
-    return conic_lm(c, x, y, w, loss, s2, max_iter, True, res, 1e-4, True, jtj6, cap)
+    return conic_lm(c, (x, y, w), (loss, s2, max_iter, True, 1e-4, True, cap), res, jtj6)
 
 
 @jit

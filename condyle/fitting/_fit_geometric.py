@@ -165,7 +165,7 @@ def _param_pass(p, x, y, w, loss, s2, kind, prior, res, jtj, g):
 
 
 @jit
-def param_lm(p, x, y, w, loss, s2, kind, max_iter, prior, bounds, res, jtj):
+def param_lm(p, data, lm, prior, bounds, res, jtj):
     """LM in (xc, yc, a, b, theta) on orthogonal or algebraic residuals.
 
     ``prior = (a0, sd_a, b0, sd_b, weight)`` adds ``weight ((a - a0)/sd_a)^2`` (and the
@@ -173,6 +173,8 @@ def param_lm(p, x, y, w, loss, s2, kind, max_iter, prior, bounds, res, jtj):
     On return ``res`` and ``jtj`` (full, symmetric) belong to the returned p.
     Returns (p, n_iter, cost, converged).
     """
+    x, y, w = data  # the points and weights
+    loss, s2, kind, max_iter = lm
     g = np.zeros(5)
     jtj_n = np.zeros((5, 5))
     g_n = np.zeros(5)

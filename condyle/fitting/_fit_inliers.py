@@ -149,7 +149,7 @@ def _readmit(res, w, inmask):
 
 
 @jit
-def _inlier_fit(c, x, y, w, res, allmask, inmask, max_iter, jtj6, dummy6, dummyg):
+def _inlier_fit(c, x, y, w, res, allmask, inmask, max_iter, scr):
     """From conic ``c`` (``res``: every point's Sampson residual from it): drop the
     points beyond 3 robust SD, fit the rest by plain least squares (Sampson, ellipses
     only: on flat arcs the inliers' best conic may be a hyperbola, and the polish that
@@ -157,12 +157,13 @@ def _inlier_fit(c, x, y, w, res, allmask, inmask, max_iter, jtj6, dummy6, dummyg
     robust SD of the inliers' own fit, at most three) and a reweighting step (every
     point within 3 robust SD). ``c``, ``w`` and ``res`` (every point's residual
     from the returned conic) are updated in place. Returns the iteration count."""
+    jtj6, dummy6, dummyg = scr  # scratch
     n_iter = 0
     c0 = c.copy()
     if _trim(res, w, allmask) == res.shape[0]:
         return 0  # no point beyond: the fit stands
     c, it, _, _ = conic_lm(
-        c, x, y, w, LOSS_LINEAR, 1.0, max_iter, True, res, 1e-2, False, jtj6
+        c, (x, y, w), (LOSS_LINEAR, 1.0, max_iter, True, 1e-2, False, math.inf), res, jtj6
     )
     n_iter += it
     if not _is_ellipse(c):
@@ -174,7 +175,11 @@ def _inlier_fit(c, x, y, w, res, allmask, inmask, max_iter, jtj6, dummy6, dummyg
             break
         c0[:] = c
         c, it, _, _ = conic_lm(
-            c, x, y, w, LOSS_LINEAR, 1.0, max_iter, True, res, 1e-2, False, jtj6
+            c,
+            (x, y, w),
+            (LOSS_LINEAR, 1.0, max_iter, True, 1e-2, False, math.inf),
+            res,
+            jtj6,
         )
         n_iter += it
         if not _is_ellipse(c):
@@ -186,7 +191,11 @@ def _inlier_fit(c, x, y, w, res, allmask, inmask, max_iter, jtj6, dummy6, dummyg
     if _readmit(res, w, inmask):
         c0[:] = c
         c, it, _, _ = conic_lm(
-            c, x, y, w, LOSS_LINEAR, 1.0, max_iter, True, res, 1e-2, False, jtj6
+            c,
+            (x, y, w),
+            (LOSS_LINEAR, 1.0, max_iter, True, 1e-2, False, math.inf),
+            res,
+            jtj6,
         )
         n_iter += it
         if not _is_ellipse(c):

@@ -140,7 +140,11 @@ def polish_conic(wk, pl, c, s2, st, cap, weak):
     m_w = _n_in(w)
     c_pre = c.copy()
     c, n_iter, _cost, converged = conic_lm(
-        c, x, y, w, final_loss, final_s2, pl.max_iter, True, res, 1e-4, True, wk.jtj6
+        c,
+        (x, y, w),
+        (final_loss, final_s2, pl.max_iter, True, 1e-4, True, np.inf),
+        res,
+        wk.jtj6,
     )
     pc = conic_to_params(c)
     a, ok = pc[2], pc[5]
@@ -180,7 +184,13 @@ def polish_params(wk, pl, p, s2, prior, bounds):
     if pl.method == METHOD_ALGEBRAIC:
         s2a = s2 if pl.robust else 1.0
         p, n_iter, _, converged = param_lm(
-            p, x, y, w, pl.loss, s2a, RES_ALGEBRAIC, pl.max_iter, prior, bounds, res, jtj
+            p,
+            (x, y, w),
+            (pl.loss, s2a, RES_ALGEBRAIC, pl.max_iter),
+            prior,
+            bounds,
+            res,
+            jtj,
         )
         return p, jtj, converged, pl.loss, n_iter
     final_loss = LOSS_LINEAR if pl.robust and pl.trim else pl.loss
@@ -194,13 +204,8 @@ def polish_params(wk, pl, p, s2, prior, bounds):
     prior[4] = ss / max(_n_in(w) - 5, 1)  # prior weight: the data's noise variance
     p, n_iter, _, converged = param_lm(
         p,
-        x,
-        y,
-        w,
-        final_loss,
-        final_s2,
-        RES_ORTHOGONAL,
-        pl.max_iter,
+        (x, y, w),
+        (final_loss, final_s2, RES_ORTHOGONAL, pl.max_iter),
         prior,
         bounds,
         res,

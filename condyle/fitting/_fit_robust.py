@@ -43,9 +43,7 @@ def _inliers_of(wk, pl, c, w, res, inmask):
         wk.allmask,
         inmask,
         pl.max_iter,
-        wk.jtj6,
-        wk.dummy6,
-        wk.dummyg,
+        (wk.jtj6, wk.dummy6, wk.dummyg),
     )
 
 
@@ -149,8 +147,6 @@ def robust_stage(wk, pl, c, cu, valid, typ_u, st):
         wk.allmask,
         inmask,
         pl.max_iter,
-        wk.jtj6,
-        wk.dummy6,
-        wk.dummyg,
+        (wk.jtj6, wk.dummy6, wk.dummyg),
     )
     return OK, st, weak, 1 if pl.auto_robust else 0, n_iter

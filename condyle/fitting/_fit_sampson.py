@@ -276,9 +276,7 @@ def _conic_exact_pass(c, x, y, w, loss, s2, res, jtj, g):
 
 
 @jit
-def conic_lm(
-    c, x, y, w, loss, s2, max_iter, ellipse_only, res, tol, exact, jtj, max_axis=np.inf
-):
+def conic_lm(c, data, lm, res, jtj):
     """LM in conic coefficients on Sampson or (``exact``) orthogonal distances.
 
     Returns (c, n_iter, cost, converged). The coefficients are kept at unit norm; the
@@ -291,6 +289,8 @@ def conic_lm(
     infinite ellipses). On return ``res`` and ``jtj`` (upper triangle) belong to the
     returned c.
     """
+    x, y, w = data
+    loss, s2, max_iter, ellipse_only, tol, exact, max_axis = lm
     g = np.zeros(6)
     jtj_n = np.zeros((6, 6))
     g_n = np.zeros(6)

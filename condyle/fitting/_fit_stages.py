@@ -218,7 +218,7 @@ def sampson_stage(wk, pl, c, s2):
     # with a robust loss only the inlier split depends on this stage: 0.3 SE suffices
     tol = 1e-1 if pl.robust else 1e-4
     cu, n_iter, _, _ = conic_lm(
-        cu, x, y, w, pl.loss, s2, pl.max_iter, False, res, tol, False, jtj6
+        cu, (x, y, w), (pl.loss, s2, pl.max_iter, False, tol, False, np.inf), res, jtj6
     )
     if pl.auto:
         pu = conic_to_params(cu)
@@ -235,7 +235,11 @@ def sampson_stage(wk, pl, c, s2):
                 break
             c_prev[:] = cu
             cu, it1, _, _ = conic_lm(
-                cu, x, y, w, pl.loss, s2n, pl.max_iter, False, res, 1e-1, False, jtj6
+                cu,
+                (x, y, w),
+                (pl.loss, s2n, pl.max_iter, False, 1e-1, False, np.inf),
+                res,
+                jtj6,
             )
             n_iter += it1
             if _is_ellipse(c_prev) and not _is_ellipse(cu):
@@ -261,7 +265,11 @@ def hyperbola_test(wk, pl, cu, c_start, s2):
     typ_u = _median_abs(res, wk.allmask)
     ce = c_start.copy()
     ce, n_iter, _, _ = conic_lm(
-        ce, wk.x, wk.y, wk.w, pl.loss, s2, pl.max_iter, True, res, 1e-4, False, wk.jtj6
+        ce,
+        (wk.x, wk.y, wk.w),
+        (pl.loss, s2, pl.max_iter, True, 1e-4, False, np.inf),
+        res,
+        wk.jtj6,
     )
     typ_e = _median_abs(res, wk.allmask)
     if not _is_ellipse(ce) or typ_e > 2.0 * typ_u + _EXACT:

@@ -293,7 +293,7 @@ def _is_needle(c):
 
 
 @jit
-def _subset_compete(c, w, res, x, y, u, allmask, inmask, max_iter, jtj6, dummy6, dummyg):
+def _subset_compete(c, w, res, x, y, u, allmask, inmask, max_iter, scr):
     """Least median of squares over minimal subsets, as a competitor of the robust
     fit ``c`` (``w`` its inliers, ``res`` every point's Sampson residual from it;
     replaced in place where a competitor wins).
@@ -314,6 +314,7 @@ def _subset_compete(c, w, res, x, y, u, allmask, inmask, max_iter, jtj6, dummy6,
     arc or costs more. Most sets stop at the bar (no refinement): the stage then
     costs about a tenth of the robust fit. Returns the iteration count.
     """
+    jtj6, dummy6, dummyg = scr  # scratch
     n = x.shape[0]
     # the points grouped by stratum (a counting sort on u); where a stratum is empty
     # (a gap in the arc), strata of equal count along the arc instead
@@ -403,7 +404,7 @@ def _subset_compete(c, w, res, x, y, u, allmask, inmask, max_iter, jtj6, dummy6,
         w_k = w_top[k]
         _sampson_pass(ck, x, y, w_k, LOSS_LINEAR, 1.0, res_k, dummy6, dummyg, False)
         n_iter += _inlier_fit(
-            ck, x, y, w_k, res_k, allmask, inmask, max_iter, jtj6, dummy6, dummyg
+            ck, x, y, w_k, res_k, allmask, inmask, max_iter, (jtj6, dummy6, dummyg)
         )
         top_c[k, :] = ck
         if _is_ellipse(ck) and not _folds(ck, x, y, w_k, u) and not _is_needle(ck):

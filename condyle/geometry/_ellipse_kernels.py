@@ -251,8 +251,10 @@ def _canonical_coords(px, py, xc, yc, a, b, theta):
 
 
 @jit
-def foot_points_kernel(px, py, xc, yc, a, b, theta, out_x, out_y, out_d, out_t):
-    """Foot points of many points on one ellipse (any a, b > 0), in global coordinates."""
+def foot_points_kernel(px, py, ell, out_x, out_y, out_d, out_t):
+    """Foot points of many points on the ellipse ``ell = (xc, yc, a, b, theta)`` (any
+    a, b > 0), in global coordinates."""
+    xc, yc, a, b, theta = ell
     u, v, aa, bb, c2, s2, swap = _canonical_coords(px, py, xc, yc, a, b, theta)
     n = px.shape[0]
     fu = np.empty(n)

@@ -276,11 +276,13 @@ class Ellipse:
         kernels(_ellipse_kernels).foot_points_kernel(
             np.ascontiguousarray(p[:, 0]),
             np.ascontiguousarray(p[:, 1]),
-            self.xc,
-            self.yc,
-            self.a,
-            self.b,
-            self.theta,
+            (
+                float(self.xc),
+                float(self.yc),
+                float(self.a),
+                float(self.b),
+                float(self.theta),
+            ),
             fx,
             fy,
             d,
