@@ -9,10 +9,17 @@ import numpy as np
 
 from condyle._numba import jit
 from condyle.fitting._fit_base import (
+    _PLAIN,
+    _ROBUST,
+    _ROBUST_SHAPE,
     BOUNDED,
     MAX_ITER,
     METHOD_ALGEBRAIC,
     METHOD_GEOMETRIC,
+    MODE_FIRST,
+    MODE_PLAIN,
+    MODE_ROBUST,
+    MODE_ROBUST_SHAPE,
     NOT_ELLIPSE,
     OK,
 )
@@ -71,7 +78,7 @@ def fit_one(x_in, y_in, opts, mode, prior_in, bounds_in, params_out, cov_out, in
     ``_PLAIN`` (fit again in ``MODE_PLAIN``) where the residuals of every point from the
     inliers' fit show no outliers (the looser test after a needle or hyperbola), and
     otherwise go on robustly and return ``switched = 1``. The caller:
-    :func:`condyle.fitting.retry.fit_auto`.
+    :func:`fit_auto`.
 
     ``opts.size_bound``: where the least-squares ellipse runs off to infinite size, the
     semi-axes are held below ``size_bound`` times the extent of the points (twice the
@@ -146,24 +153,39 @@ def fit_one(x_in, y_in, opts, mode, prior_in, bounds_in, params_out, cov_out, in
 
 
 @jit
-def fit_batch(xs, ys, offsets, opts, mode, prior, bounds, out):
-    """Fit every set ``xs[offsets[k]:offsets[k+1]]`` in one pass ``mode`` (one core,
-    sequential). ``out`` holds the outputs per set: (params, cov, status, n_iter, rms,
-    span, n_in, rms_all, inliers (per point), switched)."""
+def fit_auto(x, y, opts, prior, bounds, params_out, cov_out, inlier_out):
+    """One set through ``LOSS_AUTO``'s passes (:func:`fit_one`'s docstring): the plain
+    pass, the robust pass where it hands off, the plain pass again where that hands
+    back; iterations add up. Other losses and methods: one pass. The same return
+    values as :func:`fit_one`."""
+    st, it, r, sp, m, ra, sw = fit_one(
+        x, y, opts, MODE_FIRST, prior, bounds, params_out, cov_out, inlier_out
+    )
+    if st == _ROBUST or st == _ROBUST_SHAPE:
+        mode = MODE_ROBUST if st == _ROBUST else MODE_ROBUST_SHAPE
+        st, it2, r, sp, m, ra, sw = fit_one(
+            x, y, opts, mode, prior, bounds, params_out, cov_out, inlier_out
+        )
+        it += it2
+    if st == _PLAIN:
+        st, it2, r, sp, m, ra, sw = fit_one(
+            x, y, opts, MODE_PLAIN, prior, bounds, params_out, cov_out, inlier_out
+        )
+        it += it2
+    return st, it, r, sp, m, ra, sw
+
+
+@jit
+def fit_batch(xs, ys, offsets, opts, prior, bounds, out):
+    """Fit every set ``xs[offsets[k]:offsets[k+1]]`` (:func:`fit_auto`; one core,
+    sequential). ``out`` holds the outputs per set: (params, cov, status, n_iter,
+    rms, span, n_in, rms_all, inliers (per point), switched)."""
     params, covs, status, n_iter, rms, span, n_in, rms_all, inliers, switched = out
     for k in range(offsets.shape[0] - 1):
         lo = offsets[k]
         hi = offsets[k + 1]
-        st, it, r, sp, m, ra, sw = fit_one(
-            xs[lo:hi],
-            ys[lo:hi],
-            opts,
-            mode,
-            prior,
-            bounds,
-            params[k],
-            covs[k],
-            inliers[lo:hi],
+        st, it, r, sp, m, ra, sw = fit_auto(
+            xs[lo:hi], ys[lo:hi], opts, prior, bounds, params[k], covs[k], inliers[lo:hi]
         )
         status[k] = st
         n_iter[k] = it

@@ -71,7 +71,7 @@ from condyle.fitting._fit_base import (
 from condyle.fitting._fit_bounded import _pick_bounded, _pick_median
 from condyle.fitting._fit_conic import _circle_kasa, conic_to_params, params_to_conic
 from condyle.fitting._fit_inliers import _has_outliers, _suspect
-from condyle.fitting._fit_one import fit_batch, fit_one
+from condyle.fitting._fit_one import fit_auto, fit_batch, fit_one
 from condyle.fitting._fit_subsets import _arc_order, _conic_through_5, _folds
 from condyle.fitting._fit_summary import _spd_inverse_6
 from condyle.geometry._ellipse_kernels import foot_points_batch
@@ -113,6 +113,7 @@ __all__ = [
     "_spd_inverse_6",
     "_suspect",
     "conic_to_params",
+    "fit_auto",
     "fit_batch",
     "fit_one",
     "foot_points_batch",

@@ -1,6 +1,6 @@
-"""The fit's whole policy in one place (:func:`fit_auto`): the compiled passes
-(:func:`run_kernel`) and ``LOSS_AUTO``'s hand-offs between them, then the retries: the
-other loss for fits that found no ellipse or stalled, ten times the iterations for
+"""The fit's policy in one place (:func:`fit_auto`): the compiled fit
+(:func:`run_kernel`; ``LOSS_AUTO``'s plain and robust passes run per set inside it,
+:func:`condyle.fitting._fit_one.fit_auto`), then the retries: the other loss for fits that found no ellipse or stalled, ten times the iterations for
 default fits still at the limit, and the best circle as the bounded answer where the
 ellipse search diverged or stalled on a short noisy arc (the kernel's own rule keeps a
 hyperbola's verdict)."""
@@ -16,9 +16,9 @@ from condyle.fitting import _kernels as _k
 __all__ = ["fit_auto", "kernel_options", "run_kernel"]
 
 
-def run_kernel(arrays, opts, mode: int, prior, bounds) -> dict:
-    """One compiled pass (``mode``) of the batch fit over ``arrays``; its outputs by
-    name."""
+def run_kernel(arrays, opts, prior, bounds) -> dict:
+    """The compiled batch fit of ``arrays`` (``LOSS_AUTO``'s passes included:
+    :func:`condyle.fitting._fit_one.fit_auto`); its outputs by name."""
     n_sets = len(arrays)
     sizes = np.array([a.shape[0] for a in arrays], dtype=np.int64)
     offsets = np.zeros(n_sets + 1, dtype=np.int64)
@@ -43,7 +43,6 @@ def run_kernel(arrays, opts, mode: int, prior, bounds) -> dict:
         np.ascontiguousarray(allp[:, 1]),
         offsets,
         opts,
-        mode,
         prior,
         bounds,
         tuple(o[k] for k in _OUTPUTS),
@@ -76,27 +75,6 @@ def kernel_options(mcode, lcode, fs, trim, mi, size_bound):
         int(mi),
         float(size_bound),
     )
-
-
-def _passes(arrays, opts, prior, bounds) -> dict:
-    """The compiled passes of one fit: under ``LOSS_AUTO`` the plain pass, the robust
-    pass for the sets it hands off, and the plain pass again for the sets the robust
-    pass hands back (:func:`condyle.fitting._fit_one.fit_one`); iterations add up."""
-    o = run_kernel(arrays, opts, _k.MODE_FIRST, prior, bounds)
-    if opts.loss != _k.LOSS_AUTO or opts.method != _k.METHOD_GEOMETRIC:
-        return o
-    for hand_off, mode in (
-        (_k._ROBUST, _k.MODE_ROBUST),
-        (_k._ROBUST_SHAPE, _k.MODE_ROBUST_SHAPE),
-        (_k._PLAIN, _k.MODE_PLAIN),
-    ):
-        sel = np.flatnonzero(o["status"] == hand_off)
-        if sel.size:
-            r = run_kernel([arrays[i] for i in sel], opts, mode, prior, bounds)
-            before = o["n_iter"][sel]
-            _copy_sets(o, sel, r)
-            o["n_iter"][sel] += before
-    return o
 
 
 def _copy_sets(o: dict, idx, r: dict, ridx=None) -> None:
@@ -178,8 +156,8 @@ def _conic_rms(points: FloatArray) -> float:
 def fit_auto(arrays, opts, prior, bounds, rescue: bool) -> dict:
     """The whole fit of ``arrays`` and every retry, in one place.
 
-    1. The compiled passes (:func:`_passes`; ``LOSS_AUTO``'s hand-offs between the
-       plain and robust stages).
+    1. The compiled fit (``LOSS_AUTO``'s hand-offs between its plain and robust
+       passes happen per set inside it: :func:`condyle.fitting._fit_one.fit_auto`).
     2. With ``rescue`` (geometric fits without bounds or priors on the semi-axes):
        fits that found no ellipse (and, under the default loss, fits that reached the
        iteration limit) get the other loss (plain least squares after a robust fit,
@@ -187,7 +165,7 @@ def fit_auto(arrays, opts, prior, bounds, rescue: bool) -> dict:
        for ten times as many iterations; for a fit that diverges (not for points on a
        hyperbola), the best circle is the bounded answer.
     """
-    o = _passes(arrays, opts, prior, bounds)
+    o = run_kernel(arrays, opts, prior, bounds)
     if not rescue:
         return o
     auto = opts.loss == _k.LOSS_AUTO
@@ -199,7 +177,7 @@ def fit_auto(arrays, opts, prior, bounds, rescue: bool) -> dict:
         if not sel:
             continue
         alt_opts = opts._replace(loss=alt, trim=alt != _k.LOSS_LINEAR)
-        r = _passes([arrays[i] for i in sel], alt_opts, prior, bounds)
+        r = run_kernel([arrays[i] for i in sel], alt_opts, prior, bounds)
         for j, i in enumerate(sel):
             done = (_k.OK, _k.BOUNDED)
             if r["status"][j] in done or (
@@ -215,7 +193,7 @@ def fit_auto(arrays, opts, prior, bounds, rescue: bool) -> dict:
         still = np.flatnonzero(o["status"] == _k.MAX_ITER)
         if still.size:
             long_opts = opts._replace(trim=True, max_iter=10 * opts.max_iter)
-            r = _passes([arrays[i] for i in still], long_opts, prior, bounds)
+            r = run_kernel([arrays[i] for i in still], long_opts, prior, bounds)
             took = np.isin(r["status"], (_k.OK, _k.BOUNDED))
             _copy_sets(o, still[took], r, np.flatnonzero(took))
     for i in np.flatnonzero(o["status"] == _k.NOT_ELLIPSE):

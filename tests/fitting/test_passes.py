@@ -1,14 +1,16 @@
-"""The fit's passes and retries in one place (fitting/retry.py: fit_auto): LOSS_AUTO's
-hand-offs between the compiled passes, never seen by a caller."""
+"""LOSS_AUTO's passes (fitting/_fit_one.py: fit_auto) and the retries around the
+compiled fit (fitting/retry.py: fit_auto): hand-offs between the passes, never seen by
+a caller."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from condyle._numba import kernels
 from condyle.fitting import _kernels as K
 from condyle.fitting import fit_ellipses
-from condyle.fitting.retry import fit_auto, kernel_options, run_kernel
+from condyle.fitting.retry import fit_auto, kernel_options
 from condyle.geometry import Ellipse
 from condyle.testing import noisy_arc
 
@@ -29,30 +31,45 @@ def _opts(loss=K.LOSS_AUTO):
     return kernel_options(K.METHOD_GEOMETRIC, loss, 0.0, True, 100, 10.0)
 
 
+def _pass(points, mode, opts=None, auto=False):
+    """One compiled pass (or, ``auto``, the whole sequence) on one set."""
+    k = kernels(K)
+    p, cov, inl = np.empty(5), np.empty((5, 5)), np.ones(len(points), bool)
+    x, y = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
+    opts = opts or _opts()
+    if auto:
+        r = k.fit_auto(x, y, opts, NO_PRIOR, NO_BOUNDS, p, cov, inl)
+    else:
+        r = k.fit_one(x, y, opts, mode, NO_PRIOR, NO_BOUNDS, p, cov, inl)
+    return dict(
+        zip(("status", "n_iter", "rms", "span", "n_in", "rms_all", "sw"), r, strict=True)
+    ), p
+
+
 def test_the_plain_pass_hands_outliers_to_the_robust_pass():
-    sets = _sets()
-    first = run_kernel(sets, _opts(), K.MODE_FIRST, NO_PRIOR, NO_BOUNDS)
-    assert first["status"][0] == K.OK and first["switched"][0] == 0
-    assert first["status"][1] == K._ROBUST  # a hand-off, not an answer
-    robust = run_kernel(sets[1:], _opts(), K.MODE_ROBUST, NO_PRIOR, NO_BOUNDS)
-    o = fit_auto(sets, _opts(), NO_PRIOR, NO_BOUNDS, rescue=True)
-    assert o["status"][1] == robust["status"][0] == K.OK
-    assert o["switched"][1] == 1
-    np.testing.assert_array_equal(o["params"][1], robust["params"][0])
-    # the iterations of both passes count
-    assert o["n_iter"][1] == first["n_iter"][1] + robust["n_iter"][0]
-    # the clean set is the plain pass's answer, untouched
-    np.testing.assert_array_equal(o["params"][0], first["params"][0])
+    clean, dirty = _sets()
+    first, p_first = _pass(clean, K.MODE_FIRST)
+    assert first["status"] == K.OK and first["sw"] == 0
+    hand, _ = _pass(dirty, K.MODE_FIRST)
+    assert hand["status"] == K._ROBUST  # a hand-off, not an answer
+    robust, p_robust = _pass(dirty, K.MODE_ROBUST)
+    auto, p_auto = _pass(dirty, None, auto=True)
+    assert auto["status"] == robust["status"] == K.OK and auto["sw"] == 1
+    np.testing.assert_array_equal(p_auto, p_robust)
+    assert auto["n_iter"] == hand["n_iter"] + robust["n_iter"]  # both passes count
+    o = fit_auto(_sets(), _opts(), NO_PRIOR, NO_BOUNDS, rescue=True)
+    np.testing.assert_array_equal(o["params"][0], p_first)  # clean: the plain answer
+    np.testing.assert_array_equal(o["params"][1], p_robust)
     assert np.count_nonzero(~o["inliers"][o["offsets"][1] : o["offsets"][2]]) >= 12
 
 
 def test_a_robust_pass_that_sees_no_outliers_hands_back_to_plain_least_squares():
     clean = _sets()[0]
-    r = run_kernel([clean], _opts(), K.MODE_ROBUST, NO_PRIOR, NO_BOUNDS)
-    assert r["status"][0] == K._PLAIN
-    plain = run_kernel([clean], _opts(), K.MODE_PLAIN, NO_PRIOR, NO_BOUNDS)
-    linear = run_kernel([clean], _opts(K.LOSS_LINEAR), K.MODE_FIRST, NO_PRIOR, NO_BOUNDS)
-    np.testing.assert_array_equal(plain["params"], linear["params"])
+    r, _ = _pass(clean, K.MODE_ROBUST)
+    assert r["status"] == K._PLAIN
+    _, p_plain = _pass(clean, K.MODE_PLAIN)
+    _, p_linear = _pass(clean, K.MODE_FIRST, opts=_opts(K.LOSS_LINEAR))
+    np.testing.assert_array_equal(p_plain, p_linear)
 
 
 @pytest.mark.parametrize("loss", ["auto", "soft_l1", "huber", "linear"])
