@@ -51,6 +51,14 @@ __all__ = [
     "mode",
 ]
 
+_SOLVER_FILES = (
+    "solver/_solver_base.py",
+    "solver/_solver_eval.py",
+    "solver/_continuation.py",
+    "solver/_solver_newton.py",
+    "solver/_solver_loads.py",
+    "solver/_kernels.py",
+)
 FAMILIES = {
     # family: (kernel modules (relative to the package), what it is, for the messages)
     "fitting": (
@@ -72,25 +80,11 @@ FAMILIES = {
         ),
         "ellipse fitting",
     ),
-    "solver": (
-        (
-            "solver/_solver_base.py",
-            "solver/_solver_eval.py",
-            "solver/_continuation.py",
-            "solver/_solver_newton.py",
-            "solver/_solver_loads.py",
-            "solver/_kernels.py",
-        ),
-        "paper-mode knee solver",
-    ),
+    "solver": (_SOLVER_FILES, "paper-mode knee solver"),
     "sliding": (
         (
-            "solver/_solver_base.py",
-            "solver/_solver_eval.py",
-            "solver/_continuation.py",
-            "solver/_solver_newton.py",
-            "solver/_solver_loads.py",
-            "solver/_kernels.py",
+            # the ligament knee's kernels call the paper mode's (they are its base)
+            *_SOLVER_FILES,
             "solver/_wrap_paths.py",
             "solver/_wrap.py",
             "solver/_linalg.py",
