@@ -152,10 +152,13 @@ def _options(kwargs: dict) -> dict:
 def jit(func=None, *, py_func=None, **kwargs):
     """A numba dispatcher with the project's settings (``@jit``, ``@jit(inline=...)``,
     ``jit(f)``). ``py_func`` is the function the interpreted twin uses in its place,
-    for kernels built on numba intrinsics that have no Python meaning."""
-    del py_func  # the compiled module ignores it; _twin_jit uses it
+    for kernels built on numba intrinsics that have no Python meaning. Under numba's
+    own switch ``NUMBA_DISABLE_JIT=1`` every kernel is its Python function, as in the
+    twins (the mutation tests run so: a changed kernel costs no compile)."""
 
     def make(f):
+        if numba.config.DISABLE_JIT:
+            return py_func if py_func is not None else f
         return numba.njit(**_options(kwargs))(f)
 
     return make if func is None else make(func)

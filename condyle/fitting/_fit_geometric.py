@@ -14,13 +14,31 @@ from condyle.geometry._ellipse_kernels import foot_points_batch, rotate_into
 
 # ---------------------------------------------------- exact distances, geometric LM
 @jit(fastmath=_FAST_SUMS)
-def _param_pass(p, x, y, w, loss, s2, kind, prior, res, jtj, g):
+def _axis_prior(p, prior, g, jtj, cost):
+    """Add the semi-axis priors to g, jtj and ``cost``; returns the cost. ``prior`` is
+    (a0, sd_a, b0, sd_b, weight), a term inactive where its sd <= 0."""
+    for j in range(2):
+        sd = prior[2 * j + 1]
+        if sd > 0.0:
+            wpr = prior[4] / (sd * sd)
+            dev = p[2 + j] - prior[2 * j]
+            cost += wpr * dev * dev
+            g[2 + j] += wpr * dev
+            jtj[2 + j, 2 + j] += wpr
+    return cost
+
+
+@jit(fastmath=_FAST_SUMS)
+def _param_pass(p, x, y, w, robust, kind, prior, res, jtj, g):
     """Residuals, cost, J^T W J (upper) and J^T W r at p (prior terms included).
 
-    Orthogonal residuals are computed in the ellipse's canonical frame (major axis
-    first) with the per-ellipse constants hoisted out of the loop; the normal-matrix
-    sums are scalars (hot loop).
+    ``robust`` is (loss, s2). Orthogonal residuals are computed in
+    the ellipse's canonical frame (major axis first) with the per-ellipse constants
+    hoisted out of the loop; the normal-matrix sums are scalars (hot loop, written out:
+    moved into helpers, fastmath reorders their sums and the fits change in the last
+    bits).
     """
+    loss, s2 = robust
     xc, yc, a, b, th = p[0], p[1], p[2], p[3], p[4]
     cth = math.cos(th)
     sth = math.sin(th)
@@ -44,25 +62,11 @@ def _param_pass(p, x, y, w, loss, s2, kind, prior, res, jtj, g):
     inv_a = 1.0 / a
     inv_b = 1.0 / b
     cost = 0.0
-    g0 = 0.0
-    g1 = 0.0
-    g2 = 0.0
-    g3 = 0.0
-    g4 = 0.0
-    h00 = 0.0
-    h01 = 0.0
-    h02 = 0.0
-    h03 = 0.0
-    h04 = 0.0
-    h11 = 0.0
-    h12 = 0.0
-    h13 = 0.0
-    h14 = 0.0
-    h22 = 0.0
-    h23 = 0.0
-    h24 = 0.0
-    h33 = 0.0
-    h34 = 0.0
+    g0 = g1 = g2 = g3 = g4 = 0.0
+    h00 = h01 = h02 = h03 = h04 = 0.0
+    h11 = h12 = h13 = h14 = 0.0
+    h22 = h23 = h24 = 0.0
+    h33 = h34 = 0.0
     h44 = 0.0
     for i in range(x.shape[0]):
         dx = x[i] - xc
@@ -152,16 +156,7 @@ def _param_pass(p, x, y, w, loss, s2, kind, prior, res, jtj, g):
     jtj[3, 4] = h34
     g[4] = g4
     jtj[4, 4] = h44
-    # prior: prior = (a0, sd_a, b0, sd_b, weight); inactive where sd <= 0
-    for j in range(2):
-        sd = prior[2 * j + 1]
-        if sd > 0.0:
-            wpr = prior[4] / (sd * sd)
-            dev = p[2 + j] - prior[2 * j]
-            cost += wpr * dev * dev
-            g[2 + j] += wpr * dev
-            jtj[2 + j, 2 + j] += wpr
-    return cost
+    return _axis_prior(p, prior, g, jtj, cost)
 
 
 @jit
@@ -187,7 +182,7 @@ def param_lm(p, data, lm, prior, bounds, res, jtj):
             m_w += 1
     tol_pred = 1e-4 / max(m_w - 5, 1)
     mu = 1e-4
-    cost = _param_pass(p, x, y, w, loss, s2, kind, prior, res, jtj, g)
+    cost = _param_pass(p, x, y, w, (loss, s2), kind, prior, res, jtj, g)
     it = 0
     converged = False
     while it < max_iter:
@@ -228,7 +223,7 @@ def param_lm(p, data, lm, prior, bounds, res, jtj):
         if not (pn[2] > 0.0 and pn[3] > 0.0):
             mu *= 4.0
             continue
-        ncost = _param_pass(pn, x, y, w, loss, s2, kind, prior, res_n, jtj_n, g_n)
+        ncost = _param_pass(pn, x, y, w, (loss, s2), kind, prior, res_n, jtj_n, g_n)
         if ncost <= cost:
             rel = (cost - ncost) / max(cost, 1e-300)
             p[:] = pn

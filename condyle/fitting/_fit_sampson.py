@@ -166,34 +166,12 @@ def _conic_exact_pass(c, x, y, w, loss, s2, res, jtj, g):
     fus = np.empty(n)
     fvs = np.empty(n)
     foot_points_batch(a, b, uu, vv, fus, fvs, res)
-    cost = 0.0
-    g0 = 0.0
-    g1 = 0.0
-    g2 = 0.0
-    g3 = 0.0
-    g4 = 0.0
-    g5 = 0.0
-    h00 = 0.0
-    h01 = 0.0
-    h02 = 0.0
-    h03 = 0.0
-    h04 = 0.0
-    h05 = 0.0
-    h11 = 0.0
-    h12 = 0.0
-    h13 = 0.0
-    h14 = 0.0
-    h15 = 0.0
-    h22 = 0.0
-    h23 = 0.0
-    h24 = 0.0
-    h25 = 0.0
-    h33 = 0.0
-    h34 = 0.0
-    h35 = 0.0
-    h44 = 0.0
-    h45 = 0.0
-    h55 = 0.0
+    g0 = g1 = g2 = g3 = g4 = g5 = 0.0
+    h00 = h01 = h02 = h03 = h04 = h05 = 0.0
+    h11 = h12 = h13 = h14 = h15 = 0.0
+    h22 = h23 = h24 = h25 = 0.0
+    h33 = h34 = h35 = 0.0
+    h44 = h45 = h55 = 0.0
     wts = np.empty(n)
     cost = _irls_weights(loss, s2, res, w, wts)
     for i in range(n):
