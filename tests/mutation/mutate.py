@@ -192,7 +192,7 @@ def mutants_of(path: Path) -> list[Mutant]:
                 add(node.lineno, i, i + len(old) + 1, new + "=", f"{old}= -> {new}=")
         elif isinstance(node, ast.Compare):
             left = node.left
-            for op, right in zip(node.ops, node.comparators):
+            for op, right in zip(node.ops, node.comparators, strict=True):
                 if type(op) in _CMP:
                     old, new = _CMP[type(op)]
                     i = _find_token(text, at(left, True), at(right), old)
@@ -204,7 +204,7 @@ def mutants_of(path: Path) -> list[Mutant]:
                 left = right
         elif isinstance(node, ast.BoolOp):
             old, new = ("and", "or") if isinstance(node.op, ast.And) else ("or", "and")
-            for left, right in zip(node.values, node.values[1:]):
+            for left, right in zip(node.values, node.values[1:], strict=False):
                 i = _find_token(text, at(left, True), at(right), old)
                 if i >= 0:
                     add(node.lineno, i, i + len(old), new, f"{old} -> {new}")
@@ -222,7 +222,13 @@ def mutants_of(path: Path) -> list[Mutant]:
                 new = repr(v + 1)
             else:
                 new = repr(v + 1.0)
-            add(node.lineno, at(node), at(node, True), new, f"{text[at(node):at(node, True)]} -> {new}")
+            add(
+                node.lineno,
+                at(node),
+                at(node, True),
+                new,
+                f"{text[at(node) : at(node, True)]} -> {new}",
+            )
     good = []
     base = ast.dump(tree)
     for m in sorted(out, key=lambda m: (m.start, m.what)):
@@ -248,7 +254,11 @@ def selection_mutants(name: str) -> tuple[list[Mutant], int]:
     for pattern in sel["modules"]:
         files += sorted(p for p in ROOT.glob(pattern) if p.name != "__init__.py")
     skip = sel.get("skip", [])
-    files = [f for f in files if not any(fnmatch.fnmatch(str(f.relative_to(ROOT)), s) for s in skip)]
+    files = [
+        f
+        for f in files
+        if not any(fnmatch.fnmatch(str(f.relative_to(ROOT)), s) for s in skip)
+    ]
     every = [m for f in files for m in mutants_of(f)]
     n = sel.get("sample")
     if n is None or n >= len(every):
@@ -264,7 +274,10 @@ def _scratch(worker: int) -> Path:
         shutil.rmtree(dest)
     files = subprocess.run(
         ["git", "ls-files", "-co", "--exclude-standard"],
-        cwd=ROOT, capture_output=True, text=True, check=True,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
     ).stdout.split()
     for rel in files:
         src = ROOT / rel
@@ -279,8 +292,18 @@ def _run_tests(where: Path, sel: dict, timeout: float) -> tuple[str, float]:
     env.pop("PYTEST_ADDOPTS", None)
     if sel.get("interpreted"):
         env["NUMBA_DISABLE_JIT"] = "1"
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
-           "-p", "no:randomly", *sel["tests"]]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pytest",
+        "-x",
+        "-q",
+        "-p",
+        "no:cacheprovider",
+        "-p",
+        "no:randomly",
+        *sel["tests"],
+    ]
     t0 = time.perf_counter()
     try:
         r = subprocess.run(cmd, cwd=where, env=env, capture_output=True, timeout=timeout)
@@ -314,8 +337,11 @@ def run(name: str, jobs: int, only: list[int] | None = None) -> Path:
             raise SystemExit(f"{name}: the test selection fails unmutated ({state})")
         clean.append(dt)
     timeout = 3 * max(clean) + 60
-    print(f"{name}: {total} mutants, {len(mutants)} sampled, {len(todo)} to run; "
-          f"clean run {max(clean):.1f} s", flush=True)
+    print(
+        f"{name}: {total} mutants, {len(mutants)} sampled, {len(todo)} to run; "
+        f"clean run {max(clean):.1f} s",
+        flush=True,
+    )
 
     def one(job):
         w, (i, m) = job
@@ -344,8 +370,15 @@ def run(name: str, jobs: int, only: list[int] | None = None) -> Path:
 
     with ThreadPoolExecutor(len(workers)) as pool, out.open("a") as f:
         for i, m, state, dt in pool.map(task, todo):
-            rec = {"index": i, "key": m.key, "path": m.path, "line": m.line,
-                   "what": m.what, "state": state, "seconds": round(dt, 1)}
+            rec = {
+                "index": i,
+                "key": m.key,
+                "path": m.path,
+                "line": m.line,
+                "what": m.what,
+                "state": state,
+                "seconds": round(dt, 1),
+            }
             f.write(json.dumps(rec) + "\n")
             f.flush()
             print(f"{i:4d} {state:9s} {m.path}:{m.line} {m.what}", flush=True)
@@ -357,9 +390,15 @@ def run(name: str, jobs: int, only: list[int] | None = None) -> Path:
 def show(name: str, index: int) -> str:
     m = selection_mutants(name)[0][index]
     text = (ROOT / m.path).read_text(encoding="utf-8")
-    return "".join(difflib.unified_diff(
-        text.splitlines(keepends=True), m.apply(text).splitlines(keepends=True),
-        m.path, m.path + " (mutant)", n=2))
+    return "".join(
+        difflib.unified_diff(
+            text.splitlines(keepends=True),
+            m.apply(text).splitlines(keepends=True),
+            m.path,
+            m.path + " (mutant)",
+            n=2,
+        )
+    )
 
 
 def report() -> str:
@@ -367,8 +406,10 @@ def report() -> str:
     if (HERE / "survivors.toml").exists():
         with open(HERE / "survivors.toml", "rb") as f:
             classified = tomllib.load(f).get("survivor", {})
-    rows = ["selection | mutants (sampled of all) | killed | survived | equivalent | meaningful survivors",
-            "---|---|---|---|---|---"]
+    rows = [
+        "selection | mutants (sampled of all) | killed | survived | equivalent | meaningful survivors",
+        "---|---|---|---|---|---",
+    ]
     for name in selections():
         out = OUT / f"{name}.jsonl"
         if not out.exists():
@@ -376,11 +417,15 @@ def report() -> str:
         recs = [json.loads(line) for line in out.read_text().splitlines()]
         _, total = selection_mutants(name)
         surv = [r for r in recs if r["state"] == "survived"]
-        eq = [r for r in surv if classified.get(r["key"], {}).get("class") == "equivalent"]
+        eq = [
+            r for r in surv if classified.get(r["key"], {}).get("class") == "equivalent"
+        ]
         real = len(surv) - len(eq)
         killed = len(recs) - len(surv)
         pct = 100.0 * real / max(1, len(recs) - len(eq))
-        rows.append(f"{name} | {len(recs)} of {total} | {killed} | {len(surv)} | {len(eq)} | {real} ({pct:.1f}%)")
+        rows.append(
+            f"{name} | {len(recs)} of {total} | {killed} | {len(surv)} | {len(eq)} | {real} ({pct:.1f}%)"
+        )
     return "\n".join(rows)
 
 
