@@ -298,7 +298,10 @@ def kernels_ready(family: str) -> bool:
 
 
 def mark_ready(family: str) -> None:
-    """Record that the cache holds every kernel of ``family`` (the warm-up calls it)."""
+    """Record that the cache holds every kernel of ``family`` (the warm-up calls it).
+    Under ``NUMBA_DISABLE_JIT`` nothing was compiled, and nothing is recorded."""
+    if numba.config.DISABLE_JIT:
+        return
     m = marker(family)
     m.parent.mkdir(parents=True, exist_ok=True)
     m.write_text("compiled\n")
