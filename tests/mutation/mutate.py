@@ -268,8 +268,9 @@ def selection_mutants(name: str) -> tuple[list[Mutant], int]:
 
 
 def _scratch(worker: int) -> Path:
-    """A copy of the repository's files (tracked and untracked, not ignored)."""
-    dest = Path(tempfile.gettempdir()) / f"condyle-mutants-{os.getpid()}-{worker}"
+    """A copy of the repository's files (tracked and untracked, not ignored), one per
+    worker: two runs at once would share it (one run at a time)."""
+    dest = Path(tempfile.gettempdir()) / f"condyle-mutants-{worker}"
     if dest.exists():
         shutil.rmtree(dest)
     files = subprocess.run(
@@ -288,7 +289,10 @@ def _scratch(worker: int) -> Path:
 
 
 def _run_tests(where: Path, sel: dict, timeout: float) -> tuple[str, float]:
-    env = dict(os.environ, PYTHONPATH=str(where), NUMBA_CACHE_DIR=str(where / ".numba"))
+    # one kernel cache per worker, kept between runs (the copies keep the files' times,
+    # so the cached kernels stay valid; a mutated kernel file runs interpreted)
+    cache = Path(tempfile.gettempdir()) / f"{where.name}-numba"
+    env = dict(os.environ, PYTHONPATH=str(where), NUMBA_CACHE_DIR=str(cache))
     env.pop("PYTEST_ADDOPTS", None)
     if sel.get("interpreted"):
         env["NUMBA_DISABLE_JIT"] = "1"
