@@ -160,7 +160,10 @@ def _skipped_nodes(tree: ast.AST) -> set[int]:
 def mutants_of(path: Path) -> list[Mutant]:
     """Every mutant of one file, in source order."""
     text = path.read_text(encoding="utf-8")
-    rel = str(path.resolve().relative_to(ROOT))
+    try:
+        rel = str(path.resolve().relative_to(ROOT))
+    except ValueError:  # a file outside the repository (the tests of this tool)
+        rel = str(path)
     tree = ast.parse(text)
     lines = text.splitlines(keepends=True)
     starts = _offsets(text)
