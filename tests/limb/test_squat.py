@@ -113,3 +113,34 @@ def test_load_squat_errors(tmp_path):
     p.write_text("[motion]\nprofile = 'jump'\n")
     with pytest.raises(LimbStudyError, match="profile"):
         load_squat(p)
+
+
+def test_subject_segments_follow_the_anthropometric_table():
+    """Shank 0.246 H and thigh 0.245 H long, 4.65% and 10.0% of body mass (Winter,
+    Biomechanics and Motor Control of Human Movement, table 4.1)."""
+    s = SquatSubject(body_mass_kg=80.0, height_m=1.8)
+    limb = s.limb()
+    assert limb.l1_m == pytest.approx(0.246 * 1.8)
+    assert limb.l2_m == pytest.approx(0.245 * 1.8)
+    assert limb.m1_kg == pytest.approx(0.0465 * 80.0)
+
+
+def test_table1_comparison_rows_are_the_paper_angles_and_ratios_to_standing():
+    c = table1_comparison()
+    assert c["squat_angle_deg"].tolist() == [0.0, 30.0, 60.0, 90.0]
+    qs = quasi_static(SquatSubject(), [0.0, 30.0, 60.0, 90.0])
+    np.testing.assert_allclose(c["model_force_n"], qs["tibiofemoral_force_n"], rtol=1e-12)
+    np.testing.assert_allclose(
+        c["paper_force_over_standing"], np.array([942.4, 1438.8, 1639.0, 1945.0]) / 942.4
+    )
+    np.testing.assert_allclose(
+        c["model_force_over_standing"],
+        qs["tibiofemoral_force_n"] / qs["tibiofemoral_force_n"].iloc[0],
+        rtol=1e-12,
+    )
+
+
+def test_frame_count_limit():
+    assert len(squat_motion(frames=1_000_000)[0]) == 1_000_000
+    with pytest.raises(ValueError, match="frames"):
+        squat_motion(frames=1_000_001)

@@ -113,3 +113,85 @@ def test_bad_study_files(tmp_path, edit, match):
     p.write_text(edit(STUDY.read_text()))
     with pytest.raises(LimbStudyError, match=match):
         load_starting_motion(p)
+
+
+def test_knee_force_with_shank_muscles_is_newton_on_the_shank():
+    """The knee force against Newton's law on the shank, its centre of mass
+    accelerated as the simulated motion says (finite differences of the output)."""
+    setup = paper000_setup()
+    limb = setup.limb
+    h = 1e-3
+    t = np.array([0.3 - h, 0.3, 0.3 + h])
+    df = simulate(setup, times_s=t, rtol=1e-12, atol=1e-14)
+    q = df[["hip_angle_rad", "knee_angle_rad"]].to_numpy()
+    com = np.array([limb.point(qi, 2, (0.0, 0.0)) for qi in q])
+    a2 = (com[2] - 2 * com[1] + com[0]) / h**2
+    qm = q[1]
+    xb, yb = limb.body_axes(qm, 2)
+    muscles = 0.0
+    for m in setup.muscles:
+        if m.segment == "shank":
+            f = m.force(0.3, qm[0], qm[1])
+            assert f > 0.0  # all three shank muscles act at 0.3 s
+            muscles = muscles + f * (m.unit_direction[0] * xb + m.unit_direction[1] * yb)
+    weight = np.array([0.0, -limb.m2_kg * limb.g_m_s2])
+    knee = limb.m2_kg * a2 - muscles - weight
+    got = df[["knee_force_x_n", "knee_force_y_n"]].to_numpy()[1]
+    np.testing.assert_allclose(got, knee, atol=0.05, rtol=1e-4)
+    assert np.abs(muscles).max() > 100.0  # the muscles matter in this balance
+
+
+def test_knee_force_at_rest_is_vertical():
+    df = simulate(paper000_setup(), times_s=[0.0])
+    assert df["knee_force_x_n"].iloc[0] == pytest.approx(0.0, abs=1e-9)
+    assert df["knee_force_y_n"].iloc[0] == pytest.approx(3.149 * 9.81, rel=1e-9)
+
+
+def test_hinge_torques_and_the_default_hyperextension_stop():
+    """The stop (500 N m/rad, 5 N m s/rad by default) acts in hyperextension only and
+    damps only the motion into it."""
+    hinges = Hinges(
+        hip_stiffness_nm_per_rad=10.0,
+        hip_damping_nms_per_rad=1.0,
+        knee_stiffness_nm_per_rad=4.0,
+        knee_damping_nms_per_rad=0.5,
+        hip_neutral_rad=0.1,
+        knee_neutral_rad=0.2,
+    )
+    m0, m1, mp = hinges.torques((0.3, -0.1), (0.5, -0.4))
+    assert m0 == pytest.approx(10.0 * 0.2 + 0.5)
+    assert m1 == pytest.approx(4.0 * -0.3 + 0.5 * -0.4)
+    assert mp == pytest.approx(500.0 * -0.1 + 5.0 * -0.4)
+    assert hinges.torques((0.3, -0.1), (0.5, 0.4))[2] == pytest.approx(-50.0)
+    assert hinges.torques((0.3, 0.1), (0.5, -0.4))[2] == 0.0
+    assert FORCE_FUNCTIONS["one"](0.3, 1.2) == 1.0
+
+
+@pytest.mark.parametrize("name", ["hip_damping_nms_per_rad", "stop_stiffness_nm_per_rad"])
+def test_negative_or_infinite_hinge_constants_are_refused(name):
+    for bad in (-1.0, math.inf):
+        with pytest.raises(LimbStudyError, match=f"{name} must be finite and >= 0"):
+            Hinges(**{name: bad})
+
+
+def test_starting_file_defaults(tmp_path):
+    """What a study file may leave out: the simulation starts at rest in the zero pose,
+    and the identification weights velocities by 0.05 s."""
+    text = STUDY.read_text()
+    start = text.index("[simulation]")
+    end = text.index("\n[", start + 1)
+    lines = [
+        ln
+        for ln in text[start:end].splitlines()
+        if not ln.startswith(("initial_angles_rad", "initial_velocities_rad_s"))
+    ]
+    text = text[:start] + "\n".join(lines) + text[end:]
+    text = "\n".join(
+        ln for ln in text.splitlines() if not ln.startswith("velocity_weight_s")
+    )
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    setup, ident = load_starting_motion(p)
+    assert setup.initial_angles_rad == (0.0, 0.0)
+    assert setup.initial_velocities_rad_s == (0.0, 0.0)
+    assert ident["velocity_weight_s"] == 0.05

@@ -13,7 +13,7 @@ Each selection in ``selections.toml`` names source files and a fast test selecti
 runner copies the repository's files to a scratch folder per worker, checks that the
 selection passes unmutated, and runs it once per mutant, with a time limit of three
 times the clean run plus 60 s: a failing or timed-out run kills the mutant, a passing
-one survives. Kernel selections run with ``NUMBA_DISABLE_JIT=1`` (every kernel is its
+one survives (an erroring run, pytest's exit code 2 or 3, as when the mutant breaks an import, kills too). Kernel selections run with ``NUMBA_DISABLE_JIT=1`` (every kernel is its
 plain Python function, :func:`condyle._numba.jit`), so a mutant costs no compile.
 A selection may sample its mutants (a fixed seed): the report gives the total.
 
@@ -270,10 +270,10 @@ def selection_mutants(name: str) -> tuple[list[Mutant], int]:
     return [every[i] for i in sorted(picked)], len(every)
 
 
-def _scratch(worker: int) -> Path:
+def _scratch(worker: int, tag: str = "") -> Path:
     """A copy of the repository's files (tracked and untracked, not ignored), one per
     worker: two runs at once would share it (one run at a time)."""
-    dest = Path(tempfile.gettempdir()) / f"condyle-mutants-{worker}"
+    dest = Path(tempfile.gettempdir()) / f"condyle-mutants{tag}-{worker}"
     if dest.exists():
         shutil.rmtree(dest)
     files = subprocess.run(
@@ -297,6 +297,7 @@ def _run_tests(where: Path, sel: dict, timeout: float) -> tuple[str, float]:
     cache = Path(tempfile.gettempdir()) / f"{where.name}-numba"
     env = dict(os.environ, PYTHONPATH=str(where), NUMBA_CACHE_DIR=str(cache))
     env.pop("PYTEST_ADDOPTS", None)
+    env["CONDYLE_TEST_WARMUP"] = "0"  # each test compiles what it uses, no more
     if sel.get("interpreted"):
         env["NUMBA_DISABLE_JIT"] = "1"
     cmd = [
@@ -324,7 +325,15 @@ def _run_tests(where: Path, sel: dict, timeout: float) -> tuple[str, float]:
     return f"error rc={r.returncode}", dt
 
 
-def run(name: str, jobs: int, only: list[int] | None = None) -> Path:
+def run(
+    name: str,
+    jobs: int,
+    only: list[int] | None = None,
+    recheck: bool = False,
+    tag: str = "",
+) -> Path:
+    """Run the selection's mutants not run yet (``recheck``: run its survivors again,
+    after tests were added; their records are replaced)."""
     sel = selections()[name]
     mutants, total = selection_mutants(name)
     todo = list(enumerate(mutants)) if only is None else [(i, mutants[i]) for i in only]
@@ -335,8 +344,13 @@ def run(name: str, jobs: int, only: list[int] | None = None) -> Path:
         for line in out.read_text().splitlines():
             rec = json.loads(line)
             done[rec["key"]] = rec
-    todo = [(i, m) for i, m in todo if m.key not in done]
-    workers = [_scratch(w) for w in range(max(1, min(jobs, len(todo) or 1)))]
+    if recheck:
+        todo = [(i, m) for i, m in todo if done.get(m.key, {}).get("state") == "survived"]
+        keep = [r for k, r in done.items() if k not in {m.key for _, m in todo}]
+        out.write_text("".join(json.dumps(r) + "\n" for r in keep))
+    else:
+        todo = [(i, m) for i, m in todo if m.key not in done]
+    workers = [_scratch(w, tag) for w in range(max(1, min(jobs, len(todo) or 1)))]
     clean = []
     for w in workers:
         state, dt = _run_tests(w, sel, timeout=3600)
@@ -445,6 +459,8 @@ def main(argv=None) -> int:
     p.add_argument("selection")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--only", type=int, nargs="*")
+    p.add_argument("--recheck", action="store_true", help="run the survivors again")
+    p.add_argument("--tag", default="", help="scratch folders of their own (a 2nd run)")
     p = sub.add_parser("show")
     p.add_argument("selection")
     p.add_argument("index", type=int)
@@ -456,7 +472,7 @@ def main(argv=None) -> int:
             print(f"{i:4d} {m.path}:{m.line} {m.what}")
         print(f"{len(ms)} of {total} mutants")
     elif a.cmd == "run":
-        print(run(a.selection, a.jobs, a.only))
+        print(run(a.selection, a.jobs, a.only, a.recheck, a.tag))
     elif a.cmd == "show":
         print(show(a.selection, a.index))
     else:
