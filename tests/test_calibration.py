@@ -184,3 +184,85 @@ def test_read_target_and_parse_bounds(tmp_path):
         parse_bounds(["lateral.xc_mm=4:-1"])
     with pytest.raises(ConfigError, match="expected name=low:high"):
         parse_bounds(["lateral.xc_mm"])
+
+
+def test_equal_bounds_are_refused():
+    with pytest.raises(ConfigError, match="needs low < high"):
+        parse_bounds(["lateral.xc_mm=2:2"])
+
+
+def test_covariance_of_independent_parameters_of_very_different_scales():
+    """Column scaling before the SVD: a parameter that moves the curves a million times
+    less is still identifiable, and the covariance is s^2 (J^T J)^-1."""
+    from condyle.calibration import _covariance
+
+    rng = np.random.default_rng(4)
+    jm = rng.standard_normal((30, 2)) * [1.0, 1e-6]
+    r = rng.standard_normal(30)
+    cov, se, notes = _covariance(jm, r, ("a", "b"), [False, False], 0)
+    assert notes == []
+    s2 = (r @ r) / (30 - 2)
+    np.testing.assert_allclose(cov, s2 * np.linalg.inv(jm.T @ jm), rtol=1e-9)
+    np.testing.assert_allclose(se, np.sqrt(np.diag(cov)))
+
+
+def test_covariance_flags_directions_below_a_relative_singular_value_of_1e_6():
+    """Two parameters that move the curves alike: the direction (a - b) has a singular
+    value of about eps / sqrt(2) against sqrt(2), so a relative 1e-6 is crossed at
+    eps = 2e-6. The note names the combination."""
+    from condyle.calibration import _covariance
+
+    rng = np.random.default_rng(5)
+    u = rng.standard_normal(40)
+    u /= np.linalg.norm(u)
+    w = rng.standard_normal(40)
+    w -= (w @ u) * u
+    w /= np.linalg.norm(w)
+    r = rng.standard_normal(40)
+    for eps, flagged in ((1.4e-6, True), (3e-6, False)):
+        jm = np.column_stack([u, np.cos(eps) * u + np.sin(eps) * w])
+        _cov, se, notes = _covariance(jm, r, ("a", "b"), [False, False], 0)
+        assert bool(notes) == flagged, eps
+        if flagged:
+            assert np.all(np.isinf(se))
+            assert "+0.71*a + -0.71*b" in notes[0] or "-0.71*a + +0.71*b" in notes[0]
+            assert "(fix one of a, b)" in notes[0]
+
+
+def _linear_objective(lo, hi, steps):
+    from condyle.calibration import _Objective
+
+    a = np.array([[2.0, -1.0], [0.5, 3.0], [1.0, 1.0]])
+    obj = _Objective(
+        None, ("p", "q"), np.zeros(3), None, ("x",), np.asarray(steps), lo, hi
+    )
+    obj.resid_many = lambda xs: [a @ x + 1.0 for x in xs]
+    return obj, a
+
+
+@pytest.mark.parametrize(
+    ("x", "expect"),
+    [
+        ([0.5, 0.5], [(0.1, 0.1), (0.1, 0.1)]),  # central inside the bounds
+        ([0.0, 0.95], [(0.1, 0.0), (0.0, 0.1)]),  # one-sided at a bound
+        ([0.0, 1.0], [(0.1, 0.0), (0.0, 0.1)]),
+        ([0.55, 0.5], [(0.1, 0.1), (0.1, 0.1)]),
+    ],
+)
+def test_jacobian_steps_stay_inside_the_bounds_and_are_exact_for_linear_curves(x, expect):
+    lo, hi = np.array([0.0, 0.0]), np.array([1.0, 1.0])
+    obj, a = _linear_objective(lo, hi, [0.1, 0.1])
+    x = np.array(x, dtype=float)
+    pts, plan = obj._plan(x)
+    assert [(hp, hm) for _ip, hp, _im, hm in plan] == expect
+    assert all(np.all(p >= lo) and np.all(p <= hi) for p in pts)
+    np.testing.assert_allclose(obj.jac(x), a, rtol=1e-12)
+
+
+def test_jacobian_steps_shrink_where_the_bounds_are_closer_than_the_step():
+    lo, hi = np.array([0.0, 0.0]), np.array([0.08, 1.0])
+    obj, a = _linear_objective(lo, hi, [0.1, 0.1])
+    x = np.array([0.03, 0.5])
+    _pts, plan = obj._plan(x)
+    assert plan[0][1] == plan[0][3] == pytest.approx(0.5 * 0.03)
+    np.testing.assert_allclose(obj.jac(x), a, rtol=1e-12)
