@@ -423,13 +423,17 @@ def show(name: str, index: int) -> str:
 
 
 def report() -> str:
+    """Per selection: mutants run (of all), killed, survivors by their class in
+    ``survivors.toml`` (equivalent; equivalent in effect; real or not classified yet,
+    the meaningful ones), and the meaningful share of the non-equivalent mutants."""
     classified = {}
     if (HERE / "survivors.toml").exists():
         with open(HERE / "survivors.toml", "rb") as f:
             classified = tomllib.load(f).get("survivor", {})
     rows = [
-        "selection | mutants (sampled of all) | killed | survived | equivalent | meaningful survivors",
-        "---|---|---|---|---|---",
+        "selection | mutants run (of all) | killed | survived | equivalent | in effect "
+        "| meaningful survivors",
+        "---|---|---|---|---|---|---",
     ]
     for name in selections():
         out = OUT / f"{name}.jsonl"
@@ -438,14 +442,13 @@ def report() -> str:
         recs = [json.loads(line) for line in out.read_text().splitlines()]
         _, total = selection_mutants(name)
         surv = [r for r in recs if r["state"] == "survived"]
-        eq = [
-            r for r in surv if classified.get(r["key"], {}).get("class") == "equivalent"
-        ]
-        real = len(surv) - len(eq)
-        killed = len(recs) - len(surv)
-        pct = 100.0 * real / max(1, len(recs) - len(eq))
+        cls = [classified.get(r["key"], {}).get("class") for r in surv]
+        eq, eff = cls.count("equivalent"), cls.count("in effect")
+        real = len(surv) - eq - eff
+        pct = 100.0 * real / max(1, len(recs) - eq - eff)
         rows.append(
-            f"{name} | {len(recs)} of {total} | {killed} | {len(surv)} | {len(eq)} | {real} ({pct:.1f}%)"
+            f"{name} | {len(recs)} of {total} | {len(recs) - len(surv)} | {len(surv)} "
+            f"| {eq} | {eff} | {real} ({pct:.1f}%)"
         )
     return "\n".join(rows)
 
