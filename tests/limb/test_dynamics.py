@@ -331,19 +331,10 @@ def test_bad_limb_parameters(kw, match):
 
 
 def test_joints_are_the_pivot_and_the_ends_of_the_links(rng):
-    limb = TwoLinkLimb(
-        l1_m=0.43,
-        l2_m=0.39,
-        m1_kg=3.0,
-        m2_kg=7.0,
-        lc1_m=0.2,
-        lc2_m=0.17,
-        j1_kgm2=0.1,
-        j2_kgm2=0.02,
-    )
+    limb = paper000_limb()
     for _ in range(5):
         q = rng.uniform(-1.5, 1.5, 2)
         j = limb.joints(q)
         np.testing.assert_array_equal(j[0], [0.0, 0.0])
-        assert np.linalg.norm(j[1] - j[0]) == pytest.approx(0.43)
-        assert np.linalg.norm(j[2] - j[1]) == pytest.approx(0.39)
+        assert np.linalg.norm(j[1] - j[0]) == pytest.approx(limb.l1_m)
+        assert np.linalg.norm(j[2] - j[1]) == pytest.approx(limb.l2_m)
