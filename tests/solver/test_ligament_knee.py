@@ -97,6 +97,10 @@ def test_blankevoort_law_energy_derivative_is_the_force_and_continuous():
     # the Lenhart form: k eps^2 / (2 eps_t) in the toe, k (eps - eps_t / 2) above
     assert S._blankevoort(0.03, k, et)[0] == pytest.approx(k * 0.03**2 / 0.12)
     assert S._blankevoort(0.1, k, et)[0] == pytest.approx(k * (0.1 - 0.03))
+    # the energy is the integral of the force from zero strain (k = 800, et = 0.06):
+    # here 0.0006 k to the transition and 0.002 k on the linear part up to 0.1
+    assert S._blankevoort(0.1, k, et)[2] == pytest.approx(0.0026 * k, rel=1e-12)
+    assert S._blankevoort(et, k, et)[2] == pytest.approx(0.0006 * k, rel=1e-12)
 
 
 def _ws(n_lig):
