@@ -262,7 +262,11 @@ def test_jacobian_steps_stay_inside_the_bounds_and_are_exact_for_linear_curves(x
 def test_jacobian_steps_shrink_where_the_bounds_are_closer_than_the_step():
     lo, hi = np.array([0.0, 0.0]), np.array([0.08, 1.0])
     obj, a = _linear_objective(lo, hi, [0.1, 0.1])
-    x = np.array([0.03, 0.5])
-    _pts, plan = obj._plan(x)
-    assert plan[0][1] == plan[0][3] == pytest.approx(0.5 * 0.03)
-    np.testing.assert_allclose(obj.jac(x), a, rtol=1e-12)
+    for x0, half in (
+        (0.03, 0.015),
+        (0.05, 0.015),
+    ):  # half the distance to the nearer bound
+        x = np.array([x0, 0.5])
+        _pts, plan = obj._plan(x)
+        assert plan[0][1] == plan[0][3] == pytest.approx(half)
+        np.testing.assert_allclose(obj.jac(x), a, rtol=1e-12)
