@@ -171,6 +171,9 @@ def _wrapped(params, o, i, rot, t, g, h, want, wr):
         fl[a] = s2
     kind = params[ow]
     ax[0], ax[1], ax[2] = params[ow + 14], params[ow + 15], params[ow + 16]
+    l0 = params[o + 8]
+    if (_wrap.slack_bound(ml, wst[i], kind, ax) + params[o + 9]) / l0 <= 1.0:
+        return 0.0, 0.0  # slack for certain: no path needed
     if kind == WRAP_CYLINDER:
         length, wrapped = _wrap.cylinder_wrap(ml, fl, ax[0], ul, us)
         conv = True
@@ -178,9 +181,13 @@ def _wrapped(params, o, i, rot, t, g, h, want, wr):
         length, wrapped, conv = _wrap.ellipsoid_wrap(
             ml, fl, ax, wst[i], wji[i], int(params[ow + 17]), ul, us, ews
         )
+        if not conv:  # a stale warm start: once more from the straight segment
+            length, wrapped, conv = _wrap.ellipsoid_wrap(
+                ml, fl, ax, wst[i], wji[i], int(params[ow + 17]), ul, us, ews
+            )
     if not conv or not math.isfinite(length):
         return math.nan, math.nan
-    l0 = params[o + 8]
+    _wrap.slack_anchor(ml, length, wst[i])
     eps = (length + params[o + 9]) / l0 - 1.0
     f, df, en = _blankevoort(eps, params[o + 6], params[o + 7])
     if want == 0 or f == 0.0:

@@ -39,19 +39,25 @@ from condyle.solver._wrap_paths import (
     CD_STEP,
     E_B1,
     E_B2,
+    E_D2,
     E_DZ,
     E_DZOK,
     E_LEN,
     E_P,
     E_RES,
     E_T1,
+    E_T2,
     FD_STEP,
     GEO_STEPS,
     STATE_SIZE,
     _residuals,
     cylinder_wrap,
     ellipsoid_wrap,
+    end_residuals,
+    geodesic,
     make_ellipsoid_ws,
+    slack_anchor,
+    slack_bound,
 )
 
 __all__ = [
@@ -62,6 +68,8 @@ __all__ = [
     "ellipsoid_hessian",
     "ellipsoid_wrap",
     "make_ellipsoid_ws",
+    "slack_anchor",
+    "slack_bound",
     "straight_hessian",
 ]
 
@@ -105,13 +113,13 @@ def _symmetrise(a):
 
 
 @jit
-def _solve4(a, b, x, lu):
-    """Solve ``a x = b`` (4 x 4, partial pivoting; ``lu`` (4, 5) scratch). False when
-    singular."""
+def _inv4(a, out, lu):
+    """``out = a^-1`` (4 x 4) by Gauss-Jordan elimination with partial pivoting on
+    ``[a | I]`` (``lu`` (4, 8) scratch). False when singular."""
     for i in range(4):
         for j in range(4):
             lu[i, j] = a[i, j]
-        lu[i, 4] = b[i]
+            lu[i, 4 + j] = 1.0 if i == j else 0.0
     for c in range(4):
         piv = c
         for i in range(c + 1, 4):
@@ -120,17 +128,19 @@ def _solve4(a, b, x, lu):
         if lu[piv, c] == 0.0:
             return False
         if piv != c:
-            for j in range(5):
+            for j in range(8):
                 lu[c, j], lu[piv, j] = lu[piv, j], lu[c, j]
-        for i in range(c + 1, 4):
-            f = lu[i, c] / lu[c, c]
-            for j in range(c, 5):
-                lu[i, j] -= f * lu[c, j]
-    for i in range(3, -1, -1):
-        v = lu[i, 4]
-        for j in range(i + 1, 4):
-            v -= lu[i, j] * x[j]
-        x[i] = v / lu[i, i]
+        f = 1.0 / lu[c, c]
+        for j in range(c, 8):
+            lu[c, j] *= f
+        for i in range(4):
+            if i != c:
+                g = lu[i, c]
+                for j in range(c, 8):
+                    lu[i, j] -= g * lu[c, j]
+    for i in range(4):
+        for j in range(4):
+            out[i, j] = lu[i, 4 + j]
     return True
 
 
@@ -150,14 +160,21 @@ def ellipsoid_hessian(p, s, ax, st, jinv, steps, hg, ws):
     z[0], z[1], z[2], z[3] = 0.0, 0.0, 0.0, st[E_LEN]
     for i in range(4):
         res[i] = st[E_RES + i]  # the solve's last residuals: the same geometry
-    for j in range(4):
+    for j in range(3):
         for k in range(4):
             zt[k] = z[k]
-        hj = FD_STEP * (1.0 if j < 3 else max(1.0, st[E_LEN]))
-        zt[j] += hj
+        zt[j] += FD_STEP
         _residuals(p, s, st, zt, ax, steps, rt, w, geo)
         for i in range(4):
-            jac[i, j] = (rt[i] - res[i]) / hj
+            jac[i, j] = (rt[i] - res[i]) / FD_STEP
+    # the length's column: the geodesic continued by one step from its end (the near
+    # end's residuals do not depend on the length)
+    hj = FD_STEP * max(1.0, st[E_LEN])
+    geodesic(st[E_T2 : E_T2 + 3], st[E_D2 : E_D2 + 3], hj, ax, 1, w[4], w[5], w)
+    end_residuals(s, w[4], w[5], ax, w[6], w[7], rt)
+    jac[0, 3] = jac[1, 3] = 0.0
+    jac[2, 3] = (rt[2] - res[2]) / hj
+    jac[3, 3] = (rt[3] - res[3]) / hj
     # the solution's geometry from the recentred chart: t1, d1 = B1, n1 = B1 x B2
     t1, d1, n1 = geo[0], geo[1], geo[4]
     for i in range(3):
@@ -176,14 +193,9 @@ def ellipsoid_hessian(p, s, ax, st, jinv, steps, hg, ws):
     bn[1] = n1[2] * d1[0] - n1[0] * d1[2]
     bn[2] = n1[0] * d1[1] - n1[1] * d1[0]
     dt = w[4:7]  # rows k: dt1/dp_k
-    # the inverse for the next chord solve, column by column
-    for k in range(4):
-        for i in range(4):
-            zt[i] = 1.0 if i == k else 0.0
-        if not _solve4(jac, zt, dz, lu):
-            return False
-        for i in range(4):
-            jinv[i, k] = dz[i]
+    # the inverse, also for the next chord solve
+    if not _inv4(jac, jinv, lu):
+        return False
     for k in range(3):
         # dz/dp_k = J^-1 (n1_k, b_k, 0, 0) / l1
         for i in range(4):

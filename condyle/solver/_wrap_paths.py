@@ -22,7 +22,11 @@ E_RES = 12  # the residuals at the solution (4; the Hessian's differences start 
 E_P = 16  # the moving end of the last solve (3)
 E_DZ = 19  # dz/dp there (4 x 3, row-major), from the Hessian: the next solve's predictor
 E_DZOK = 31  # 1 while E_DZ belongs to the current chart
-STATE_SIZE = 32
+E_LB = 32  # the last exact length of the bundle's wrapped path (0: none yet)
+E_MB = 33  # its moving end then (3): the slack bound's anchor (``slack_bound``)
+E_T2 = 36  # the solution's far tangent point t2 (3) and the geodesic's direction there
+E_D2 = 39  # (3): the Hessian continues the geodesic from them
+STATE_SIZE = 42
 
 GEO_STEPS = 8  # Runge-Kutta steps of the geodesic: 2e-7 mm on the Lenhart MCLs wrap (7 mm
 # of arc), 2.5e-6 and 1.8e-5 mm on the 13 and 19 mm arcs of tests/solver/test_wrap.py
@@ -30,6 +34,44 @@ NEWTON_ITER = 30
 NEWTON_TOL = 1e-11  # residuals are sines of angles (the length is stationary)
 FD_STEP = 1e-7  # the chord method's forward-difference Jacobian
 CD_STEP = 1e-5  # the Hessians' central differences (mm, rad)
+
+
+# ------------------------------------------------------------------ the slack bound
+@jit
+def slack_bound(m, st, kind, ax):
+    """An upper bound on the wrapped length with the moving end at ``m``, from the last
+    exact one (``st[E_LB]`` with the end at ``st[E_MB:]``): the shortest path outside a
+    convex obstacle is 1-Lipschitz in an end along any segment that stays outside, so
+    ``L(m) <= L(m_b) + |m - m_b|`` while the segment ``m_b -> m`` clears the obstacle
+    (when ``m`` is inside, the path is straight: ``|m - s| <= |m_b - s| + |m - m_b|``
+    holds as well, but that case is left to the solve). A slack bundle whose bound
+    is slack needs no solve. Returns inf when there is no anchor or the segment meets
+    the obstacle (``kind`` 1: the cylinder of radius ``ax[0]`` about local ``z``; 2: the
+    ellipsoid with semi-axes ``ax``)."""
+    if st[E_LB] <= 0.0:
+        return math.inf
+    a = b = c = d2 = 0.0
+    for i in range(3):
+        d = m[i] - st[E_MB + i]
+        d2 += d * d
+        if kind == 2.0 or i < 2:
+            sc = 1.0 / ax[i] if kind == 2.0 else 1.0 / ax[0]
+            a += (d * sc) ** 2
+            b += 2.0 * d * sc * st[E_MB + i] * sc
+            c += (st[E_MB + i] * sc) ** 2
+    # the segment's least value of the obstacle's quadratic |A x|^2 - 1 on [0, 1]
+    tt = 0.0 if a == 0.0 else min(1.0, max(0.0, -b / (2.0 * a)))
+    if a * tt * tt + b * tt + c - 1.0 <= 0.0:
+        return math.inf
+    return st[E_LB] + math.sqrt(d2)
+
+
+@jit
+def slack_anchor(m, length, st):
+    """Record an exact wrapped length and its moving end (``slack_bound``'s anchor)."""
+    st[E_LB] = length
+    for i in range(3):
+        st[E_MB + i] = m[i]
 
 
 # ------------------------------------------------------------------ cylinder
@@ -103,12 +145,12 @@ def _normal(x, ax, n):
 
 
 @jit
-def _accel(x, v, ax, out):
-    """Geodesic acceleration ``-(v.A v / |A x|^2) A x``."""
-    a0, a1, a2 = x[0] / ax[0] ** 2, x[1] / ax[1] ** 2, x[2] / ax[2] ** 2
-    vav = v[0] * v[0] / ax[0] ** 2 + v[1] * v[1] / ax[1] ** 2 + v[2] * v[2] / ax[2] ** 2
-    mu = -vav / (a0 * a0 + a1 * a1 + a2 * a2)
-    out[0], out[1], out[2] = mu * a0, mu * a1, mu * a2
+def _accel(x0, x1, x2, v0, v1, v2, i0, i1, i2):
+    """Geodesic acceleration ``-(v.A v / |A x|^2) A x`` (``A = diag(i0, i1, i2)``, the
+    inverse squared semi-axes)."""
+    a0, a1, a2 = x0 * i0, x1 * i1, x2 * i2
+    mu = -(v0 * v0 * i0 + v1 * v1 * i1 + v2 * v2 * i2) / (a0 * a0 + a1 * a1 + a2 * a2)
+    return mu * a0, mu * a1, mu * a2
 
 
 @jit
@@ -125,39 +167,43 @@ def _tangent_unit(v, n):
 @jit
 def geodesic(x0, v0, length, ax, steps, x, v, w):
     """Follow the geodesic from ``x0`` (on the surface) in the unit tangent direction
-    ``v0`` for ``length``; the end point and direction go to ``x`` and ``v``. ``w``
-    is (8, 3) scratch."""
+    ``v0`` for ``length``; the end point and direction go to ``x`` and ``v``. Classical
+    RK4 on ``(x, v)``, each step's point projected radially back onto the surface and
+    its direction made tangent and unit there. ``w`` is unused (the steps run in
+    scalars)."""
     h = length / steps
-    for i in range(3):
-        x[i] = x0[i]
-        v[i] = v0[i]
-    k1x, k1v, k2x, k2v, k3x, k3v, xt, n = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]
+    hh, h6 = 0.5 * h, h / 6.0
+    i0, i1, i2 = 1.0 / (ax[0] * ax[0]), 1.0 / (ax[1] * ax[1]), 1.0 / (ax[2] * ax[2])
+    p0, p1, p2 = x0[0], x0[1], x0[2]
+    u0, u1, u2 = v0[0], v0[1], v0[2]
     for _ in range(steps):
-        # classical RK4 on (x, v); k4 folded into the update
-        _accel(x, v, ax, k1v)
-        for i in range(3):
-            k1x[i] = v[i]
-            xt[i] = x[i] + 0.5 * h * v[i]
-            n[i] = v[i] + 0.5 * h * k1v[i]
-        _accel(xt, n, ax, k2v)
-        for i in range(3):
-            k2x[i] = n[i]
-            xt[i] = x[i] + 0.5 * h * n[i]
-            n[i] = v[i] + 0.5 * h * k2v[i]
-        _accel(xt, n, ax, k3v)
-        for i in range(3):
-            k3x[i] = n[i]
-            xt[i] = x[i] + h * n[i]
-            n[i] = v[i] + h * k3v[i]
-        # k4: velocity n at xt
-        for i in range(3):
-            k1x[i] = x[i] + h / 6.0 * (k1x[i] + 2.0 * k2x[i] + 2.0 * k3x[i] + n[i])
-        _accel(xt, n, ax, xt)  # k4v (xt no longer needed)
-        for i in range(3):
-            v[i] = v[i] + h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + xt[i])
-        _project(k1x, ax, x)
-        _normal(x, ax, n)
-        _tangent_unit(v, n)
+        a0, a1, a2 = _accel(p0, p1, p2, u0, u1, u2, i0, i1, i2)
+        b0, b1, b2 = u0 + hh * a0, u1 + hh * a1, u2 + hh * a2
+        c0, c1, c2 = _accel(
+            p0 + hh * u0, p1 + hh * u1, p2 + hh * u2, b0, b1, b2, i0, i1, i2
+        )
+        d0, d1, d2 = u0 + hh * c0, u1 + hh * c1, u2 + hh * c2
+        e0, e1, e2 = _accel(
+            p0 + hh * b0, p1 + hh * b1, p2 + hh * b2, d0, d1, d2, i0, i1, i2
+        )
+        f0, f1, f2 = u0 + h * e0, u1 + h * e1, u2 + h * e2
+        g0, g1, g2 = _accel(p0 + h * d0, p1 + h * d1, p2 + h * d2, f0, f1, f2, i0, i1, i2)
+        q0 = p0 + h6 * (u0 + 2.0 * b0 + 2.0 * d0 + f0)
+        q1 = p1 + h6 * (u1 + 2.0 * b1 + 2.0 * d1 + f1)
+        q2 = p2 + h6 * (u2 + 2.0 * b2 + 2.0 * d2 + f2)
+        u0 += h6 * (a0 + 2.0 * c0 + 2.0 * e0 + g0)
+        u1 += h6 * (a1 + 2.0 * c1 + 2.0 * e1 + g1)
+        u2 += h6 * (a2 + 2.0 * c2 + 2.0 * e2 + g2)
+        # back onto the surface, the direction tangent and unit
+        r = 1.0 / math.sqrt(q0 * q0 * i0 + q1 * q1 * i1 + q2 * q2 * i2)
+        p0, p1, p2 = q0 * r, q1 * r, q2 * r
+        n0, n1, n2 = p0 * i0, p1 * i1, p2 * i2
+        dn = (u0 * n0 + u1 * n1 + u2 * n2) / (n0 * n0 + n1 * n1 + n2 * n2)
+        u0, u1, u2 = u0 - dn * n0, u1 - dn * n1, u2 - dn * n2
+        r = 1.0 / math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        u0, u1, u2 = u0 * r, u1 * r, u2 * r
+    x[0], x[1], x[2] = p0, p1, p2
+    v[0], v[1], v[2] = u0, u1, u2
 
 
 @jit
@@ -178,6 +224,24 @@ def _chart(st, alpha, beta, ax, t1, b1, b2):
 
 
 @jit
+def end_residuals(s, t2, d2, ax, n2, w2, res):
+    """The far end's two tangency residuals (``res[2:4]``: the segment ``t2 -> s``
+    along the normal ``n2`` there, which it fills, and across the geodesic's
+    direction ``d2``); ``w2`` receives the segment's unit vector. Returns its length."""
+    _normal(t2, ax, n2)
+    l2 = math.sqrt((s[0] - t2[0]) ** 2 + (s[1] - t2[1]) ** 2 + (s[2] - t2[2]) ** 2)
+    for i in range(3):
+        w2[i] = (s[i] - t2[i]) / l2
+    res[2] = w2[0] * n2[0] + w2[1] * n2[1] + w2[2] * n2[2]
+    res[3] = (
+        w2[0] * (n2[1] * d2[2] - n2[2] * d2[1])
+        + w2[1] * (n2[2] * d2[0] - n2[0] * d2[2])
+        + w2[2] * (n2[0] * d2[1] - n2[1] * d2[0])
+    )
+    return l2
+
+
+@jit
 def _residuals(p, s, st, z, ax, steps, res, w, geo):
     """The four tangency residuals at unknowns ``z = (alpha, beta, phi, l)``; fills
     ``geo`` with (t1, d1, t2, d2, n1, n2) rows. Returns the total length."""
@@ -189,28 +253,19 @@ def _residuals(p, s, st, z, ax, steps, res, w, geo):
         d1[i] = c * b1[i] + sn * b2[i]
     _normal(t1, ax, n1)
     geodesic(t1, d1, z[3], ax, steps, t2, d2, w)
-    _normal(t2, ax, n2)
-    # segment directions: p -> t1 and t2 -> s
+    # the segment p -> t1: along the normal, and across the direction (n x d) in the
+    # tangent plane
     l1 = math.sqrt((t1[0] - p[0]) ** 2 + (t1[1] - p[1]) ** 2 + (t1[2] - p[2]) ** 2)
-    l2 = math.sqrt((s[0] - t2[0]) ** 2 + (s[1] - t2[1]) ** 2 + (s[2] - t2[2]) ** 2)
     w1 = w[0]
-    w2 = w[1]
     for i in range(3):
         w1[i] = (t1[i] - p[i]) / l1
-        w2[i] = (s[i] - t2[i]) / l2
-    # along the normal, and across the direction (n x d) in the tangent plane
     res[0] = w1[0] * n1[0] + w1[1] * n1[1] + w1[2] * n1[2]
     res[1] = (
         w1[0] * (n1[1] * d1[2] - n1[2] * d1[1])
         + w1[1] * (n1[2] * d1[0] - n1[0] * d1[2])
         + w1[2] * (n1[0] * d1[1] - n1[1] * d1[0])
     )
-    res[2] = w2[0] * n2[0] + w2[1] * n2[1] + w2[2] * n2[2]
-    res[3] = (
-        w2[0] * (n2[1] * d2[2] - n2[2] * d2[1])
-        + w2[1] * (n2[2] * d2[0] - n2[0] * d2[2])
-        + w2[2] * (n2[0] * d2[1] - n2[1] * d2[0])
-    )
+    l2 = end_residuals(s, t2, d2, ax, n2, w[1], res)
     return l1 + z[3] + l2
 
 
@@ -297,8 +352,8 @@ def _damped(dz, z, ax):
 @jit
 def make_ellipsoid_ws():
     """Scratch of :func:`ellipsoid_wrap`: vectors (z, res, rt, zt, dz; 4) and rows
-    (w, geo; 8 x 3 each), the Jacobian (4, 4) and an elimination table (4, 5)."""
-    return np.zeros((5, 4)), np.zeros((16, 3)), np.zeros((4, 4)), np.zeros((4, 5))
+    (w, geo; 8 x 3 each), the Jacobian (4, 4) and an elimination table (4, 8)."""
+    return np.zeros((5, 4)), np.zeros((16, 3)), np.zeros((4, 4)), np.zeros((4, 8))
 
 
 @jit
@@ -377,4 +432,7 @@ def ellipsoid_wrap(p, s, ax, st, jinv, steps, up, us, ws):
     st[E_ACTIVE] = 1.0
     for i in range(4):
         st[E_RES + i] = res[i]
+    for i in range(3):
+        st[E_T2 + i] = t2[i]
+        st[E_D2 + i] = geo[3][i]
     return total, True, True

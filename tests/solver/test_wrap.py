@@ -12,6 +12,7 @@ import pytest
 from scipy.optimize import brentq, minimize
 
 from condyle.solver import _wrap as W
+from condyle.solver.sliding import GEO_STEP_MM
 
 # ----------------------------------------------------------------- cylinder
 
@@ -213,31 +214,34 @@ def test_ellipsoid_converges_in_its_steps(p, s):
 @pytest.mark.parametrize(("p", "s"), ELLIPSOID_CASES)
 def test_ellipsoid_gradient_and_hessian(p, s):
     p, s = np.array(p), np.array(s)
-    _length, _, ok, up, us, st, jinv, ws = _ellipsoid(p, s)
+    # the steps the packer gives this arc (sliding.wrap_row: at most GEO_STEP_MM each)
+    arc = _ellipsoid(p, s, 16)[5][W.E_LEN]
+    n = int(np.clip(np.ceil(arc / GEO_STEP_MM), 4, 16))
+    _length, _, ok, up, us, st, jinv, ws = _ellipsoid(p, s, n)
     assert ok
 
     def length_p(x):
-        return _ellipsoid(x, s)[0]
+        return _ellipsoid(x, s, n)[0]
 
     def length_s(x):
-        return _ellipsoid(p, x)[0]
+        return _ellipsoid(p, x, n)[0]
 
-    # the envelope gradient is exact for the exact geodesic; 8 Runge-Kutta steps
-    # leave the discrete length's differences within 1.1e-5 of it on these 13-30 mm
-    # arcs (the knee's are 7 mm, where the step error is 100 times smaller)
-    np.testing.assert_allclose(up, _fd_grad(length_p, p, 1e-4), atol=2e-5)
-    np.testing.assert_allclose(us, _fd_grad(length_s, s, 1e-4), atol=2e-5)
+    # the envelope gradient is exact for the exact geodesic; the packer's 7-16 steps
+    # leave the discrete length's differences within 2e-6 of it on these 13-30 mm arcs
+    np.testing.assert_allclose(up, _fd_grad(length_p, p, 1e-4), atol=5e-6)
+    np.testing.assert_allclose(us, _fd_grad(length_s, s, 1e-4), atol=5e-6)
     hg = np.zeros((3, 3))
-    assert W.ellipsoid_hessian(p, s, AX, st, jinv, W.GEO_STEPS, hg, ws)
+    assert W.ellipsoid_hessian(p, s, AX, st, jinv, n, hg, ws)
     fd = np.zeros((3, 3))
     h = 1e-4
     for k in range(3):
         e = np.zeros(3)
         e[k] = h
-        fd[:, k] = (_ellipsoid(p + e, s)[3] - _ellipsoid(p - e, s)[3]) / (2 * h)
-    # the differences of the discrete gradient are symmetric only to the step error
-    # (2e-7 here); the Hessian is their symmetric part
-    np.testing.assert_allclose(hg, fd, atol=5e-7)
+        fd[:, k] = (_ellipsoid(p + e, s, n)[3] - _ellipsoid(p - e, s, n)[3]) / (2 * h)
+    # the differences of the discrete gradient are symmetric only to the step error;
+    # the Hessian is their symmetric part, its length column from the geodesic
+    # continued past its end (within 8e-8 here)
+    np.testing.assert_allclose(hg, fd, atol=2e-7)
 
 
 def test_ellipsoid_warm_start_gives_the_same_answer():
@@ -279,3 +283,48 @@ def test_lenhart_paths_match_opensim():
     assert max(wrapped.values()) < 0.002, wrapped
     via = path_errors_vs_opensim(build_lenhart_model(wrap="via"))
     assert via["MCLs"] > 0.1 and via["pCAP"] > 0.5
+
+
+# ----------------------------------------------------------------- the slack bound
+
+
+def _exact(kind, m, s, st=None):
+    """The wrapped length with the moving end at ``m`` (from scratch, or from ``st``)."""
+    up, us = np.zeros(3), np.zeros(3)
+    if kind == 1.0:
+        return W.cylinder_wrap(m, s, 12.0, up, us)[0]
+    st = np.zeros(W.STATE_SIZE) if st is None else st
+    return W.ellipsoid_wrap(
+        m, s, AX, st, np.zeros((4, 4)), 16, up, us, W.make_ellipsoid_ws()
+    )[0]
+
+
+@pytest.mark.parametrize("kind", [1.0, 2.0])
+def test_slack_bound_is_an_upper_bound(kind):
+    """``L(m) <= L(m_b) + |m - m_b|`` whenever the bound is finite (the segment
+    ``m_b -> m`` outside the obstacle), on ends around it that wrap, clear it, and
+    move past it; the bound is infinite without an anchor and when the segment
+    passes through the obstacle."""
+    ax = np.array([12.0, 0.0, 0.0]) if kind == 1.0 else AX
+    rng = np.random.default_rng(3)
+    st = np.zeros(W.STATE_SIZE)
+    assert W.slack_bound(np.array([40.0, 0.0, 0.0]), st, kind, ax) == math.inf
+    s = np.array([8.0, -30.0, 4.0])
+    finite = 0
+    for _ in range(200):
+        mb = rng.uniform(-1.0, 1.0, 3) * np.array([45.0, 45.0, 30.0])
+        if (mb[:2] / ax[0] if kind == 1.0 else mb / ax) @ (
+            mb[:2] / ax[0] if kind == 1.0 else mb / ax
+        ) <= 1.05:
+            continue  # inside or touching the obstacle
+        m = mb + rng.normal(0.0, 4.0, 3)
+        W.slack_anchor(mb, _exact(kind, mb, s), st)
+        b = W.slack_bound(m, st, kind, ax)
+        if math.isfinite(b):
+            finite += 1
+            assert _exact(kind, m, s) <= b + 1e-9
+            assert b == pytest.approx(_exact(kind, mb, s) + np.linalg.norm(m - mb))
+    assert finite > 100
+    # a segment straight through the obstacle gives no bound
+    W.slack_anchor(np.array([40.0, 0.0, 0.0]), 50.0, st)
+    assert W.slack_bound(np.array([-40.0, 0.0, 0.0]), st, kind, ax) == math.inf
