@@ -173,3 +173,31 @@ def test_batch_with_one_table_per_model(paper, lenhart):
         assert batch[1].loads is t2
     with pytest.raises(ValueError, match="2 load tables for 3 models"):
         solve_batch([paper] * 3, flex, loads=[t1, t2])
+
+
+@pytest.mark.parametrize(
+    ("column", "change", "substeps"),
+    [
+        (0, 120.0, 3),  # force: 50 N per substep
+        (2, -50.0, 1),
+        (3, 5.0, 3),  # the load's point: 2 mm per substep
+        (5, -4.0, 2),
+        (6, 2500.0, 3),  # moments: 1000 N mm per substep
+        (7, 900.0, 1),
+    ],
+)
+def test_load_substeps_bound_each_change(column, change, substeps):
+    """Each packed load value's change is cut into substeps of at most 50 N, 2 mm or
+    1000 N mm (``_solver_loads``); equal rows need none; the largest change rules."""
+    from condyle.solver import _solver_loads as SL
+
+    rows = np.zeros((3, 8))
+    rows[1, column] = change
+    assert SL.load_substeps(rows, 0, 1) == substeps
+    assert SL.load_substeps(rows, 0, 2) == 0
+    rows[1, 1] = 1.0  # a 1 N change alongside: still the larger one's count
+    assert SL.load_substeps(rows, 0, 1) == substeps
+    params = np.full(12, -1.0)
+    SL.set_frame_load(params, 2, rows, 0, 1, 0.25)
+    np.testing.assert_array_equal(params[2:10], 0.25 * rows[1])
+    assert params[0] == params[1] == params[10] == -1.0

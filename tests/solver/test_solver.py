@@ -10,6 +10,8 @@ from condyle._paths import repo_root
 from condyle.model import (
     HORN_NAMES,
     ContactPoint,
+    JointLoad,
+    Ligament,
     MLRestraint,
     model_from_geometry,
 )
@@ -145,43 +147,124 @@ def model_from_geometry_like(model, k):
     return model.replace(horns=horns)
 
 
-def test_analytic_jacobian_against_finite_differences(knee_a):
-    """The full Jacobian (q, lam, delta) rebuilt from the kernel's blocks equals central
-    differences of the kernel's residuals."""
-    p = pack_model(knee_a.with_params(**{"lateral.theta_deg": 14.0}))
-    out = K.make_out(0)
+def _with_ligaments(model):
+    """``model`` with four bundles across the joint: two elastic ones taut at the
+    Jacobian test's state (one in the Blankevoort toe, one in the linear region) and
+    two isometric ones."""
+    return model.replace(
+        ligaments=(
+            Ligament(
+                name="E_toe",
+                femur_mm=(-4.0, 8.0, 38.0),
+                tibia_mm=(-12.0, -32.0, 36.0),
+                slack_length_mm=30.0,
+                linear_strain=2.0,
+            ),
+            Ligament(
+                name="E_lin",
+                femur_mm=(6.0, 4.0, -36.0),
+                tibia_mm=(2.0, -30.0, -34.0),
+                slack_length_mm=25.0,
+                stiffness_n=3000.0,
+            ),
+            Ligament(
+                name="I1",
+                femur_mm=(-5.0, 10.0, 5.0),
+                tibia_mm=(8.0, -2.0, -3.0),
+                isometric=True,
+            ),
+            Ligament(
+                name="I2",
+                femur_mm=(4.0, 12.0, -6.0),
+                tibia_mm=(-9.0, -4.0, 5.0),
+                isometric=True,
+            ),
+        )
+    )
+
+
+@pytest.mark.parametrize(
+    ("ligaments", "lost"), [(False, None), (True, None), (True, 1), (False, 2)]
+)
+def test_analytic_jacobian_against_finite_differences(knee_a, ligaments, lost):
+    """The full Jacobian (q, lam, mu, delta) rebuilt from the kernel's blocks equals
+    central differences of the kernel's residuals: the contacts and menisci, the load
+    off the origin, and with ``ligaments`` the elastic bundles' Hessian (toe and
+    linear region) and the isometric bundles' Lagrangian terms and constraint rows.
+    The reduced Newton system (menisci eliminated) gives the full system's step,
+    also with contact ``lost`` released (its row: lam = 0)."""
+    model = knee_a.with_params(**{"lateral.theta_deg": 14.0}).replace(
+        load=JointLoad(
+            force_n=(40.0, 700.0, -25.0),
+            point_mm=(6.0, -12.0, 9.0),
+            adduction_moment_nmm=300.0,
+        )
+    )
+    bare = model
+    model = _with_ligaments(model) if ligaments else model
+    n_iso = 2 if ligaments else 0
+    p = pack_model(model)
+    out = K.make_out(n_iso)
     K.prepare_out(p, out)
     rng = np.random.default_rng(1)
     q = np.array([0.03, -0.05, -3.0, -22.0, 0.8])
     lam = np.array([240.0, 190.0, 310.0, 120.0])
     delta = rng.normal(scale=0.2, size=(4, 3))
-    mu = np.zeros(1)
+    mu = np.array([30.0, -20.0]) if ligaments else np.zeros(1)
     act = np.ones(4, dtype=bool)
+    if lost is not None:
+        act[lost] = False
     alpha = 0.6
+    n = 9 + n_iso + 12  # q, lam, mu, delta
+    i_d = 9 + n_iso
 
     def residual(x):
         K.evaluate(
-            p, alpha, x[:5], x[5:9], mu, x[9:].reshape(4, 3).copy(), act, False, out
+            p,
+            alpha,
+            x[:5],
+            x[5:9],
+            x[9:i_d].copy() if n_iso else mu,
+            x[i_d:].reshape(4, 3).copy(),
+            act,
+            False,
+            out,
         )
-        return np.r_[out[0], out[1], out[3].ravel()].copy()
+        return np.r_[out.res_q, out.res_g, out.res_h[:n_iso], out.res_d.ravel()].copy()
 
-    x0 = np.r_[q, lam, delta.ravel()]
+    x0 = np.r_[q, lam, mu[:n_iso], delta.ravel()]
+    r0 = residual(x0)
+    if ligaments:
+        pb = pack_model(bare)
+        K.evaluate(pb, alpha, q, lam, np.zeros(1), delta.copy(), act, False, out)
+        # both elastic bundles pull (taut), and the isometric ones are off length
+        assert np.abs(r0[:5] - out.res_q).max() > 10.0
+        assert np.abs(r0[9:11]).min() > 0.1
     K.evaluate(p, alpha, q, lam, mu, delta, act, True, out)
-    hqq, A, W, S, w = out[12], out[10], out[11], out[13], out[6]
-    jac = np.zeros((21, 21))
-    jac[:5, :5] = hqq
+    nn = 9 + n_iso
+    step_reduced = np.linalg.solve(out.nmat[:nn, :nn], out.rhs[:nn])
+    jac = np.zeros((n, n))
+    jac[:5, :5] = out.hqq
+    for i in range(n_iso):
+        jac[:5, 9 + i] = -out.dh[i]  # the Lagrangian term -mu h
+        jac[9 + i, :5] = out.dh[i]
     for k in range(4):
         comp = np.asarray(p[K.P_HORN + 6 * k + 3 : K.P_HORN + 6 * k + 6])
-        jac[:5, 5 + k] = -A[k]
-        jac[:5, 9 + 3 * k : 12 + 3 * k] = -lam[k] * W[k].T
-        jac[5 + k, :5] = A[k]
-        jac[5 + k, 9 + 3 * k : 12 + 3 * k] = w[k]
-        rows = slice(9 + 3 * k, 12 + 3 * k)
-        jac[rows, :5] = -lam[k] * comp[:, None] * W[k]
-        jac[rows, 9 + 3 * k : 12 + 3 * k] = np.eye(3) - lam[k] * comp[:, None] * S[k]
-        jac[rows, 5 + k] = -comp * w[k]
+        d = slice(i_d + 3 * k, i_d + 3 + 3 * k)
+        jac[:5, 5 + k] = -out.As[k]
+        jac[:5, d] = -lam[k] * out.Wms[k].T
+        jac[5 + k, :5] = out.As[k]
+        jac[5 + k, d] = out.ws[k]
+        jac[d, :5] = -lam[k] * comp[:, None] * out.Wms[k]
+        jac[d, d] = np.eye(3) - lam[k] * comp[:, None] * out.hds[k]
+        jac[d, 5 + k] = -comp * out.ws[k]
+        if not act[k]:  # released: the rows lam_k = 0 and delta_k = 0
+            jac[5 + k, :] = 0.0
+            jac[5 + k, 5 + k] = 1.0
+            jac[d, :] = 0.0
+            jac[d, d] = np.eye(3)
     fd = np.zeros_like(jac)
-    for j in range(21):
+    for j in range(n):
         h = 1e-6 * (1.0 if j < 2 or j >= 9 else (10.0 if j < 5 else 100.0))
         xp, xm = x0.copy(), x0.copy()
         xp[j] += h
@@ -189,6 +272,10 @@ def test_analytic_jacobian_against_finite_differences(knee_a):
         fd[:, j] = (residual(xp) - residual(xm)) / (2 * h)
     scale = np.abs(jac).max(axis=1, keepdims=True) + 1e-12
     assert np.abs((jac - fd) / scale).max() < 1e-6
+    step_full = np.linalg.solve(fd, -r0)[:nn]
+    np.testing.assert_allclose(
+        step_reduced, step_full, rtol=1e-5, atol=1e-6 * np.abs(step_full).max()
+    )
 
 
 def test_solution_satisfies_independent_equilibrium(knee_a):
@@ -294,6 +381,178 @@ def test_stability_matches_brute_force_curvature():
         v = [potential(a, project(a, q0 + s * eps * (sc @ z))) for s in (-1, 0, 1)]
         curv = (v[0] - 2 * v[1] + v[2]) / eps**2
         assert kin.stiffness_min_n_per_mm[0] == pytest.approx(curv, rel=1e-3, abs=1e-3)
+
+
+def _meniscus_energy_min(p, mats, r, t, k):
+    """min over the horn's displacement d of d^T C^-1 d / 2 with the displaced horn on
+    its condyle (``g(R (h + d) + t) = 0``): Newton on the Lagrange conditions
+    ``C^-1 d = nu R^T grad g``, ``g = 0``."""
+    oh = K.P_HORN + K.HORN_SIZE * k
+    h, comp = p[oh : oh + 3], p[oh + 3 : oh + 6]
+    mat, c = mats[K.HORN_CONDYLE[k]]
+
+    def gap(d):
+        x = r @ (h + d) + t - c
+        return 0.5 * (x @ mat @ x - 1.0), r.T @ (mat @ x), r.T @ mat @ mat @ r
+
+    z = np.zeros(4)
+    for _ in range(50):
+        g, w, hw = gap(z[:3])
+        fz = np.r_[z[:3] / comp - z[3] * w, g]
+        jz = np.zeros((4, 4))
+        jz[:3, :3] = np.diag(1.0 / comp) - z[3] * hw
+        jz[:3, 3] = -w
+        jz[3, :3] = w
+        dz = np.linalg.solve(jz, -fz)
+        z += dz
+        if np.abs(dz).max() < 1e-14:
+            break
+    return 0.5 * np.sum(z[:3] ** 2 / comp)
+
+
+def test_stability_with_elastic_menisci_is_the_curvature_of_the_energy(knee_a):
+    """With elastic horns every pose can meet the contacts, so the reduced Hessian is
+    the Hessian of ``E(q) = V(q) + sum min_d d^T C^-1 d / 2`` (the menisci at rest on
+    the condyles): its least eigenvalue, rotations scaled to arcs at L_SCALE, is the
+    reported stiffness. Checked on the real knee against second differences of E."""
+    from condyle.geometry.frames import jcs_rotation
+
+    m = knee_a.replace(
+        load=JointLoad(force_n=(30.0, 700.0, -20.0), point_mm=(5.0, -8.0, 6.0))
+    )
+    p = pack_model(m)
+    mats = []
+    for k in range(2):
+        mat, c = np.empty((3, 3)), np.empty(3)
+        K.condyle_matrix(p, k, mat, c)
+        mats.append((mat, c))
+    fl_deg = 40.0
+    a = math.radians(fl_deg)
+    kin = solve(m, [0.0, fl_deg])
+    assert kin.converged.all()
+    q0 = np.r_[
+        np.radians([kin.adduction_deg[1], kin.internal_rotation_deg[1]]),
+        kin.translation_mm[1],
+    ]
+    force = jcs_rotation(a, 0.0, 0.0) @ p[K.P_LOAD : K.P_LOAD + 3]
+    point = p[K.P_LOAD + 3 : K.P_LOAD + 6]
+    k_ml, neutral = p[K.P_ML], p[K.P_ML + 1]
+
+    def energy(q):
+        r = jcs_rotation(a, q[0], q[1])
+        e = -force @ (r @ point + q[2:]) + 0.5 * k_ml * (q[4] - neutral) ** 2
+        return e + sum(_meniscus_energy_min(p, mats, r, q[2:], k) for k in range(4))
+
+    sc = np.array([K.L_SCALE, K.L_SCALE, 1.0, 1.0, 1.0])  # s = (L beta, L gamma, t)
+    hs = 0.01  # mm of arc or of translation
+    hess = np.zeros((5, 5))
+    e0 = energy(q0)
+    for i in range(5):
+        for j in range(i, 5):
+            di, dj = np.eye(5)[i] * hs / sc[i], np.eye(5)[j] * hs / sc[j]
+            v = (
+                energy(q0 + di + dj)
+                - energy(q0 + di - dj)
+                - energy(q0 - di + dj)
+                + energy(q0 - di - dj)
+            ) / (4 * hs * hs)
+            hess[i, j] = hess[j, i] = v
+    # the gradient of E vanishes at the solved pose (the same equilibrium)
+    grad = [
+        (energy(q0 + np.eye(5)[i] * hs / sc[i]) - energy(q0 - np.eye(5)[i] * hs / sc[i]))
+        / (2 * hs)
+        for i in range(5)
+    ]
+    assert np.abs(grad).max() < 1e-3 * (1.0 + abs(e0))
+    kmin = np.linalg.eigvalsh(hess)[0]
+    # (second differences within 1e-5 here; a term of the condensation off changes
+    # it by 4e-4)
+    assert kin.stiffness_min_n_per_mm[1] == pytest.approx(kmin, rel=1e-4)
+
+
+def test_stability_with_one_rigid_horn_is_the_curvature_on_its_constraint(knee_a):
+    """One rigid horn (a constraint row) and three elastic ones: the reported
+    stiffness is the least curvature of E (as above) on the 4-D manifold where the
+    rigid horn touches its condyle, in the scaled coordinates ``(L beta, L gamma,
+    t)``, from second differences in an orthonormal chart of the manifold."""
+    from condyle.geometry.frames import jcs_rotation
+
+    rigid = ContactPoint(
+        **{
+            **{
+                f: getattr(knee_a.horns["medial_anterior"], f)
+                for f in ("x_mm", "y_mm", "z_mm")
+            },
+            "stiffness_x_n_per_mm": math.inf,
+            "stiffness_y_n_per_mm": math.inf,
+            "stiffness_z_n_per_mm": math.inf,
+        }
+    )
+    m = knee_a.replace(horns={**knee_a.horns, "medial_anterior": rigid})
+    p = pack_model(m)
+    assert (p[K.P_HORN + 3 : K.P_HORN + 6] == 0.0).all()  # packed as rigid
+    mats = []
+    for k in range(2):
+        mat, c = np.empty((3, 3)), np.empty(3)
+        K.condyle_matrix(p, k, mat, c)
+        mats.append((mat, c))
+    a = math.radians(40.0)
+    kin = solve(m, [0.0, 40.0])
+    assert kin.converged.all()
+    q0 = np.r_[
+        np.radians([kin.adduction_deg[1], kin.internal_rotation_deg[1]]),
+        kin.translation_mm[1],
+    ]
+    force = jcs_rotation(a, 0.0, 0.0) @ p[K.P_LOAD : K.P_LOAD + 3]
+    point = p[K.P_LOAD + 3 : K.P_LOAD + 6]
+    k_ml, neutral = p[K.P_ML], p[K.P_ML + 1]
+    sinv = np.array([1.0 / K.L_SCALE, 1.0 / K.L_SCALE, 1.0, 1.0, 1.0])
+
+    def gap0(q):
+        x = jcs_rotation(a, q[0], q[1]) @ p[K.P_HORN : K.P_HORN + 3] + q[2:]
+        mat, c = mats[0]
+        return 0.5 * ((x - c) @ mat @ (x - c) - 1.0)
+
+    def energy(q):
+        r = jcs_rotation(a, q[0], q[1])
+        e = -force @ (r @ point + q[2:]) + 0.5 * k_ml * (q[4] - neutral) ** 2
+        return e + sum(_meniscus_energy_min(p, mats, r, q[2:], k) for k in (1, 2, 3))
+
+    assert abs(gap0(q0)) < 1e-9
+    hg = 1e-6
+    nu = np.array(
+        [
+            (gap0(q0 + hg * sinv * e) - gap0(q0 - hg * sinv * e)) / (2 * hg)
+            for e in np.eye(5)
+        ]
+    )
+    nu /= np.linalg.norm(nu)
+    z = np.linalg.svd(nu[None, :])[2][1:]  # orthonormal basis of the tangent space
+
+    def on_manifold(y):
+        s = z.T @ y
+        n = 0.0
+        for _ in range(30):
+            g = gap0(q0 + sinv * (s + n * nu))
+            dg = (gap0(q0 + sinv * (s + (n + 1e-7) * nu)) - g) / 1e-7
+            n -= g / dg
+            if abs(g) < 1e-15:
+                break
+        return energy(q0 + sinv * (s + n * nu))
+
+    hs = 0.01
+    hess = np.zeros((4, 4))
+    for i in range(4):
+        for j in range(i, 4):
+            di, dj = np.eye(4)[i] * hs, np.eye(4)[j] * hs
+            hess[i, j] = hess[j, i] = (
+                on_manifold(di + dj)
+                - on_manifold(di - dj)
+                - on_manifold(-di + dj)
+                + on_manifold(-di - dj)
+            ) / (4 * hs * hs)
+    kmin = np.linalg.eigvalsh(hess)[0]
+    assert kin.stiffness_min_n_per_mm[1] == pytest.approx(kmin, rel=1e-4)
 
 
 def test_soft_menisci_fold_and_are_reported(knee_a):
