@@ -325,15 +325,23 @@ def test_patella_outputs_follow_the_published_pattern(lenhart_patella_model):
     assert (df.patellofemoral_force_n > 0).all()
 
 
-def test_quadriceps_force_table_and_study_handle(lenhart_patella_model):
-    pat = dataclasses.replace(
-        lenhart_patella_model.patella, quadriceps_table=((0.0, 20.0), (60.0, 200.0))
-    )
-    for a in (-10.0, 0.0, 30.0, 60.0, 90.0):
-        block = pack_patella(pat, 1.0)
-        assert K.quadriceps_force(block, 0, math.radians(a)) == pytest.approx(
-            pat.quadriceps_force_at(a)
-        )
+@pytest.mark.parametrize(
+    ("table", "known"),
+    [
+        (((0.0, 20.0), (60.0, 200.0)), {-10.0: 20.0, 30.0: 110.0, 60.0: 200.0}),
+        # three knots: the second interval, and held past the last knot
+        (
+            ((10.0, 50.0), (40.0, 350.0), (100.0, 50.0)),
+            {0.0: 50.0, 25.0: 200.0, 70.0: 200.0, 100.0: 50.0, 130.0: 50.0},
+        ),
+    ],
+)
+def test_quadriceps_force_table_and_study_handle(lenhart_patella_model, table, known):
+    pat = dataclasses.replace(lenhart_patella_model.patella, quadriceps_table=table)
+    block = pack_patella(pat, 1.0)
+    for a, f in known.items():
+        assert pat.quadriceps_force_at(a) == pytest.approx(f)
+        assert K.quadriceps_force(block, 0, math.radians(a)) == pytest.approx(f)
     m = lenhart_patella_model.with_params(**{"patella.quadriceps_force_n": 150.0})
     assert m.patella.quadriceps_force_n == 150.0
     assert m.to_flat_dict()["patella.quadriceps_force_n"] == 150.0
@@ -423,3 +431,36 @@ def test_model_file_errors_name_the_key(tmp_path, lenhart_patella_model):
     paper = load_model(repo_root() / "studies" / "models" / "knee_a.toml")
     with pytest.raises(ValueError, match=r"\[patella\] belongs to contact = 'ligament'"):
         paper.replace(patella=lenhart_patella_model.patella)
+
+
+def test_patellar_surface_derivatives_to_third_order_match_differences():
+    """The surface polynomial's ten derivatives (P to P_zzz, in the scaled, shifted
+    coordinates of the packed block) against central differences of the orders
+    below, on random coefficients."""
+    from condyle.solver import _patella_contact as C
+    from condyle.solver import _patella_layout as L
+
+    rng = np.random.default_rng(11)
+    params = np.zeros(L.H_WIN + 5)
+    params[L.H_POLY : L.H_POLY + 3] = (1.5, -2.0, 7.0)  # y0, z0, scale
+    params[L.H_POLY + 3 : L.H_POLY + 3 + L.N_COEF] = rng.normal(size=L.N_COEF)
+    pu, pv = np.zeros(L.POLY_DEG + 1), np.zeros(L.POLY_DEG + 1)
+
+    def dv_at(y, z):
+        dv = np.zeros(10)
+        C._powers(params, 0, y, z, pu, pv)
+        C._surface(params, 0, pu, pv, dv)
+        return dv
+
+    y, z, h = 4.0, 1.0, 1e-4
+    d0 = dv_at(y, z)
+    dy = (dv_at(y + h, z) - dv_at(y - h, z)) / (2 * h)
+    dz = (dv_at(y, z + h) - dv_at(y, z - h)) / (2 * h)
+    # (P, Py, Pz, Pyy, Pyz, Pzz, Pyyy, Pyyz, Pyzz, Pzzz): each from one below it
+    by_y = {1: 0, 3: 1, 4: 2, 6: 3, 7: 4, 8: 5}
+    by_z = {2: 0, 4: 1, 5: 2, 7: 3, 8: 4, 9: 5}
+    for k, lower in by_y.items():
+        assert d0[k] == pytest.approx(dy[lower], rel=1e-6, abs=1e-9), k
+    for k, lower in by_z.items():
+        assert d0[k] == pytest.approx(dz[lower], rel=1e-6, abs=1e-9), k
+    assert abs(d0[6:]).min() > 1e-4  # every third derivative is exercised
