@@ -109,17 +109,20 @@ def _ligaments(params, rot, t, g, h, want, forces, sc, wr):
 
 
 @jit
-def _moving_end(params, o, rot, t, m, dm, ddm, cross):
+def _moving_end(params, o, rot, t, m, dm, ddm, cross, full):
     """The end of bundle ``o`` that moves relative to its wrap obstacle, in the
-    obstacle body's frame, with its derivatives: ``dm`` (3, 5), ``ddm`` (3, 3: the
-    rotation pairs bb, bg, gg) and ``cross`` (2, 3, 3: d2m_i / d rot_a d t_j). On a
-    femoral obstacle that is the tibial insertion ``R p_t + t``; on a tibial one the
-    femoral insertion ``R^T (p_f - t)``. Returns the fixed end's offset in ``params``."""
+    obstacle body's frame, and (``full``) its derivatives: ``dm`` (3, 5), ``ddm`` (3,
+    3: the rotation pairs bb, bg, gg) and ``cross`` (2, 3, 3: d2m_i / d rot_a d t_j).
+    On a femoral obstacle that is the tibial insertion ``R p_t + t``; on a tibial one
+    the femoral insertion ``R^T (p_f - t)``. Returns the fixed end's offset in
+    ``params``."""
     r, rb, rg, rbb, rbg, rgg = rot
     if params[o + L_WRAP + 1] == 0.0:
         x0, x1, x2 = params[o + 3], params[o + 4], params[o + 5]
         for i in range(3):
             m[i] = r[i, 0] * x0 + r[i, 1] * x1 + r[i, 2] * x2 + t[i]
+            if not full:
+                continue
             dm[i, 0] = rb[i, 0] * x0 + rb[i, 1] * x1 + rb[i, 2] * x2
             dm[i, 1] = rg[i, 0] * x0 + rg[i, 1] * x1 + rg[i, 2] * x2
             ddm[i, 0] = rbb[i, 0] * x0 + rbb[i, 1] * x1 + rbb[i, 2] * x2
@@ -133,6 +136,8 @@ def _moving_end(params, o, rot, t, m, dm, ddm, cross):
     v0, v1, v2 = params[o] - t[0], params[o + 1] - t[1], params[o + 2] - t[2]
     for i in range(3):
         m[i] = r[0, i] * v0 + r[1, i] * v1 + r[2, i] * v2
+        if not full:
+            continue
         dm[i, 0] = rb[0, i] * v0 + rb[1, i] * v1 + rb[2, i] * v2
         dm[i, 1] = rg[0, i] * v0 + rg[1, i] * v1 + rg[2, i] * v2
         ddm[i, 0] = rbb[0, i] * v0 + rbb[1, i] * v1 + rbb[2, i] * v2
@@ -156,7 +161,7 @@ def _wrapped(params, o, i, rot, t, g, h, want, wr):
     wst, wji, ews, vv, mats, dm, ddm, cross = wr
     m, ml, fl, ul, us, u, ax, sc3 = vv[0], vv[1], vv[2], vv[3], vv[4], vv[5], vv[6], vv[7]
     wm, gl, gb = mats[0], mats[1], mats[2]
-    of = _moving_end(params, o, rot, t, m, dm, ddm, cross)
+    of = _moving_end(params, o, rot, t, m, dm, ddm, cross, False)
     ow = o + L_WRAP
     for a in range(3):
         for b in range(3):
@@ -192,6 +197,7 @@ def _wrapped(params, o, i, rot, t, g, h, want, wr):
     f, df, en = _blankevoort(eps, params[o + 6], params[o + 7])
     if want == 0 or f == 0.0:
         return en * l0, f
+    _moving_end(params, o, rot, t, m, dm, ddm, cross, True)  # taut: the derivatives
     for a in range(3):
         u[a] = wm[a, 0] * ul[0] + wm[a, 1] * ul[1] + wm[a, 2] * ul[2]
     for j in range(5):

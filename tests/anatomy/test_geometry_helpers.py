@@ -1,0 +1,53 @@
+"""Small geometric helpers of the anatomy stage against closed forms: the quadratic
+height field's value at its centre, and the condyle ellipsoid's lower surface under
+a meniscus."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from condyle.anatomy.extract import _height_at
+from condyle.anatomy.menisci import _condyle_bottom
+from condyle.model import Condyle
+
+
+def test_height_field_value_at_an_off_centre_point():
+    """Samples of a quadratic surface, lopsided about (x0, z0) so that every term
+    matters: the fit's constant is the surface height there, exactly."""
+    rng = np.random.default_rng(2)
+    x0, z0 = 3.0, -2.0
+    x = x0 + rng.uniform(-2.0, 5.0, 80)
+    z = z0 + rng.uniform(-1.0, 4.0, 80)
+    dx, dz = x - x0, z - z0
+    y = 1.5 + 0.2 * dx - 0.1 * dz + 0.03 * dx * dx + 0.02 * dx * dz + 0.04 * dz * dz
+    q = np.column_stack([x, y, z])
+    assert _height_at(q, x0, z0) == pytest.approx(1.5, abs=1e-10)
+    # an outlier is trimmed
+    q[5, 1] += 3.0
+    assert _height_at(q, x0, z0) == pytest.approx(1.5, abs=1e-9)
+    assert _height_at(q[:7], x0, z0) is None  # too few points
+
+
+def test_condyle_bottom_is_on_the_rotated_ellipsoid():
+    cond = Condyle(
+        a_mm=26.0, b_mm=21.0, c_mm=18.0, xc_mm=2.0, yc_mm=5.0, z_mm=-20.0, theta_deg=25.0
+    )
+    t0 = np.array([1.5, -30.0, 0.5])
+    x = np.array([-10.0, -3.0, 0.0, 4.0, 9.0, 60.0])
+    z = np.array([-24.0, -18.0, -20.5, -15.0, -27.0, -20.0])
+    y = _condyle_bottom(cond, x, z, t0)
+    assert np.isnan(y[-1]) and np.isfinite(y[:-1]).all()  # 60 mm: past the condyle
+    th = math.radians(cond.theta_deg)
+    r = np.array(
+        [[math.cos(th), -math.sin(th), 0], [math.sin(th), math.cos(th), 0], [0, 0, 1]]
+    )
+    for xi, yi, zi in zip(x[:-1], y[:-1], z[:-1], strict=True):
+        p = np.array([xi, yi, zi]) + t0 - [cond.xc_mm, cond.yc_mm, cond.z_mm]
+        local = r.T @ p
+        assert (local**2 / [cond.a_mm**2, cond.b_mm**2, cond.c_mm**2]).sum() == (
+            pytest.approx(1.0, abs=1e-12)
+        )
+        assert yi + t0[1] < cond.yc_mm  # the lower of the two surfaces
