@@ -333,3 +333,28 @@ def test_holes_and_noise_beyond_what_fits_are_refused(knee_a_mesh_geometry):
     rng = np.random.default_rng(5)
     with pytest.raises(PointCloudError, match="too noisy"):
         points_from_arrays(f + rng.normal(0, 1.2, f.shape))
+
+
+def test_boundary_points_are_the_rim_of_an_open_hemisphere():
+    """A hemisphere's cloud: its rim points see an empty half plane among their
+    neighbours (a gap near 180 deg, wherever it falls in angle), the points of the cap
+    do not."""
+    from condyle.anatomy.points import _boundary
+
+    n = 12000  # a Fibonacci sphere: even spacing, so that only the rim has gaps
+    k = np.arange(n) + 0.5
+    zc = 1.0 - 2.0 * k / n
+    phi = math.pi * (1.0 + math.sqrt(5.0)) * k
+    d = np.column_stack(
+        [np.sqrt(1 - zc**2) * np.cos(phi), np.sqrt(1 - zc**2) * np.sin(phi), zc]
+    )
+    keep = d[:, 2] > 0.0
+    b = points_from_arrays(30.0 * d[keep], d[keep], units="mm")
+    z = b.points_mm[:, 2]
+    rim = z < 0.3
+    cap = z > 8.0
+    mask = _boundary(b, np.flatnonzero(rim | cap))
+    flagged = np.zeros(len(z), bool)
+    flagged[np.flatnonzero(rim | cap)] = mask
+    assert flagged[rim].mean() > 0.95
+    assert not flagged[cap].any()
