@@ -51,3 +51,32 @@ def test_condyle_bottom_is_on_the_rotated_ellipsoid():
             pytest.approx(1.0, abs=1e-12)
         )
         assert yi + t0[1] < cond.yc_mm  # the lower of the two surfaces
+
+
+class _SectionBone:
+    """A stand-in bone whose coronal section is given points (a mesh's section)."""
+
+    kind = "mesh"
+
+    def __init__(self, pts):
+        self.pts = pts
+
+    def section_points(self, origin, normal):
+        return self.pts
+
+
+def test_frontal_radius_of_a_circle_with_stray_points():
+    """The distal outline of a coronal section on a circle of radius 18 mm (centre off
+    the origin), plus bone above it in three bins: the lowest point per bin and the
+    residual trim give the circle's radius."""
+    from condyle.anatomy.extract import _frontal_radius
+
+    plane_z, r, cy, cz = -20.0, 18.0, 25.0, -17.0
+    z = np.arange(plane_z - 11.5, plane_z + 12.0, 0.25)
+    y = cy - np.sqrt(r * r - (z - cz) ** 2)
+    pts = np.column_stack([np.full_like(z, 4.0), y, z])
+    # three bins where the outline is missing: only bone 4 mm higher is left there
+    gone = (np.floor(z - plane_z) >= 3) & (np.floor(z - plane_z) < 6)
+    pts[gone, 1] += 4.0
+    got = _frontal_radius(_SectionBone(pts), 4.0, plane_z, 12.0)
+    assert got == pytest.approx(r, rel=1e-6)
