@@ -96,3 +96,31 @@ def test_via_point_lies_on_the_object_where_the_line_passes_closest(name):
     far = np.array([0.0, 0.0, 5.0 * max(size)]) if kind == "ellipsoid" else None
     off = np.array([0.0, 3.0 * size[0], 0.0]) if far is None else far
     assert L.wrap_via_point(p1 + r @ off, p2 + r @ off, name) is None
+
+
+def test_template_reference_strains_are_the_source_s():
+    """The transfer template's reference strains (each bundle's path at the zero pose,
+    plus the constant segment of a held path, over its slack length): the straight
+    bundles' are the source table's straight-line strains; the ITB's, whose pelvic
+    segment is some 400 mm of its length, and the wrapped ones' are a knee's few
+    percent."""
+    import csv
+
+    tpl = L._template()
+    with (repo_root() / L.LIGAMENT_CSV).open() as fh:
+        rows = {
+            r["name"]: r
+            for r in csv.DictReader(line for line in fh if not line.startswith("#"))
+        }
+    n_straight = 0
+    for lg, eps in zip(tpl["ligaments"], tpl["reference_strain"], strict=True):
+        row = rows.get(lg.name)
+        if lg.wrap_kind is None and lg.via_mm is None:
+            assert eps == pytest.approx(
+                float(row["strain_default_pose_straight_line"]), abs=2e-5
+            )
+            n_straight += 1
+        else:
+            assert -0.25 < eps < 0.25, lg.name
+    assert n_straight >= 20
+    assert any(lg.name.startswith("ITB") for lg in tpl["ligaments"])
