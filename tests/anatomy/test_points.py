@@ -358,3 +358,24 @@ def test_boundary_points_are_the_rim_of_an_open_hemisphere():
     flagged[np.flatnonzero(rim | cap)] = mask
     assert flagged[rim].mean() > 0.95
     assert not flagged[cap].any()
+
+
+@pytest.mark.parametrize(("radius", "found"), [(8.0, False), (12.0, True)])
+def test_a_flat_end_counts_as_the_cut_from_300_mm2(radius, found):
+    """A capped cylinder's flat end is the cut when its area reaches
+    ``CUT_MIN_AREA_MM2`` (300 mm^2): not at radius 8 mm (201 mm^2), at 12 mm (452)."""
+    rng = np.random.default_rng(6)
+    n_wall = int(8000 * radius / 15.0)
+    t = rng.uniform(0, 2 * np.pi, n_wall)
+    h = rng.uniform(0, 70, n_wall)
+    wall = np.column_stack([radius * np.cos(t), radius * np.sin(t), h])
+    s, _ = _sphere(int(4000 * (radius / 15.0) ** 2), r=radius, seed=7)
+    rr = radius * np.sqrt(rng.uniform(0, 1, int(1500 * (radius / 15.0) ** 2)))
+    tt = rng.uniform(0, 2 * np.pi, len(rr))
+    cap = np.column_stack([rr * np.cos(tt), rr * np.sin(tt), np.full_like(rr, 70.0)])
+    pts = np.concatenate([wall, s[s[:, 2] < 0], cap])
+    b = points_from_arrays(pts + rng.normal(0, 0.1, pts.shape), units="mm")
+    cut = b.cut_end()
+    assert (cut is not None) == found
+    if found:
+        assert "cap" in cut[2] and abs(cut[0][2] - 70.0) < 1.0
