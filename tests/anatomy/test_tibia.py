@@ -51,3 +51,19 @@ def test_a_meniscus_off_its_compartment_is_refused(set_b):
     )
     with pytest.raises(AnatomyError, match="medial meniscus does not reach"):
         horns_from_menisci(frame, far, lateral)
+
+
+def test_horns_from_meniscus_point_clouds_match_the_meshes(set_b):
+    """The menisci as point clouds (their mesh vertices, no faces): each horn is the
+    mean of the top layer of points, within 0.8 mm of the horn the meshes give, and
+    at the layer's height (not above the highest point)."""
+    from condyle.anatomy.points import points_from_arrays
+
+    frame, menisci = set_b
+    from_mesh = horns_from_menisci(frame, *menisci)
+    clouds = [points_from_arrays(m.vertices_mm, units="mm") for m in menisci]
+    from_points = horns_from_menisci(frame, *clouds)
+    for h in HORNS:
+        got, want = from_points.points_mm[h], from_mesh.points_mm[h]
+        assert np.linalg.norm(got - want) < 0.8, h
+        assert got[1] <= want[1] + 0.3, h
