@@ -80,3 +80,44 @@ def test_frontal_radius_of_a_circle_with_stray_points():
     pts[gone, 1] += 4.0
     got = _frontal_radius(_SectionBone(pts), 4.0, plane_z, 12.0)
     assert got == pytest.approx(r, rel=1e-6)
+
+
+def _whole_femur(rot, head_subdivisions=3):
+    """A closed stand-in for a whole femur: a 400 mm capsule shaft, a head on a neck
+    30 mm to the side at the top, and a condylar block centred on the shaft at the
+    bottom (rounded: no planar cap that could pass for a cut), turned by ``rot``. A
+    finer head puts the vertices' centroid off the shaft."""
+    import trimesh
+
+    shaft = trimesh.creation.capsule(height=400.0, radius=14.0, count=[24, 24])
+    head = trimesh.creation.icosphere(subdivisions=head_subdivisions, radius=22.0)
+    head.apply_translation([30.0, 0.0, 215.0])
+    neck = trimesh.creation.capsule(height=30.0, radius=10.0, count=[16, 16])
+    neck.apply_transform(trimesh.transformations.rotation_matrix(1.2, [0, 1, 0]))
+    neck.apply_translation([15.0, 0.0, 205.0])
+    knee = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    knee.apply_scale([38.0, 30.0, 22.0])
+    knee.apply_translation([0.0, 0.0, -205.0])
+    parts = [shaft, head, neck, knee]
+    v = np.concatenate([p.vertices for p in parts]) @ rot.T
+    offs = np.cumsum([0] + [len(p.vertices) for p in parts[:-1]])
+    f = np.concatenate([p.faces + o for p, o in zip(parts, offs, strict=True)])
+    return v, f
+
+
+@pytest.mark.parametrize(("seed", "head_subdivisions"), [(0, 3), (1, 3), (2, 5)])
+def test_whole_femur_long_axis_points_away_from_the_knee(seed, head_subdivisions):
+    """A whole femur has no cut: its long axis is the principal one, and the knee is
+    the end that sits on the mid-shaft line (the head is off it), wherever the
+    vertices are densest."""
+    from scipy.spatial.transform import Rotation
+
+    from condyle.anatomy._features import _long_axis
+    from condyle.anatomy.mesh import mesh_from_arrays
+
+    rot = Rotation.random(random_state=seed).as_matrix()
+    v, f = _whole_femur(rot, head_subdivisions)
+    y, height, how = _long_axis(mesh_from_arrays(v, f, units="mm"), "femur")
+    assert how == "whole bone"
+    assert y @ (rot @ [0.0, 0.0, 1.0]) > 0.99  # towards the hip
+    assert height > 400.0
