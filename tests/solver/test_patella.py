@@ -145,23 +145,30 @@ def test_cylinder_trochlea_known_answer():
 
 
 # ------------------------------------------------------------ derivatives
-def _perturbed_state(model):
+def _perturbed_state(model, flex_deg=30.0, q0=(0.01, 0.02, 1.0, -0.5, 0.3)):
     p = pack_sliding(model)
     o = int(p[S.S_PAT])
     ws = K.make_ws()
     st = p[o + P.H_POSE0 : o + P.H_POSE0 + 6].copy()
-    tib = _tibia_at(math.radians(30.0), [0.01, 0.02, 1.0, -0.5, 0.3])
-    ok, _ = K.solve(p, o, math.radians(30.0), st, tib, ws)
+    tib = _tibia_at(math.radians(flex_deg), list(q0))
+    ok, _ = K.solve(p, o, math.radians(flex_deg), st, tib, ws)
     assert ok
-    st[3] -= 0.3  # into the trochlea, and off its equilibrium
-    st[4] -= 0.5
+    if flex_deg == 30.0:
+        st[3] -= 0.3  # into the trochlea, and off its equilibrium
+        st[4] -= 0.5
     st[0] += 0.01
     return p, o, st, tib, ws
 
 
-def test_gradient_and_hessian_match_differences(lenhart_patella_model):
-    p, o, st, tib, ws = _perturbed_state(lenhart_patella_model)
-    alpha = math.radians(30.0)
+@pytest.mark.parametrize("flex_deg", [30.0, 90.0])
+def test_gradient_and_hessian_match_differences(lenhart_patella_model, flex_deg):
+    """At 30 deg, near the knee's pose; at 90 deg, at the knee's own equilibrium,
+    where the quadriceps lines wrap over the femur's cylinder."""
+    q0 = np.array([0.01, 0.02, 1.0, -0.5, 0.3])
+    if flex_deg != 30.0:
+        q0, _ = _converged_frame(lenhart_patella_model, flex_deg)
+    p, o, st, tib, ws = _perturbed_state(lenhart_patella_model, flex_deg, q0)
+    alpha = math.radians(flex_deg)
     K.energy(p, o, alpha, st, tib, 2, ws)
     assert ws[4][P.O_NPTS] > 5  # the contact is in the check
     gp, hpp = ws[0][0].copy(), ws[0][1].copy()
@@ -184,7 +191,6 @@ def test_gradient_and_hessian_match_differences(lenhart_patella_model):
     np.testing.assert_allclose(sym, hpp, atol=2e-5 * np.abs(hpp).max())
     # the tibia's terms (the tendon's): gradient, Hessian and cross terms
     g_q, h_q = np.zeros(5), np.zeros((5, 5))
-    q0 = np.array([0.01, 0.02, 1.0, -0.5, 0.3])
     for j in range(5):
         for sgn in (1.0, -1.0):
             q = q0.copy()
@@ -464,3 +470,19 @@ def test_patellar_surface_derivatives_to_third_order_match_differences():
     for k, lower in by_z.items():
         assert d0[k] == pytest.approx(dz[lower], rel=1e-6, abs=1e-9), k
     assert abs(d0[6:]).min() > 1e-4  # every third derivative is exercised
+
+
+@pytest.mark.parametrize("flex_deg", [30.0, 90.0])
+def test_the_cull_sphere_drops_no_contact_point(lenhart_patella_model, flex_deg):
+    """Femoral points beyond the cull sphere about the patella are skipped: the same
+    energy and contact count as with no cull, at the knee's own poses."""
+    q0, _ = _converged_frame(lenhart_patella_model, flex_deg)
+    p, o, st, tib, ws = _perturbed_state(lenhart_patella_model, flex_deg, q0)
+    alpha = math.radians(flex_deg)
+    e = K.energy(p, o, alpha, st, tib, 2, ws)
+    n, force = ws[4][P.O_NPTS], ws[4][P.O_PF]
+    assert n > 5
+    wide = p.copy()
+    wide[o + P.H_CULL + 3] = 1e6  # mm: every point
+    assert K.energy(wide, o, alpha, st, tib, 2, ws) == pytest.approx(e, rel=1e-12)
+    assert ws[4][P.O_NPTS] == n and ws[4][P.O_PF] == pytest.approx(force, rel=1e-12)
