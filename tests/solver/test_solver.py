@@ -410,23 +410,18 @@ def _meniscus_energy_min(p, mats, r, t, k):
     return 0.5 * np.sum(z[:3] ** 2 / comp)
 
 
-def test_stability_with_elastic_menisci_is_the_curvature_of_the_energy(knee_a):
-    """With elastic horns every pose can meet the contacts, so the reduced Hessian is
-    the Hessian of ``E(q) = V(q) + sum min_d d^T C^-1 d / 2`` (the menisci at rest on
-    the condyles): its least eigenvalue, rotations scaled to arcs at L_SCALE, is the
-    reported stiffness. Checked on the real knee against second differences of E."""
+def _solved_energy(m, fl_deg, elastic):
+    """The paper model ``m`` solved at ``fl_deg``: (packed params, condyle quadrics,
+    flexion rad, kinematics, pose q0 there, ``E(q)``: the load and ML spring's
+    potential plus each ``elastic`` horn's least meniscus energy)."""
     from condyle.geometry.frames import jcs_rotation
 
-    m = knee_a.replace(
-        load=JointLoad(force_n=(30.0, 700.0, -20.0), point_mm=(5.0, -8.0, 6.0))
-    )
     p = pack_model(m)
     mats = []
     for k in range(2):
         mat, c = np.empty((3, 3)), np.empty(3)
         K.condyle_matrix(p, k, mat, c)
         mats.append((mat, c))
-    fl_deg = 40.0
     a = math.radians(fl_deg)
     kin = solve(m, [0.0, fl_deg])
     assert kin.converged.all()
@@ -441,8 +436,20 @@ def test_stability_with_elastic_menisci_is_the_curvature_of_the_energy(knee_a):
     def energy(q):
         r = jcs_rotation(a, q[0], q[1])
         e = -force @ (r @ point + q[2:]) + 0.5 * k_ml * (q[4] - neutral) ** 2
-        return e + sum(_meniscus_energy_min(p, mats, r, q[2:], k) for k in range(4))
+        return e + sum(_meniscus_energy_min(p, mats, r, q[2:], k) for k in elastic)
 
+    return p, mats, a, kin, q0, energy
+
+
+def test_stability_with_elastic_menisci_is_the_curvature_of_the_energy(knee_a):
+    """With elastic horns every pose can meet the contacts, so the reduced Hessian is
+    the Hessian of ``E(q) = V(q) + sum min_d d^T C^-1 d / 2`` (the menisci at rest on
+    the condyles): its least eigenvalue, rotations scaled to arcs at L_SCALE, is the
+    reported stiffness. Checked on the real knee against second differences of E."""
+    m = knee_a.replace(
+        load=JointLoad(force_n=(30.0, 700.0, -20.0), point_mm=(5.0, -8.0, 6.0))
+    )
+    _, _, _, kin, q0, energy = _solved_energy(m, 40.0, range(4))
     sc = np.array([K.L_SCALE, K.L_SCALE, 1.0, 1.0, 1.0])  # s = (L beta, L gamma, t)
     hs = 0.01  # mm of arc or of translation
     hess = np.zeros((5, 5))
@@ -489,34 +496,14 @@ def test_stability_with_one_rigid_horn_is_the_curvature_on_its_constraint(knee_a
         }
     )
     m = knee_a.replace(horns={**knee_a.horns, "medial_anterior": rigid})
-    p = pack_model(m)
+    p, mats, a, kin, q0, energy = _solved_energy(m, 40.0, (1, 2, 3))
     assert (p[K.P_HORN + 3 : K.P_HORN + 6] == 0.0).all()  # packed as rigid
-    mats = []
-    for k in range(2):
-        mat, c = np.empty((3, 3)), np.empty(3)
-        K.condyle_matrix(p, k, mat, c)
-        mats.append((mat, c))
-    a = math.radians(40.0)
-    kin = solve(m, [0.0, 40.0])
-    assert kin.converged.all()
-    q0 = np.r_[
-        np.radians([kin.adduction_deg[1], kin.internal_rotation_deg[1]]),
-        kin.translation_mm[1],
-    ]
-    force = jcs_rotation(a, 0.0, 0.0) @ p[K.P_LOAD : K.P_LOAD + 3]
-    point = p[K.P_LOAD + 3 : K.P_LOAD + 6]
-    k_ml, neutral = p[K.P_ML], p[K.P_ML + 1]
     sinv = np.array([1.0 / K.L_SCALE, 1.0 / K.L_SCALE, 1.0, 1.0, 1.0])
 
     def gap0(q):
         x = jcs_rotation(a, q[0], q[1]) @ p[K.P_HORN : K.P_HORN + 3] + q[2:]
         mat, c = mats[0]
         return 0.5 * ((x - c) @ mat @ (x - c) - 1.0)
-
-    def energy(q):
-        r = jcs_rotation(a, q[0], q[1])
-        e = -force @ (r @ point + q[2:]) + 0.5 * k_ml * (q[4] - neutral) ** 2
-        return e + sum(_meniscus_energy_min(p, mats, r, q[2:], k) for k in (1, 2, 3))
 
     assert abs(gap0(q0)) < 1e-9
     hg = 1e-6
