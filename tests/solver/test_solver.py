@@ -323,6 +323,16 @@ def test_mediolateral_restraint_makes_the_four_contacts_stable(knee_a):
     assert held.stable.all() and (held.stiffness_min_n_per_mm > 20).all()
 
 
+def _condyle_quadrics(p):
+    """Each condyle's quadric matrix and centre from packed paper-mode params."""
+    mats = []
+    for k in range(2):
+        mat, c = np.empty((3, 3)), np.empty(3)
+        K.condyle_matrix(p, k, mat, c)
+        mats.append((mat, c))
+    return mats
+
+
 def test_stability_matches_brute_force_curvature():
     """For rigid contacts the reduced Hessian is the curvature of the potential along the
     one-dimensional constraint manifold: compare with a second difference along it."""
@@ -330,11 +340,7 @@ def test_stability_matches_brute_force_curvature():
 
     m = symmetric_model(rigid=True, ml_stiffness=50.0)
     p = pack_model(m)
-    mats = []
-    for k in range(2):
-        mat, c = np.empty((3, 3)), np.empty(3)
-        K.condyle_matrix(p, k, mat, c)
-        mats.append((mat, c))
+    mats = _condyle_quadrics(p)
 
     def gaps(alpha, q):
         r = jcs_rotation(alpha, q[0], q[1])
@@ -417,11 +423,7 @@ def _solved_energy(m, fl_deg, elastic):
     from condyle.geometry.frames import jcs_rotation
 
     p = pack_model(m)
-    mats = []
-    for k in range(2):
-        mat, c = np.empty((3, 3)), np.empty(3)
-        K.condyle_matrix(p, k, mat, c)
-        mats.append((mat, c))
+    mats = _condyle_quadrics(p)
     a = math.radians(fl_deg)
     kin = solve(m, [0.0, fl_deg])
     assert kin.converged.all()
