@@ -224,6 +224,19 @@ def _chart(st, alpha, beta, ax, t1, b1, b2):
 
 
 @jit
+def _tangency(w, n, d):
+    """A segment's unit vector ``w`` against the surface at its tangent point: its
+    component along the normal ``n``, and across the geodesic's direction ``d`` in
+    the tangent plane (along ``n x d``); both vanish when the path is tangent."""
+    return (
+        w[0] * n[0] + w[1] * n[1] + w[2] * n[2],
+        w[0] * (n[1] * d[2] - n[2] * d[1])
+        + w[1] * (n[2] * d[0] - n[0] * d[2])
+        + w[2] * (n[0] * d[1] - n[1] * d[0]),
+    )
+
+
+@jit
 def end_residuals(s, t2, d2, ax, n2, w2, res):
     """The far end's two tangency residuals (``res[2:4]``: the segment ``t2 -> s``
     along the normal ``n2`` there, which it fills, and across the geodesic's
@@ -232,12 +245,7 @@ def end_residuals(s, t2, d2, ax, n2, w2, res):
     l2 = math.sqrt((s[0] - t2[0]) ** 2 + (s[1] - t2[1]) ** 2 + (s[2] - t2[2]) ** 2)
     for i in range(3):
         w2[i] = (s[i] - t2[i]) / l2
-    res[2] = w2[0] * n2[0] + w2[1] * n2[1] + w2[2] * n2[2]
-    res[3] = (
-        w2[0] * (n2[1] * d2[2] - n2[2] * d2[1])
-        + w2[1] * (n2[2] * d2[0] - n2[0] * d2[2])
-        + w2[2] * (n2[0] * d2[1] - n2[1] * d2[0])
-    )
+    res[2], res[3] = _tangency(w2, n2, d2)
     return l2
 
 
@@ -259,12 +267,7 @@ def _residuals(p, s, st, z, ax, steps, res, w, geo):
     w1 = w[0]
     for i in range(3):
         w1[i] = (t1[i] - p[i]) / l1
-    res[0] = w1[0] * n1[0] + w1[1] * n1[1] + w1[2] * n1[2]
-    res[1] = (
-        w1[0] * (n1[1] * d1[2] - n1[2] * d1[1])
-        + w1[1] * (n1[2] * d1[0] - n1[0] * d1[2])
-        + w1[2] * (n1[0] * d1[1] - n1[1] * d1[0])
-    )
+    res[0], res[1] = _tangency(w1, n1, d1)
     l2 = end_residuals(s, t2, d2, ax, n2, w[1], res)
     return l1 + z[3] + l2
 
