@@ -44,6 +44,7 @@ from __future__ import annotations
 import math
 
 from condyle._numba import jit
+from condyle.solver._linalg import inverse
 from condyle.solver._wrap_paths import (
     CD_STEP,
     E_B1,
@@ -122,38 +123,6 @@ def _symmetrise(a):
 
 
 @jit
-def _inv4(a, out, lu):
-    """``out = a^-1`` (4 x 4) by Gauss-Jordan elimination with partial pivoting on
-    ``[a | I]`` (``lu`` (4, 8) scratch). False when singular."""
-    for i in range(4):
-        for j in range(4):
-            lu[i, j] = a[i, j]
-            lu[i, 4 + j] = 1.0 if i == j else 0.0
-    for c in range(4):
-        piv = c
-        for i in range(c + 1, 4):
-            if abs(lu[i, c]) > abs(lu[piv, c]):
-                piv = i
-        if lu[piv, c] == 0.0:
-            return False
-        if piv != c:
-            for j in range(8):
-                lu[c, j], lu[piv, j] = lu[piv, j], lu[c, j]
-        f = 1.0 / lu[c, c]
-        for j in range(c, 8):
-            lu[c, j] *= f
-        for i in range(4):
-            if i != c:
-                g = lu[i, c]
-                for j in range(c, 8):
-                    lu[i, j] -= g * lu[c, j]
-    for i in range(4):
-        for j in range(4):
-            out[i, j] = lu[i, 4 + j]
-    return True
-
-
-@jit
 def ellipsoid_hessian(p, s, ax, st, jinv, steps, hg, ws):
     """``d (dL/dp) / d p`` of the ellipsoid wrap at the solution held in ``st`` (the
     chart recentred there by :func:`ellipsoid_wrap`, so the unknowns are ``z = (0, 0,
@@ -179,7 +148,7 @@ def ellipsoid_hessian(p, s, ax, st, jinv, steps, hg, ws):
     # the length's column: the geodesic continued by one step from its end (the near
     # end's residuals do not depend on the length)
     hj = FD_STEP * max(1.0, st[E_LEN])
-    geodesic(st[E_T2 : E_T2 + 3], st[E_D2 : E_D2 + 3], hj, ax, 1, w[4], w[5], w)
+    geodesic(st[E_T2 : E_T2 + 3], st[E_D2 : E_D2 + 3], hj, ax, 1, w[4], w[5])
     end_residuals(s, w[4], w[5], ax, w[6], w[7], rt)
     jac[0, 3] = jac[1, 3] = 0.0
     jac[2, 3] = (rt[2] - res[2]) / hj
@@ -203,7 +172,7 @@ def ellipsoid_hessian(p, s, ax, st, jinv, steps, hg, ws):
     bn[2] = n1[0] * d1[1] - n1[1] * d1[0]
     dt = w[4:7]  # rows k: dt1/dp_k
     # the inverse, also for the next chord solve
-    if not _inv4(jac, jinv, lu):
+    if not inverse(jac, 4, jinv, lu):
         return False
     for k in range(3):
         # dz/dp_k = J^-1 (n1_k, b_k, 0, 0) / l1

@@ -165,12 +165,11 @@ def _tangent_unit(v, n):
 
 
 @jit
-def geodesic(x0, v0, length, ax, steps, x, v, w):
+def geodesic(x0, v0, length, ax, steps, x, v):
     """Follow the geodesic from ``x0`` (on the surface) in the unit tangent direction
     ``v0`` for ``length``; the end point and direction go to ``x`` and ``v``. Classical
     RK4 on ``(x, v)``, each step's point projected radially back onto the surface and
-    its direction made tangent and unit there. ``w`` is unused (the steps run in
-    scalars)."""
+    its direction made tangent and unit there (the steps run in scalars)."""
     h = length / steps
     hh, h6 = 0.5 * h, h / 6.0
     i0, i1, i2 = 1.0 / (ax[0] * ax[0]), 1.0 / (ax[1] * ax[1]), 1.0 / (ax[2] * ax[2])
@@ -260,7 +259,7 @@ def _residuals(p, s, st, z, ax, steps, res, w, geo):
     for i in range(3):
         d1[i] = c * b1[i] + sn * b2[i]
     _normal(t1, ax, n1)
-    geodesic(t1, d1, z[3], ax, steps, t2, d2, w)
+    geodesic(t1, d1, z[3], ax, steps, t2, d2)
     # the segment p -> t1: along the normal, and across the direction (n x d) in the
     # tangent plane
     l1 = math.sqrt((t1[0] - p[0]) ** 2 + (t1[1] - p[1]) ** 2 + (t1[2] - p[2]) ** 2)
