@@ -8,7 +8,8 @@ numba, trimesh or matplotlib until a name is used)::
     condyle.KneeModel, condyle.load_model, condyle.save_model,
     condyle.model_from_geometry, condyle.LoadTable,
     condyle.read_load_table                             # condyle.model
-    condyle.solve, condyle.solve_batch, condyle.laxity_envelope   # condyle.solver
+    condyle.solve, condyle.solve_batch, condyle.laxity_envelope,
+    condyle.solve_squat                                 # condyle.solver
     condyle.load_study, condyle.run_study, condyle.load_results   # condyle.study
     condyle.calibrate, condyle.propagate_fit_uncertainty          # condyle.calibration
     condyle.run_paper_study                            # condyle.paper
@@ -37,6 +38,7 @@ _API = {
     "solve": "condyle.solver",
     "solve_batch": "condyle.solver",
     "laxity_envelope": "condyle.solver",
+    "solve_squat": "condyle.solver",
     "load_study": "condyle.study",
     "run_study": "condyle.study",
     "load_results": "condyle.study",

@@ -9,15 +9,18 @@ from condyle.solver.solve import (
     solve,
     solve_batch,
 )
+from condyle.solver.squat import SquatResult, solve_squat
 
 __all__ = [
     "STATUS",
     "Kinematics",
     "KinematicsBatch",
+    "SquatResult",
     "gs_translations",
     "laxity_envelope",
     "pack_model",
     "solve",
     "solve_batch",
+    "solve_squat",
     "status_names",
 ]
