@@ -284,6 +284,13 @@ def marker(family: str) -> Path:
     return cache_dir() / f"condyle-kernels-{family}-{_source_hash(family)}.ready"
 
 
+def source_stamp(family: str) -> Path:
+    """The stamp of the sources a process last imported this family's kernels from
+    (written at import, compiled or not): a later import of other sources finds it and
+    purges, even when no warm-up ever wrote a marker (:func:`purge_stale`)."""
+    return cache_dir() / f"condyle-kernels-{family}-{_source_hash(family)}.source"
+
+
 def lock_path(family: str) -> Path:
     """The lock file of a compile of ``family`` under way (holds the compiler's pid)."""
     return cache_dir() / f"condyle-kernels-{family}-{_source_hash(family)}.compiling"
@@ -313,16 +320,21 @@ def _stems(family: str) -> set[str]:
 
 def purge_stale(family: str) -> bool:
     """Remove the cached kernels of ``family`` when its sources changed since they were
-    compiled (a marker of another source hash, and none of this one). Numba checks each
-    cached function against its own file only; a kernel that calls into another file
-    of the family would otherwise run the old code of that file. Families sharing a
-    module lose their markers too (their next use compiles). True when it purged."""
+    compiled (a marker or source stamp of another source hash, and neither of this
+    one). Numba checks each cached function against its own file only; a kernel that
+    calls into another file of the family, or reads its constants, would otherwise run
+    the old code of that file. The stamps, written at every import, cover kernels
+    compiled lazily, where no warm-up wrote a marker. Families sharing a module lose
+    their markers and stamps too (their next use compiles). True when it purged."""
     root = Path(__file__).resolve().parent
     d = cache_dir()
     try:
-        if marker(family).is_file():
+        if marker(family).is_file() or source_stamp(family).is_file():
             return False
-        stale = list(d.glob(f"condyle-kernels-{family}-*.ready"))
+        stale = [
+            *d.glob(f"condyle-kernels-{family}-*.ready"),
+            *d.glob(f"condyle-kernels-{family}-*.source"),
+        ]
     except OSError:
         return False
     if not stale:
@@ -342,11 +354,25 @@ def purge_stale(family: str) -> bool:
                     f.unlink()
     for other in FAMILIES:
         if other == family or _stems(other) & stems:
-            for m in d.glob(f"condyle-kernels-{other}-*.ready"):
+            for m in (
+                *d.glob(f"condyle-kernels-{other}-*.ready"),
+                *d.glob(f"condyle-kernels-{other}-*.source"),
+            ):
                 with contextlib.suppress(OSError):
                     m.unlink()
     return True
 
 
+def stamp_sources(family: str) -> None:
+    """Write this family's :func:`source_stamp` (nothing on a read-only cache)."""
+    with contextlib.suppress(OSError):
+        p = source_stamp(family)
+        if not p.is_file():
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text("imported\n")
+
+
 for _family in FAMILIES:
     purge_stale(_family)
+for _family in FAMILIES:
+    stamp_sources(_family)
