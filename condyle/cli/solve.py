@@ -67,6 +67,36 @@ def add_parsers(sub, parent) -> None:
     lx.add_argument("--out", required=True, help="CSV of the envelope (a row per angle)")
     lx.add_argument("--strict", action="store_true", help="exit 3 if any path fails")
     lx.set_defaults(func=laxity)
+    sq = sub.add_parser(
+        "squat",
+        parents=[parent],
+        help="loaded squat: the quadriceps force that balances a body weight, per frame",
+    )
+    sq.add_argument("model", help="ligament model file with a patella (.toml or .json)")
+    sq.add_argument("--flexion", default="0:120:2", help="START:STOP:STEP or a,b,c (deg)")
+    sq.add_argument("--body-weight-n", type=float, default=700.0, help="body weight (N)")
+    sq.add_argument("--legs", type=int, default=2, choices=[1, 2], help="legs loaded")
+    sq.add_argument(
+        "--hip-mm", type=_point, help="hip centre x,y,z in the femoral frame (mm)"
+    )
+    sq.add_argument(
+        "--ankle-mm", type=_point, help="ankle centre x,y,z in the tibial frame (mm)"
+    )
+    sq.add_argument("--out", required=True, help="CSV of the squat (a row per frame)")
+    sq.add_argument(
+        "--strict", action="store_true", help="exit 3 if any frame is not balanced"
+    )
+    sq.set_defaults(func=squat)
+
+
+def _point(text: str):
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        v = ()
+    if len(v) != 3:
+        raise argparse.ArgumentTypeError(f"expected x,y,z in mm, got {text!r}")
+    return v
 
 
 def _load_override(args, model):
@@ -274,3 +304,43 @@ def laxity(args: argparse.Namespace) -> int:
         )
     print(f"wrote {out}")
     return strict_code(args.strict, not env["converged"].all())
+
+
+def squat(args: argparse.Namespace) -> int:
+    import warnings
+
+    from condyle.examples import resolve
+    from condyle.model import load_model
+    from condyle.solver import squat as sq
+
+    with inputs():
+        model = load_model(resolve(args.model, "model"))
+    flex = parse_flexion(args.flexion)
+    points = {
+        "hip_mm": args.hip_mm or sq.HIP_MM,
+        "ankle_mm": args.ankle_mm or sq.ANKLE_MM,
+    }
+    with (
+        inputs(ValueError),
+        kernels("squat", "sliding", small=False),
+        warnings.catch_warnings(record=True) as caught,
+    ):
+        warnings.simplefilter("always")
+        res = sq.solve_squat(
+            model, flex, body_weight_n=args.body_weight_n, legs=args.legs, **points
+        )
+    out = write_csv(args.out, res.to_dataframe())
+    ok = res.balanced
+    print(
+        f"{model.name}: squat of {args.body_weight_n:g} N on {args.legs} leg(s), "
+        f"{int(ok.sum())} of {len(flex)} frames balanced ({res.iterations} iterations)"
+    )
+    if ok.any():
+        print(
+            f"  quadriceps {res.quadriceps_force_n[ok].min():.0f} .. "
+            f"{res.quadriceps_force_n[ok].max():.0f} N"
+        )
+    for w in caught:
+        print(f"  warning: {w.message}")
+    print(f"wrote {out}")
+    return strict_code(args.strict, not ok.all())

@@ -315,7 +315,12 @@ class _Run:
             f_good = np.where(ok, fq, f_good)
             slack = (fq <= MIN_TONE_N) & (r > 0.0)
             done = ok & ((np.abs(r) < self.tol_nmm) | slack)
-            if done.all() or n == self.max_iter or stuck >= MAX_STUCK:
+            # frames past a failure are given up on once the others are balanced
+            if (
+                done.all()
+                or n == self.max_iter
+                or (stuck >= MAX_STUCK and done[ok].all())
+            ):
                 break
             # a failed frame backs off halfway to its last converged force: the step
             # that failed went too far (one that never converged keeps its force)
