@@ -113,6 +113,41 @@ def _must_show(label: str, res) -> tuple[float, float, float]:
     return rise, lat, med
 
 
+def _knee_a() -> None:
+    """The squat on a subject knee: knee A's ligament model with the Lenhart patella
+    carried over by the ligaments' own registrations (the hip at condyle's default)."""
+    from condyle._paths import repo_root
+    from condyle.anatomy.lenhart_model import subject_patella
+    from condyle.model import JointLoad, load_model
+
+    root = repo_root()
+    knee = load_model(root / "studies" / "models" / "knee_a_ligament.toml")
+    pat, regs = subject_patella(
+        root / "meshes" / "mskt_kneeA_R_femur_bone.ply",
+        root / "meshes" / "mskt_kneeA_R_tibia_bone.ply",
+        knee,
+    )
+    knee = knee.replace(patella=pat)
+    print(
+        f"\nknee A with the transferred patella (femoral scale "
+        f"{regs['femur'].scale:.3f}, tibial {regs['tibia'].scale:.3f}):"
+    )
+    cells = []
+    for f in (20.0, 700.0, 1400.0, 2100.0):
+        k = solve(knee.replace(load=JointLoad.compressive(f)), FLEX)
+        cells.append(f"{f:.0f} N {int(k.converged.sum())}/{len(FLEX)}")
+    print("  compression paths converged: " + ", ".join(cells))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        t = time.perf_counter()
+        res = solve_squat(knee, FLEX, body_weight_n=700.0)
+        dt = time.perf_counter() - t
+    for w in caught:
+        print(f"  warning: {w.message}")
+    _table(res)
+    _must_show(f"knee A, squat ({dt:.1f} s)", res)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.parse_args()
@@ -138,6 +173,7 @@ def main() -> None:
     ):
         r, t = _squat(build_lenhart_model(patella=True, **kw))
         _must_show(f"Lenhart knee {label}, squat ({t:.1f} s)", r)
+    _knee_a()
     single, t = _squat(model, 700.0, legs=1)
     ok = single.balanced
     last = float(FLEX[ok].max()) if ok.any() else float("nan")

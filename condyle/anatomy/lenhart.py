@@ -442,7 +442,8 @@ def transfer_ligaments(
     """The Lenhart bundles on a subject knee whose bones are given in its femoral and
     tibial frames (mm): registrations (:mod:`condyle.anatomy.register`), the bundles
     with their insertions and via points mapped, and their zero-pose reference strains
-    (the subject's slack lengths follow from its own reference pose). ``*_width_mm``
+    (the subject's slack lengths follow from its own reference pose; ``registrations``
+    holds the two :class:`~condyle.anatomy.register.Registration`). ``*_width_mm``
     are the subject's condyle-plane and compartment-centre separations, ``*_centre_mm``
     the flexion-facet and compartment midpoints (the frames' origins by default)."""
     from condyle.anatomy.register import MAX_SCALE_MISMATCH, RegistrationError
@@ -482,5 +483,6 @@ def transfer_ligaments(
     return {
         "template": "lenhart2015",
         "registration": {k: r.summary() for k, r in regs.items()},
+        "registrations": regs,
         "ligaments": out,
     }

@@ -101,3 +101,55 @@ def build_lenhart_model(
         )
         model = model.replace(wedges=wedges)
     return model
+
+
+def subject_patella(
+    femur,
+    tibia,
+    model: KneeModel,
+    *,
+    femoral_cartilage_mm: float = 2.0,
+    hip_flexion_deg: float = 0.0,
+    quadriceps_force_n: float = DEFAULT_QUADRICEPS_FORCE_N,
+):
+    """The Lenhart patella carried onto the knee of ``femur`` and ``tibia`` (meshes
+    or paths; a right knee), whose ligament-mode ``model`` gives the reference pose:
+    :mod:`condyle.anatomy.patella_transfer` (the registrations are those that carry
+    the ligaments, :func:`condyle.anatomy.lenhart.transfer_ligaments`). Returns
+    ``(patella, registrations)``."""
+    from condyle.anatomy.lenhart import transfer_ligaments
+    from condyle.anatomy.lenhart_patella import femoral_points
+    from condyle.anatomy.patella_transfer import transfer_patella
+
+    fm = femur if not isinstance(femur, (str, Path)) else load_mesh(femur)
+    tm = tibia if not isinstance(tibia, (str, Path)) else load_mesh(tibia)
+    geo, extra = extract_knee(fm, tm, side=model.side, return_profiles=True)
+    ff, tf = extra["femur_frame"], extra["tibia_frame"]
+    f_local = fm.transformed(ff.transform.rotation, ff.transform.translation)
+    t_local = tm.transformed(tf.transform.rotation, tf.transform.translation)
+    comps = geo.plateau_centres_mm
+    res = transfer_ligaments(
+        f_local.vertices_mm,
+        f_local.faces,
+        t_local.vertices_mm,
+        t_local.faces,
+        side=model.side,
+        femur_width_mm=abs(
+            geo.condyles["lateral"].plane_z_mm - geo.condyles["medial"].plane_z_mm
+        ),
+        tibia_width_mm=abs(float(comps["lateral"][2]) - float(comps["medial"][2])),
+    )
+    regs = res["registrations"]
+    source = build_lenhart_patella(
+        femoral_cartilage_mm=femoral_cartilage_mm,
+        hip_flexion_deg=hip_flexion_deg,
+        quadriceps_force_n=quadriceps_force_n,
+    )
+    pat = transfer_patella(
+        source,
+        regs["femur"],
+        regs["tibia"],
+        femoral_points(f_local, femoral_cartilage_mm),
+        reference_translation_mm=model.reference_translation_mm,
+    )
+    return pat, regs

@@ -57,7 +57,12 @@ from condyle.model.patella import (
     QuadricepsLine,
 )
 
-__all__ = ["QUADRICEPS_CSV", "build_lenhart_patella", "fit_patellar_surface"]
+__all__ = [
+    "QUADRICEPS_CSV",
+    "build_lenhart_patella",
+    "femoral_points",
+    "fit_patellar_surface",
+]
 
 QUADRICEPS_CSV = "studies/data/lenhart2015_quadriceps.csv"
 PATELLAR_CARTILAGE_MM = 2.1
@@ -167,7 +172,9 @@ def fit_patellar_surface(centres, areas, normals) -> dict:
     }
 
 
-def _femoral_points(mesh, cartilage_mm: float) -> np.ndarray:
+def femoral_points(mesh, cartilage_mm: float) -> np.ndarray:
+    """The femoral surface the patella may touch (module docstring): rows of x, y, z,
+    area from ``mesh`` (femoral frame) offset by ``cartilage_mm`` along its normals."""
     c, a, n = mesh.samples()
     c = c + cartilage_mm * n
     keep = (c[:, 0] > FEMORAL_MIN_X_MM) & (n[:, 0] > -0.5)
@@ -201,7 +208,7 @@ def build_lenhart_patella(
     return Patella(
         bundles=tuple(_bundles(root / LIGAMENT_CSV)),
         quadriceps=tuple(_quadriceps(root / QUADRICEPS_CSV, hip_flexion_deg)),
-        femoral_points_mm=tuple(map(tuple, _femoral_points(fm, femoral_cartilage_mm))),
+        femoral_points_mm=tuple(map(tuple, femoral_points(fm, femoral_cartilage_mm))),
         foundation_modulus_n_per_mm3=cart.foundation_modulus_n_per_mm3,
         quadriceps_force_n=quadriceps_force_n,
         initial_translation_mm=POSE0_MM,
