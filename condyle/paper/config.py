@@ -13,7 +13,9 @@
     [uncertainty]             # samples (default 200), seed (default 1)
     [calibration]             # parameters = {name = half-width}, outputs = [...]
     [ligament]                # the ligament knee of the same knee: load_n (700),
-                              # calibration_slack = {group = half-width of its scale}
+                              # calibration_slack = {group = half-width of its scale},
+                              # full_knee (false): the OAT also of the knee with its
+                              # menisci and patella
     [walking]                 # stance under walking loads: body_mass_kg (75),
                               # morris_trajectories (8; 0: no Morris screening)
     [[cohort.knees]]          # name, femur, tibia, side, frames; or template = true
@@ -120,6 +122,7 @@ class LigamentConfig:
 
     load_n: float = DEFAULT_LOAD_N
     slack_half_widths: dict[str, float] = field(default_factory=dict)
+    full_knee: bool = False
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -141,7 +144,7 @@ _TABLES = {
     "meniscus": {"flexion_deg"},
     "uncertainty": {"samples", "seed"},
     "calibration": {"parameters", "outputs"},
-    "ligament": {"load_n", "calibration_slack"},
+    "ligament": {"load_n", "calibration_slack", "full_knee"},
     "cohort": {"knees"},
     "walking": {"body_mass_kg", "morris_trajectories"},
     "model": None,  # dotted parameter names, checked against the model's names
@@ -376,7 +379,11 @@ def _ligament(d: dict, src: str) -> LigamentConfig:
                 f"{w} calibration_slack: {g!r} is not a ligament group"
                 f"{suggest(g, TIBIOFEMORAL_GROUPS)}"
             )
+    full = d.get("full_knee", False)
+    if not isinstance(full, bool):
+        raise PaperStudyError(f"{w} full_knee must be true or false, got {full!r}")
     return LigamentConfig(
+        full_knee=full,
         load_n=number(
             d.get("load_n", DEFAULT_LOAD_N), w, "load_n", low=0, error=PaperStudyError
         ),

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from condyle.anatomy import AnatomyError
 from condyle.model.model import DEFAULT_LOAD_N
 from condyle.paper.cache import StageCache
 from condyle.paper.config import PaperConfig, PaperStudyError
@@ -59,6 +60,7 @@ class LigamentStage:
     effects: object  # DataFrame (condyle.paper.stages.oat_effects)
     calibration: dict | None
     calibration_slack: dict | None
+    effects_full: object = None  # the same OAT of the knee with menisci and patella
 
 
 def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, progress):
@@ -71,10 +73,43 @@ def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, 
     metrics = _ligament_stance(model, stance, out)
     # the OAT of the ten ellipse parameters: the paper's stage, of this model
     effects = stage_oat(cfg, model, out, progress, mode="ligament").effects
+    effects_full = None
+    if cfg.ligament.full_knee:
+        full = _full_model(cfg, model, lgeo, out)
+        if full is not None:
+            effects_full = stage_oat(
+                cfg, full, out, progress, mode="ligament_full"
+            ).effects
     cal = cal_slack = None
     if cfg.calibration is not None:
         cal, cal_slack = _ligament_calibrations(cfg, model, stance, key, cache, out)
-    return LigamentStage(lgeo, model, metrics, effects, cal, cal_slack)
+    return LigamentStage(lgeo, model, metrics, effects, cal, cal_slack, effects_full)
+
+
+def _full_model(cfg: PaperConfig, model, lgeo, out: Path):
+    """The ligament knee with its load-bearing menisci (mobile) and the Lenhart
+    patella, both carried over by registration (``model_ligament_full.toml``); None
+    for a left knee, whose patella transfer is not supported (logged)."""
+    from condyle.anatomy.bone import load_bone
+    from condyle.anatomy.lenhart_model import subject_patella
+    from condyle.anatomy.menisci import meniscus_wedges
+    from condyle.model import save_model
+
+    if model.side != "right":
+        log.info("full ligament knee: a left knee's patella is not transferred; skipped")
+        return None
+    try:
+        wedges, _ = meniscus_wedges(
+            model, load_bone(cfg.tibia), tibia_frame=lgeo.tibia_frame
+        )
+        patella, _ = subject_patella(cfg.femur, cfg.tibia, model)
+    except (AnatomyError, ValueError) as exc:
+        raise PaperStudyError(f"full ligament knee: {exc}") from None
+    full = model.replace(
+        wedges=wedges, patella=patella, name=f"{model.name}, menisci and patella"
+    )
+    save_model(full, out / "model_ligament_full.toml")
+    return full
 
 
 def _ligament_model(cfg: PaperConfig, cache: StageCache, out: Path):

@@ -76,6 +76,38 @@ def section_ligament(s: PaperSummary) -> list[str]:
     return L
 
 
+def _oat_full(lg) -> list[str]:
+    """The same OAT of the full ligament knee (menisci and patella), beside the
+    ligament mode's (nothing when it was not run)."""
+    import numpy as np
+
+    full = getattr(lg, "effects_full", None)
+    if full is None:
+        return []
+    e2 = lg.effects.set_index("parameter")["ir_spread_max_deg"]
+    e3 = full.set_index("parameter")["ir_spread_max_deg"]
+    fails = full.set_index("parameter")["frames_failed"]
+    common = [p for p in e2.index if p in e3.index]
+    r2, r3 = e2[common].rank(ascending=False), e3[common].rank(ascending=False)
+    rho = float(np.corrcoef(r2, r3)[0, 1]) if len(common) > 2 else float("nan")
+    L = [
+        "The same study of the full ligament knee: its load-bearing menisci (mobile) "
+        "and the Lenhart patella (quadriceps at its passive tone), both carried over "
+        "by registration (`model_ligament_full.toml`):\n",
+        "| parameter | ligament mode | with menisci and patella | failed frames (full) |",
+        "|---|---|---|---|",
+    ]
+    for p in common:
+        L.append(f"| {p} | {e2[p]:.2f} | {e3[p]:.2f} | {int(fails[p])} |")
+    top3 = list(e3[common].sort_values(ascending=False).index[:3])
+    L.append(
+        f"\nRank correlation with the ligament mode's effects: {rho:.2f}; the menisci "
+        f"and patella scale the total effect by {e3[common].sum() / max(e2[common].sum(), 1e-9):.2f}. "
+        f"Largest three with them: {', '.join(top3)}.\n"
+    )
+    return L
+
+
 def _oat_and_claim(s: PaperSummary, lg) -> list[str]:
     """Section 6's OAT table of both modes, the calibrations, and the verdict on
     paper 001's claim."""
@@ -105,6 +137,7 @@ def _oat_and_claim(s: PaperSummary, lg) -> list[str]:
         f"Largest three in the paper mode: {', '.join(top1)}; in the ligament mode: "
         f"{', '.join(top2)}.\n"
     )
+    L += _oat_full(lg)
     L.append(
         "Calibration to the in-vivo rotation (offsets free, same bounds as above):\n"
     )

@@ -17,6 +17,7 @@ EXTRA = """
 [ligament]
 load_n = 700.0
 calibration_slack = { "MCLs" = 0.05 }
+full_knee = true
 [[cohort.knees]]
 name = "Lenhart"
 template = true
@@ -95,11 +96,33 @@ def test_cohort_table_figure_and_pictures(lig_run):
     assert len(data["condyles"]) == 2
 
 
+def test_full_ligament_knee_oat(lig_run):
+    """The OAT of the knee with its menisci and patella: its model file, its effects
+    beside the ligament mode's in the report."""
+    from condyle.model import load_model
+
+    out = lig_run["folder"]
+    full = load_model(out / "model_ligament_full.toml")
+    assert full.patella is not None and set(full.wedges) == {"medial", "lateral"}
+    eff = pd.read_csv(out / "oat_effects_ligament_full.csv")
+    assert list(eff["parameter"]) == [
+        "lateral.xc_mm",
+        "medial.xc_mm",
+        "lateral.theta_deg",
+    ]
+    assert (eff["frames_failed"] == 0).all()
+    rep = lig_run["report"].read_text()
+    assert "The same study of the full ligament knee" in rep
+    for p, v in zip(eff["parameter"], eff["ir_spread_max_deg"], strict=True):
+        assert re.search(rf"\| {re.escape(p)} \| [0-9.]+ \| {v:.2f} \| 0 \|", rep), p
+
+
 @pytest.mark.parametrize(
     "extra, match",
     [
         ('[ligament]\ncalibration_slack = { "MCX" = 0.05 }', "not a ligament group"),
         ("[ligament]\nload_n = -1", "load_n"),
+        ('[ligament]\nfull_knee = "yes"', "full_knee must be true or false"),
         ('[[cohort.knees]]\nname = "x"', "give femur and tibia, or template = true"),
         (
             '[[cohort.knees]]\nname = "x"\ntemplate = true\n[[cohort.knees]]\n'
