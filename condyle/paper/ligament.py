@@ -61,6 +61,7 @@ class LigamentStage:
     calibration: dict | None
     calibration_slack: dict | None
     effects_full: object = None  # the same OAT of the knee with menisci and patella
+    calibration_full: dict | None = None  # its condyle-shape calibration
 
 
 def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, progress):
@@ -73,7 +74,7 @@ def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, 
     metrics = _ligament_stance(model, stance, out)
     # the OAT of the ten ellipse parameters: the paper's stage, of this model
     effects = stage_oat(cfg, model, out, progress, mode="ligament").effects
-    effects_full = None
+    effects_full = full = cal_full = None
     if cfg.ligament.full_knee:
         full = _full_model(cfg, model, lgeo, out)
         if full is not None:
@@ -83,7 +84,13 @@ def stage_ligament(cfg: PaperConfig, geo, stance, out: Path, cache: StageCache, 
     cal = cal_slack = None
     if cfg.calibration is not None:
         cal, cal_slack = _ligament_calibrations(cfg, model, stance, key, cache, out)
-    return LigamentStage(lgeo, model, metrics, effects, cal, cal_slack, effects_full)
+        if full is not None:
+            cal_full, _ = _ligament_calibrations(
+                cfg, full, stance, key, cache, out, tags=("shape",), suffix="_full"
+            )
+    return LigamentStage(
+        lgeo, model, metrics, effects, cal, cal_slack, effects_full, cal_full
+    )
 
 
 def _full_model(cfg: PaperConfig, model, lgeo, out: Path):
@@ -165,9 +172,19 @@ def _ligament_stance(model, stance, out: Path) -> dict:
     return metrics
 
 
-def _ligament_calibrations(cfg: PaperConfig, model, stance, key, cache, out: Path):
+def _ligament_calibrations(
+    cfg: PaperConfig,
+    model,
+    stance,
+    key,
+    cache,
+    out: Path,
+    tags=("shape", "shape_slack"),
+    suffix: str = "",
+):
     """The calibration of the condyle shape, and of the shape with the ligament
-    groups' slack lengths (cached; ``fig_ligament_calibration_*``)."""
+    groups' slack lengths (those of ``tags``; cached; ``fig_ligament_calibration_*``,
+    with ``suffix`` for another model of the same knee)."""
     from condyle.calibration import calibrate
     from condyle.paper.stages import _calibration_record
     from condyle.plots.paper import plot_calibration
@@ -189,12 +206,12 @@ def _ligament_calibrations(cfg: PaperConfig, model, stance, key, cache, out: Pat
     runs = {"shape": bounds, "shape_slack": {**bounds, **slack}}
     recs = {}
     for tag, b in runs.items():
-        if tag == "shape_slack" and not slack:
+        if tag not in tags or (tag == "shape_slack" and not slack):
             continue
         steps = {p: 0.002 for p in slack} if tag == "shape_slack" else None
-        k2 = cache.key(key, lc.load_n, flex.tolist(), b, outputs, tag, "v1")
+        k2 = cache.key(key, lc.load_n, flex.tolist(), b, outputs, tag + suffix, "v1")
         recs[tag], _ = cache.get(
-            f"calibration_ligament_{tag}",
+            f"calibration_ligament_{tag}{suffix}",
             k2,
             lambda b=b, steps=steps: _calibration_record(
                 calibrate(model, flex, target, b, outputs=outputs, step=steps),
@@ -210,7 +227,7 @@ def _ligament_calibrations(cfg: PaperConfig, model, stance, key, cache, out: Pat
                 recs[tag]["fitted_curve"],
                 outputs,
             )
-            _save(fig, out, f"fig_ligament_calibration_{tag}")
+            _save(fig, out, f"fig_ligament_calibration_{tag}{suffix}")
     return recs.get("shape"), recs.get("shape_slack")
 
 

@@ -146,6 +146,13 @@ def _oat_and_claim(s: PaperSummary, lg) -> list[str]:
     L.append(
         _cal_line("ligament mode, condyle shape and slack lengths", lg.calibration_slack)
     )
+    if getattr(lg, "effects_full", None) is not None:
+        L.append(
+            _cal_line(
+                "ligament mode with menisci and patella, condyle shape",
+                lg.calibration_full,
+            )
+        )
     ratio = e2[common].sum() / max(e1[common].sum(), 1e-9)
     c_p = s.calibration["rms_deg"] if s.calibration else float("nan")
     c_l = lg.calibration["rms_deg"] if lg.calibration else float("nan")

@@ -113,6 +113,12 @@ def test_full_ligament_knee_oat(lig_run):
     assert (eff["frames_failed"] == 0).all()
     rep = lig_run["report"].read_text()
     assert "The same study of the full ligament knee" in rep
+    assert re.search(
+        r"- ligament mode with menisci and patella, condyle shape: RMS [0-9.]+ -> "
+        r"\*\*[0-9.]+ deg\*\*",
+        rep,
+    )
+    assert (out / "fig_ligament_calibration_shape_full.png").is_file()
     for p, v in zip(eff["parameter"], eff["ir_spread_max_deg"], strict=True):
         assert re.search(rf"\| {re.escape(p)} \| [0-9.]+ \| {v:.2f} \| 0 \|", rep), p
 
