@@ -13,10 +13,11 @@ from pathlib import Path
 
 from condyle._paths import repo_root
 from condyle.anatomy.extract import extract_knee
-from condyle.anatomy.lenhart import read_lenhart_ligaments
-from condyle.anatomy.lenhart_patella import build_lenhart_patella
+from condyle.anatomy.lenhart import read_lenhart_ligaments, transfer_ligaments
+from condyle.anatomy.lenhart_patella import build_lenhart_patella, femoral_points
 from condyle.anatomy.menisci import meniscus_wedges
 from condyle.anatomy.mesh import load_mesh
+from condyle.anatomy.patella_transfer import transfer_patella
 from condyle.anatomy.plateau import plateaus_from_mesh
 from condyle.model.from_geometry import condyle_with_cartilage
 from condyle.model.model import (
@@ -29,7 +30,7 @@ from condyle.model.model import (
 from condyle.model.patella import DEFAULT_QUADRICEPS_FORCE_N
 from condyle.model.wedges import DEFAULT_ROOT_STIFFNESS_N_PER_MM
 
-__all__ = ["build_lenhart_model"]
+__all__ = ["build_lenhart_model", "subject_patella"]
 
 
 def build_lenhart_model(
@@ -117,10 +118,6 @@ def subject_patella(
     :mod:`condyle.anatomy.patella_transfer` (the registrations are those that carry
     the ligaments, :func:`condyle.anatomy.lenhart.transfer_ligaments`). Returns
     ``(patella, registrations)``."""
-    from condyle.anatomy.lenhart import transfer_ligaments
-    from condyle.anatomy.lenhart_patella import femoral_points
-    from condyle.anatomy.patella_transfer import transfer_patella
-
     fm = femur if not isinstance(femur, (str, Path)) else load_mesh(femur)
     tm = tibia if not isinstance(tibia, (str, Path)) else load_mesh(tibia)
     geo, extra = extract_knee(fm, tm, side=model.side, return_profiles=True)

@@ -196,7 +196,6 @@ class _Balance:
     """The knee's unbalanced flexion moment at solved frames (module docstring)."""
 
     def __init__(self, model: KneeModel):
-        self.S = _sliding
         self.K = kernels(_sliding)
         self.zs = side_sign(model.side)
         p = pack_sliding(model)
