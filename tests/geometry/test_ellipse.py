@@ -272,3 +272,13 @@ class TestCanonicalAndConicKnownAnswers:
             e.signed_distance([1.0, 2.0, 3.0])
         with pytest.raises(ValueError, match=r"got \(2, 3\)"):
             e.signed_distance(np.zeros((2, 3)))
+
+
+def test_contains_is_strict_and_eccentricity_known():
+    e = Ellipse(xc=1.0, yc=-2.0, a=5.0, b=3.0, theta=0.0)
+    inside = np.array([[1.0, -2.0], [5.9, -2.0], [1.0, 0.9]])
+    outside = np.array([[6.1, -2.0], [1.0, 1.1], [6.0, -2.0]])  # the last on the curve
+    assert e.contains(inside).all()
+    assert not e.contains(outside).any()
+    assert e.eccentricity == pytest.approx(0.8)  # sqrt(1 - 9/25)
+    assert Ellipse(xc=0.0, yc=0.0, a=4.0, b=4.0, theta=0.0).eccentricity == 0.0

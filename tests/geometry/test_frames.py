@@ -131,3 +131,11 @@ def test_frame_function_errors_and_defaults():
     assert r == pytest.approx(jcs_rotation(0.3, 0.1, -0.2, "right"))
     assert jcs_from_rotation(r) == pytest.approx((0.3, 0.1, -0.2))
     assert jcs_from_rotation(np.eye(3, dtype=int)) == pytest.approx((0.0, 0.0, 0.0))
+
+
+def test_identity_transform():
+    t = RigidTransform.identity()
+    p = np.array([[1.0, -2.0, 3.0]])
+    np.testing.assert_array_equal(t.apply(p), p)
+    np.testing.assert_array_equal(t.rotation, np.eye(3))
+    np.testing.assert_array_equal(t.translation, np.zeros(3))
