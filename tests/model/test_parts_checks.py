@@ -88,11 +88,36 @@ def test_patellar_bundle_default_toe_is_blankevoorts():
 
 
 def test_geometry_record_defaults(knee_a_geometry):
+    import dataclasses
+
     from condyle.model.geometry import KneeGeometry
 
     d = knee_a_geometry.to_dict()
     d.pop("side_inferred", None)
     assert KneeGeometry.from_dict(d).side_inferred is False
+    kw = {
+        f.name: getattr(knee_a_geometry, f.name)
+        for f in dataclasses.fields(KneeGeometry)
+        if f.name != "side_inferred"
+    }
+    assert KneeGeometry(**kw).side_inferred is False
+
+
+def test_ligament_knee_cartilage_is_both_layers():
+    from condyle._paths import repo_root
+    from condyle.anatomy import extract_knee
+    from condyle.model import model_from_geometry
+
+    d = repo_root() / "meshes"
+    geo = extract_knee(
+        d / "mskt_kneeA_R_femur_bone.ply",
+        d / "mskt_kneeA_R_tibia_bone.ply",
+        ligaments="lenhart2015",
+    )
+    m = model_from_geometry(
+        geo, contact="ligament", femoral_cartilage_mm=1.5, tibial_cartilage_mm=2.5
+    )
+    assert m.cartilage.thickness_mm == 4.0
 
 
 def test_a_horn_on_the_midline_is_on_the_wrong_side():
