@@ -16,6 +16,7 @@ Prints, for passive flexion 0-120 deg (20 N of compression):
 * the effect of the quadriceps force (10, 50, 150, 300 N) on the tibia's rotation;
 * issue 24/25's must-show lines (passive and 700 N) with the patella, beside the same
   knee without it; convergence at 700, 1400 and 2100 N;
+* the laxity envelope with the quadriceps relaxed (10 N), beside the knee without it;
 * speed: frames per second of the batch solve with the patella, without it, and of the
   paper model (as ``benchmarks/ligament_knee.py``), best of three.
 
@@ -169,6 +170,31 @@ def _must_show(model, base) -> None:
         print(f"  quadriceps {tone:.0f} N: " + ", ".join(cells))
 
 
+def _laxity_relaxed(model, base) -> None:
+    """Issue 25's laxity protocol with the quadriceps relaxed (a 10 N tone that only
+    seats the patella), beside the knee without a patella."""
+    from condyle.solver import laxity_envelope
+
+    angles = [0.0, 30.0, 60.0, 90.0]
+    print("\nlaxity with the quadriceps relaxed (10 N), at 0/30/60/90 deg:")
+    for label, m in (("with the patella", _with_tone(model, 10.0)), ("without", base)):
+        env = laxity_envelope(m, angles)
+        cells = [
+            f"{name} {', '.join(f'{v:.1f}' for v in env[col])}"
+            for name, col in (
+                ("IE", "ir_range_deg"),
+                ("VV", "adduction_range_deg"),
+                ("AP mm", "drawer_range_mm"),
+            )
+        ]
+        ok = "every path converged" if env["converged"].all() else "a path FAILED"
+        print(f"  {label}: " + "; ".join(cells) + f" ({ok})")
+    print(
+        "  published (cadaver, intact, 30 deg): IE 22.2 deg by rollimeter, AP 5.8 mm by "
+        "KT-1000 (Komzak et al. 2013, The Knee 20:551-555)"
+    )
+
+
 def _speed(model, base, n_models: int, seed: int) -> tuple[float, float, float]:
     rng = np.random.default_rng(seed)
 
@@ -239,6 +265,7 @@ def main() -> None:
     _ratio(df)
     _tones(model)
     _must_show(model, base)
+    _laxity_relaxed(model, base)
     rate, ratio, vs_none = _speed(model, base, args.models, args.seed)
     print(
         f"patella_frames_per_s={rate:.0f} ratio_vs_paper={ratio:.3f} "
