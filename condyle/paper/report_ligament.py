@@ -76,20 +76,28 @@ def section_ligament(s: PaperSummary) -> list[str]:
     return L
 
 
+def _rank_correlation(a, b, common) -> float:
+    """Pearson correlation of the two effects' ranks over ``common`` (NaN for fewer
+    than three)."""
+    import numpy as np
+
+    if len(common) <= 2:
+        return float("nan")
+    ra, rb = a[common].rank(ascending=False), b[common].rank(ascending=False)
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
 def _oat_full(lg) -> list[str]:
     """The same OAT of the full ligament knee (menisci and patella), beside the
     ligament mode's (nothing when it was not run)."""
-    import numpy as np
-
-    full = getattr(lg, "effects_full", None)
+    full = lg.effects_full
     if full is None:
         return []
     e2 = lg.effects.set_index("parameter")["ir_spread_max_deg"]
     e3 = full.set_index("parameter")["ir_spread_max_deg"]
     fails = full.set_index("parameter")["frames_failed"]
     common = [p for p in e2.index if p in e3.index]
-    r2, r3 = e2[common].rank(ascending=False), e3[common].rank(ascending=False)
-    rho = float(np.corrcoef(r2, r3)[0, 1]) if len(common) > 2 else float("nan")
+    rho = _rank_correlation(e2, e3, common)
     L = [
         "The same study of the full ligament knee: its load-bearing menisci (mobile) "
         "and the Lenhart patella (quadriceps at its passive tone), both carried over "
@@ -111,15 +119,12 @@ def _oat_full(lg) -> list[str]:
 def _oat_and_claim(s: PaperSummary, lg) -> list[str]:
     """Section 6's OAT table of both modes, the calibrations, and the verdict on
     paper 001's claim."""
-    import numpy as np
 
     L = []
     e1 = s.effects.set_index("parameter")["ir_spread_max_deg"]
     e2 = lg.effects.set_index("parameter")["ir_spread_max_deg"]
     common = [p for p in e1.index if p in e2.index]
-    r1 = e1[common].rank(ascending=False)
-    r2 = e2[common].rank(ascending=False)
-    rho = float(np.corrcoef(r1, r2)[0, 1]) if len(common) > 2 else float("nan")
+    rho = _rank_correlation(e1, e2, common)
     L.append(
         "One-at-a-time study of the ten ellipse parameters in both modes (largest "
         "spread of the internal rotation across the levels, deg; same levels and "
@@ -146,7 +151,7 @@ def _oat_and_claim(s: PaperSummary, lg) -> list[str]:
     L.append(
         _cal_line("ligament mode, condyle shape and slack lengths", lg.calibration_slack)
     )
-    if getattr(lg, "effects_full", None) is not None:
+    if lg.effects_full is not None:
         L.append(
             _cal_line(
                 "ligament mode with menisci and patella, condyle shape",

@@ -166,6 +166,10 @@ def solve(
     return batch[0]
 
 
+# entries of a batch's raw arrays that are per model, not per frame
+_PER_MODEL_RAW = ("contact", "ffc", "plateau_fit")
+
+
 class KinematicsBatch(Sequence[Kinematics]):
     """Results of :func:`solve_batch`: raw arrays (model, frame, ...) and per-model
     :class:`Kinematics` by indexing."""
@@ -194,6 +198,15 @@ class KinematicsBatch(Sequence[Kinematics]):
                 self.models[i].side, self.flexion_deg, self.raw, i, self.n_iso[i]
             )
         return k if self.loads is None else replace(k, loads=self.loads[i])
+
+    def frames(self, at) -> KinematicsBatch:
+        """The batch restricted to the frames ``at`` (indices; the loads dropped)."""
+        at = np.asarray(at, int)
+        raw = {
+            k: (v if k in _PER_MODEL_RAW else np.ascontiguousarray(v[:, at]))
+            for k, v in self.raw.items()
+        }
+        return KinematicsBatch(self.models, self.flexion_deg[at], raw, self.n_iso)
 
     @property
     def status(self) -> np.ndarray:

@@ -62,7 +62,7 @@ from condyle.model.loads import LoadTable
 from condyle.solver import _sliding
 from condyle.solver._patella_layout import H_FQ, H_NK, H_POSE0, MAX_KNOTS
 from condyle.solver.sliding import pack_sliding
-from condyle.solver.solve import KinematicsBatch, solve_batch
+from condyle.solver.solve import solve_batch
 
 __all__ = [
     "ANKLE_MM",
@@ -138,7 +138,7 @@ def _check(model, flex, body_weight_n, legs, hip_mm, ankle_mm):
             f"{model.name!r} needs contact='ligament' and a patella (condyle model "
             "lenhart2015 --patella)"
         )
-    f = np.asarray(_flexion_array(flex), float)
+    f = _flexion_array(flex)
     if len(f) < 1 or len(f) > MAX_KNOTS:
         raise ValueError(f"solve_squat: 1 to {MAX_KNOTS} flexion frames, got {len(f)}")
     if np.any(np.diff(f) <= 0):
@@ -329,21 +329,6 @@ class _Run:
         return batch, fq, r
 
 
-# per-model entries of a ligament batch's raw arrays (the rest are per frame)
-_PER_MODEL = ("contact", "ffc", "plateau_fit")
-
-
-def _frames(batch, at):
-    """Frames ``at`` of a one-model batch, as :class:`Kinematics` (no load columns:
-    the squat's table reports its own)."""
-    raw = {
-        k: (v if k in _PER_MODEL else np.ascontiguousarray(v[:, at]))
-        for k, v in batch.raw.items()
-    }
-    sub = KinematicsBatch(batch.models, batch.flexion_deg[at], raw, batch.n_iso)
-    return sub[0]
-
-
 def _unbalanced_message(asked, kin, fq, res_nm, balanced, tol_nm) -> str:
     def deg(mask):
         return ", ".join(f"{x:g}" for x in asked[mask][:8]) + " deg"
@@ -413,7 +398,7 @@ def solve_squat(
                 break
             w, fq_w, r_w = w_next, fq_n, r_n
     at = np.searchsorted(flex, asked)
-    kin, fq, r = _frames(kin, at), fq[at], r[at]
+    kin, fq, r = kin.frames(at)[0], fq[at], r[at]
     m_ext = _external_moment_nm(squat_loads(asked, w_leg, hip, ankle))
     n_it = run.iterations
     res_nm = r / 1000.0

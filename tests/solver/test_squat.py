@@ -213,3 +213,14 @@ def test_a_knee_without_its_patella_is_refused():
     paper = load_model(repo_root() / "studies" / "models" / "knee_a.toml")
     with pytest.raises(ValueError, match="patella"):
         solve_squat(paper, [0.0, 30.0])
+
+
+@pytest.mark.parametrize("name", ["lenhart2015.toml", "knee_a.toml"])
+def test_batch_frames_are_the_rows_of_the_whole_batch(name):
+    from condyle.solver import solve_batch
+
+    m = load_model(repo_root() / "studies" / "models" / name)
+    batch = solve_batch([m], [0.0, 10.0, 20.0, 30.0])
+    sub = batch.frames([1, 3])[0].to_dataframe()
+    whole = batch[0].to_dataframe().iloc[[1, 3]].reset_index(drop=True)
+    assert sub.equals(whole)
