@@ -14,9 +14,11 @@ from condyle.model.model import DEFAULT_LOAD_N
 
 __all__ = [
     "ellipse_strategy",
+    "ligament_potential_differences",
     "mirrored_ligament_model",
     "mirrored_paper_model",
     "noisy_arc",
+    "sphere_ligament_knee",
 ]
 
 
@@ -266,4 +268,66 @@ def mirrored_ligament_model(model):
     return left.replace(
         patella=None if model.patella is None else model.patella.mirrored(),
         wedges={k: w.mirrored() for k, w in model.wedges.items()},
+    )
+
+
+def ligament_potential_differences(params, alpha, q, n_lig, uw=None, steps=None):
+    """Central differences of the ligament knee's packed potential at pose ``q``
+    (flexion ``alpha`` rad): (gradient from the energies, Hessian from the analytic
+    gradients), each evaluation from a fresh work space and a copy of the inner states
+    ``uw`` (zero by default); ``steps`` per coordinate (rotations 1e-6 rad,
+    translations 1e-5 mm by default)."""
+    from condyle.solver import _sliding as S
+
+    steps = np.array([1e-6, 1e-6, 1e-5, 1e-5, 1e-5]) if steps is None else steps
+    uw = np.zeros((S.UW_ROWS, 2)) if uw is None else uw
+    gf = np.zeros(5)
+    hf = np.zeros((5, 5))
+    for j in range(5):
+        qp, qm = q.copy(), q.copy()
+        qp[j] += steps[j]
+        qm[j] -= steps[j]
+        gp, gm = np.zeros(5), np.zeros(5)
+        h0 = np.zeros((5, 5))
+        ep = S.evaluate(params, alpha, qp, uw.copy(), gp, h0, 1, S.make_ws(n_lig))
+        em = S.evaluate(params, alpha, qm, uw.copy(), gm, h0, 1, S.make_ws(n_lig))
+        gf[j] = (ep - em) / (2 * steps[j])
+        hf[:, j] = (gp - gm) / (2 * steps[j])
+    return gf, hf
+
+
+def sphere_ligament_knee(
+    load_n: float = 700.0,
+    k_men: float = 50.0,
+    side: str = "right",
+    *,
+    patch_spacing_mm: float = 0.0,
+    plateau_fields=None,
+):
+    """A ligament knee with known answers: two spheres (R = 25 mm) centred on the
+    femoral z axis, 20 mm either side, over flat plateaus that touch them at the
+    reference pose; menisci (``k_men`` N/mm) anchored under the sphere centres.
+    ``plateau_fields(z0_mm, y0_mm, zs)``: extra :class:`~condyle.model.Plateau`
+    fields per compartment (``zs`` the side's sign)."""
+    from condyle.model import Cartilage, Condyle, JointLoad, KneeModel, Meniscus, Plateau
+
+    zs = 1.0 if side == "right" else -1.0
+    r = 25.0
+    at = (("medial", -20.0 * zs), ("lateral", 20.0 * zs))
+    extra = plateau_fields or (lambda z0, y0, zs: {})
+    return KneeModel(
+        side=side,
+        contact="ligament",
+        **{
+            k: Condyle(
+                a_mm=r, b_mm=r, xc_mm=0.0, yc_mm=0.0, theta_deg=0.0, z_mm=z, c_mm=r
+            )
+            for k, z in at
+        },
+        plateaus={
+            k: Plateau(x0_mm=0.0, z0_mm=z, y0_mm=-r, **extra(z, -r, zs)) for k, z in at
+        },
+        menisci={k: Meniscus(x_mm=0.0, z_mm=z, stiffness_n_per_mm=k_men) for k, z in at},
+        cartilage=Cartilage(patch_spacing_mm=patch_spacing_mm),
+        load=JointLoad.compressive(load_n),
     )

@@ -85,6 +85,14 @@ def _condyle_bottom(cond, x, z, t0) -> np.ndarray:
     return u + cond.yc_mm - t0[1]
 
 
+def _lowering(cond, xyz, t0) -> np.ndarray:
+    """How far each meniscus point (tibial frame) must come down to sit on or below
+    the condyle's lower surface at the reference pose: 0 below it, and 0 where the
+    condyle is not above the point."""
+    bottom = _condyle_bottom(cond, xyz[:, 0], xyz[:, 2], t0)
+    return np.where(np.isfinite(bottom), np.maximum(xyz[:, 1] - bottom, 0.0), 0.0)
+
+
 def meniscus_wedges(
     model: KneeModel,
     tibia_mesh,
@@ -133,8 +141,7 @@ def meniscus_wedges(
         up = n[:, 1] > 0.3
         xyz, area = _grid(c[up], a[up] * reg.scale**2)
         xyz *= mz  # gridded in the right knee's frame, so a mirror's grid is the mirror
-        bottom = _condyle_bottom(getattr(model, k), xyz[:, 0], xyz[:, 2], ref)
-        lower = np.where(np.isfinite(bottom), np.maximum(xyz[:, 1] - bottom, 0.0), 0.0)
+        lower = _lowering(getattr(model, k), xyz, ref)
         xyz[:, 1] -= lower
         base = model.plateaus[k].height(xyz[:, 0], xyz[:, 2])
         h = np.maximum(xyz[:, 1] - base, MIN_THICKNESS_MM) + FEMORAL_CARTILAGE_MM

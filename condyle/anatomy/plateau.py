@@ -9,19 +9,32 @@ sagittal plane. It is fitted by least squares to the upward-facing faces of the 
 cartilage (or subchondral bone) surface, leaving out the tibial eminence and the rim:
 only face centres within ``core`` (default 0.7) of the compartment's half extents of its
 centre are used, area-weighted. The fit's RMS residual is recorded on the plateau.
+
+The whole compartment rides along, for the ligament knee's patch contact, as a bicubic
+B-spline height field (:func:`plateau_surfaces`, :func:`fit_surface`): the faces up to
+72 deg from horizontal (the eminence's and rims' slopes and the posterior drop-off
+kept), 2 mm cells reaching three cells past the cartilage, area-weighted least squares
+with a small penalty on the coefficients' second differences (it fills cells without
+data and continues the surface over the margin). The Lenhart cartilage fits within
+0.012 (medial) and 0.015 mm (lateral) RMS; the quadratic on its core, 0.32 and 0.24.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
 from condyle._typing import FloatArray
 from condyle.anatomy.frames import AnatomyError
+from condyle.geometry.bspline import bicubic_grid, surface_values
 from condyle.model.model import COMPARTMENTS, Plateau
 
 __all__ = [
     "MIN_PLATEAU_POINTS",
+    "face_samples",
     "fit_plateau",
+    "plateau_surfaces",
     "plateaus_from_mesh",
     "plateaus_from_samples",
 ]
@@ -75,6 +88,17 @@ def fit_plateau(
     )
 
 
+def face_samples(vertices_mm: FloatArray, faces: np.ndarray):
+    """A triangle mesh's face centroids, areas and unit normals (degenerate faces:
+    NaN normals)."""
+    tri = np.asarray(vertices_mm, float)[np.asarray(faces)]
+    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = 0.5 * np.linalg.norm(nrm, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nrm = nrm / (2.0 * area[:, None])
+    return tri.mean(axis=1), area, nrm
+
+
 def plateaus_from_mesh(
     vertices_mm: FloatArray,
     faces: np.ndarray,
@@ -90,14 +114,7 @@ def plateaus_from_mesh(
     their mediolateral positions near the middle (the eminence), and each compartment
     keeps the faces within ``core`` of its half extents of its area-weighted centre.
     """
-    v = np.asarray(vertices_mm, float)
-    f = np.asarray(faces)
-    tri = v[f]
-    cen = tri.mean(axis=1)
-    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area = 0.5 * np.linalg.norm(nrm, axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        nrm = nrm / (2.0 * area[:, None])
+    cen, area, nrm = face_samples(vertices_mm, faces)
     return plateaus_from_samples(
         cen, area, nrm, side=side, core=core, min_normal_y=min_normal_y
     )
@@ -123,7 +140,19 @@ def plateaus_from_samples(
             "region (is the mesh a proximal tibia in the tibial frame?)"
         )
     c, a = cen[up], area[up]
-    # the eminence: the z-split that minimises the two compartments' spread (2-means)
+    out = {}
+    for name, (pc, pa) in _compartments(c, a, side, what).items():
+        mx, mz = np.average(pc[:, 0], weights=pa), np.average(pc[:, 2], weights=pa)
+        hx = core * 0.5 * (pc[:, 0].max() - pc[:, 0].min())
+        hz = core * 0.5 * (pc[:, 2].max() - pc[:, 2].min())
+        keep = ((pc[:, 0] - mx) / hx) ** 2 + ((pc[:, 2] - mz) / hz) ** 2 <= 1.0
+        out[name] = fit_plateau(pc[keep], pa[keep], name=f"{name} plateau")
+    return {k: out[k] for k in COMPARTMENTS}
+
+
+def _compartments(c, a, side: str, what: str) -> dict:
+    """The samples ``c`` (areas ``a``) of each compartment: split in z at the eminence,
+    the z that minimises the two compartments' spread (2-means)."""
     zsplit = float(np.average(c[:, 2], weights=a))
     for _ in range(50):
         lo, hi = c[:, 2] < zsplit, c[:, 2] >= zsplit
@@ -138,17 +167,103 @@ def plateaus_from_samples(
     neg = "medial" if side == "right" else "lateral"
     out = {}
     for name, sel in ((neg, c[:, 2] < zsplit), (_other(neg), c[:, 2] >= zsplit)):
-        pc, pa = c[sel], a[sel]
-        if len(pc) < MIN_PLATEAU_POINTS:
+        if sel.sum() < MIN_PLATEAU_POINTS:
             raise AnatomyError(
-                f"{name} plateau: {len(pc)} upward-facing {what}, too few to fit"
+                f"{name} plateau: {int(sel.sum())} upward-facing {what}, too few to fit"
             )
-        mx, mz = np.average(pc[:, 0], weights=pa), np.average(pc[:, 2], weights=pa)
-        hx = core * 0.5 * (pc[:, 0].max() - pc[:, 0].min())
-        hz = core * 0.5 * (pc[:, 2].max() - pc[:, 2].min())
-        keep = ((pc[:, 0] - mx) / hx) ** 2 + ((pc[:, 2] - mz) / hz) ** 2 <= 1.0
-        out[name] = fit_plateau(pc[keep], pa[keep], name=f"{name} plateau")
+        out[name] = (c[sel], a[sel])
+    return out
+
+
+# the spline surface: faces up to 72 deg from horizontal (the eminence's and the rims'
+# slopes), a penalty on the coefficients' second differences that fills the cells
+# without data smoothly, relative to the data's weight (and continues the surface
+# over the grid's margin, where a loaded condyle may press past the cartilage)
+SURFACE_MIN_NORMAL_Y = 0.3
+SURFACE_SMOOTHING = 0.02
+SURFACE_STEP_MM = 2.0
+
+
+def plateau_surfaces(
+    vertices_mm: FloatArray,
+    faces: np.ndarray,
+    plateaus: dict[str, Plateau],
+    *,
+    side: str,
+    step_mm: float = SURFACE_STEP_MM,
+    min_normal_y: float = SURFACE_MIN_NORMAL_Y,
+    smoothing: float = SURFACE_SMOOTHING,
+) -> dict[str, Plateau]:
+    """``plateaus`` with each compartment's whole surface added as a bicubic B-spline
+    height field (:class:`condyle.model.Plateau`'s ``surface_*`` fields), fitted by
+    area-weighted least squares to the mesh's faces that face up by more than
+    ``min_normal_y`` (so the eminence, the rims and the posterior drop-off are kept),
+    on a grid of ``step_mm`` cells with three cells of margin, with a small penalty
+    (``smoothing``) on the coefficients' second differences where data are thin. The
+    fit's RMS residual is ``surface_rms_mm``."""
+    cen, area, nrm = face_samples(vertices_mm, faces)
+    up = (nrm[:, 1] > min_normal_y) & (area > 0)
+    out = {}
+    for name, (pc, pa) in _compartments(cen[up], area[up], side, "faces").items():
+        coef, origin, rms = fit_surface(pc, pa, step_mm, smoothing)
+        out[name] = replace(
+            plateaus[name],
+            surface_step_mm=float(step_mm),
+            surface_origin_mm=origin,
+            surface_coefficients_mm=coef,
+            surface_rms_mm=rms,
+        )
     return {k: out[k] for k in COMPARTMENTS}
+
+
+def fit_surface(
+    points_mm,
+    weights,
+    step_mm: float,
+    smoothing: float = SURFACE_SMOOTHING,
+    margin_cells: int = 3,
+):
+    """Least-squares bicubic B-spline height field ``y(x, z)`` through ``(n, 3)``
+    points, on a grid reaching ``margin_cells`` beyond them (the penalty continues
+    the surface there, nearly linearly): (coefficients (nx + 3, nz + 3), grid origin
+    (x0, z0), weighted RMS)."""
+    p = np.asarray(points_mm, float)
+    w = np.asarray(weights, float)
+    pad = margin_cells * step_mm
+    x0, z0 = p[:, 0].min() - pad, p[:, 2].min() - pad
+    nx = int(np.ceil((p[:, 0].max() + pad - x0) / step_mm))
+    nz = int(np.ceil((p[:, 2].max() + pad - z0) / step_mm))
+    ncx, ncz = nx + 3, nz + 3
+    m, q, (bx, _, _), (bz, _, _) = bicubic_grid(x0, z0, step_mm, nx, nz, p[:, 0], p[:, 2])
+    a = np.zeros((len(p), ncx * ncz))
+    rows = np.arange(len(p))
+    for i in range(4):
+        for j in range(4):
+            a[rows, (m + i) * ncz + q + j] += bx[i] * bz[j]
+    sw = np.sqrt(w / w.mean())
+    # second differences of the coefficient grid in x, in z, and the cross difference
+    pen = []
+    idx = np.arange(ncx * ncz).reshape(ncx, ncz)
+    for di, dj in ((1, 0), (0, 1)):
+        lo = idx[: ncx - 2 * di, : ncz - 2 * dj].ravel()
+        mid = idx[di : ncx - di, dj : ncz - dj].ravel()
+        hi = idx[2 * di :, 2 * dj :].ravel()
+        d = np.zeros((len(lo), ncx * ncz))
+        r = np.arange(len(lo))
+        d[r, lo], d[r, mid], d[r, hi] = 1.0, -2.0, 1.0
+        pen.append(d)
+    c00, c11 = idx[:-1, :-1].ravel(), idx[1:, 1:].ravel()
+    c01, c10 = idx[:-1, 1:].ravel(), idx[1:, :-1].ravel()
+    d = np.zeros((len(c00), ncx * ncz))
+    r = np.arange(len(c00))
+    d[r, c00], d[r, c11], d[r, c01], d[r, c10] = 1.0, 1.0, -1.0, -1.0
+    pen.append(np.sqrt(2.0) * d)
+    lhs = np.vstack([a * sw[:, None], smoothing * np.vstack(pen)])
+    rhs = np.concatenate([p[:, 1] * sw, np.zeros(sum(len(d) for d in pen))])
+    coef = np.linalg.lstsq(lhs, rhs, rcond=None)[0].reshape(ncx, ncz)
+    res = surface_values(coef, x0, z0, step_mm, p[:, 0], p[:, 2])[:, 0] - p[:, 1]
+    rms = float(np.sqrt(np.average(res * res, weights=w)))
+    return coef, (float(x0), float(z0)), rms
 
 
 def _other(name: str) -> str:

@@ -23,6 +23,7 @@ from condyle.model.model import (
     MLRestraint,
     Plateau,
 )
+from condyle.model.parts import PLATEAU_SURFACE_FIELDS
 from condyle.model.patella import Patella
 from condyle.model.wedges import MeniscusWedge
 
@@ -67,8 +68,10 @@ def model_to_dict(m: KneeModel) -> dict:
         d["contact"] = m.contact
         if not m.horns:
             del d["horns"]
-        d["plateaus"] = {k: _plain(v) for k, v in m.plateaus.items()}
+        d["plateaus"] = {k: _plateau(v) for k, v in m.plateaus.items()}
         d["cartilage"] = _plain(m.cartilage)
+        if m.cartilage.patch_spacing_mm == 0.0:
+            del d["cartilage"]["patch_spacing_mm"]  # the point contact: files as before
         if m.menisci:
             d["menisci"] = {k: _plain(v) for k, v in m.menisci.items()}
         if m.ligament_groups:
@@ -82,6 +85,15 @@ def model_to_dict(m: KneeModel) -> dict:
 
 def _plain(obj) -> dict:
     return {f.name: getattr(obj, f.name) for f in fields(obj)}
+
+
+def _plateau(p: Plateau) -> dict:
+    """A plateau's table: the quadratic, and the spline surface where it has one."""
+    d = _plain(p)
+    if not p.has_surface:
+        for n in PLATEAU_SURFACE_FIELDS:
+            del d[n]
+    return d
 
 
 def model_from_dict(d: dict, *, source: str = "model") -> KneeModel:

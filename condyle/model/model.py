@@ -19,6 +19,7 @@ from condyle.model.parts import (
     DEFAULT_LOAD_N,
     HORN_NAMES,
     PASSIVE_LOAD_N,
+    PLATEAU_SCALARS,
     Cartilage,
     Condyle,
     ContactPoint,
@@ -232,8 +233,8 @@ class KneeModel:
         if self.contact != "paper":
             d["contact"] = self.contact
             for k, pl in self.plateaus.items():
-                for f in fields(Plateau):
-                    d[f"plateaus.{k}.{f.name}"] = getattr(pl, f.name)
+                for n in PLATEAU_SCALARS:
+                    d[f"plateaus.{k}.{n}"] = getattr(pl, n)
             for f in fields(Cartilage):
                 d[f"cartilage.{f.name}"] = getattr(self.cartilage, f.name)
             for k, mn in self.menisci.items():
@@ -400,9 +401,8 @@ _NESTED = {
     "wedges": (MeniscusWedge, "wedges"),
 }
 _FIELDS = {
-    cls: frozenset(f.name for f in fields(cls))
-    for cls in (Plateau, Meniscus, LigamentGroup)
-} | {MeniscusWedge: frozenset(WEDGE_SCALARS)}
+    cls: frozenset(f.name for f in fields(cls)) for cls in (Meniscus, LigamentGroup)
+} | {MeniscusWedge: frozenset(WEDGE_SCALARS), Plateau: frozenset(PLATEAU_SCALARS)}
 # the patella's numbers a study may vary (its geometry stays with the model file)
 PATELLA_SCALARS = ("quadriceps_force_n", "foundation_modulus_n_per_mm3")
 _HORN_FIELDS = frozenset(f.name for f in fields(ContactPoint))

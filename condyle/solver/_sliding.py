@@ -29,6 +29,18 @@ Every element is elastic, so an equilibrium is a stationary point of one potenti
   The contact's Hessian is the symmetric part of forward differences of that exact
   gradient in all five coordinates (it carries the rolling terms a
   fixed-material-point model would miss).
+  **The patch contact** (``Cartilage.patch_spacing_mm > 0``) replaces the deepest point
+  by the foundation itself: samples ``s_i`` of the condyle's surface (areas ``A_i``,
+  the part facing the tibia from -30 to 150 deg of flexion) at tibial positions ``y_i
+  = R^T (s_i - t)``, each with depth ``d_i = (h - y) / sqrt(1 + h_x^2 + h_z^2)`` along
+  the plateau's normal, energy ``sum K A_i d_i^2 / 2`` over the samples below the
+  surface, and its exact gradient (the normal's tilt differentiated: ``h``'s second
+  derivatives). No stiffness is frozen, and a plateau as curved as the condyle (a
+  conforming or concave compartment, where the deepest point is not unique) solves.
+  The plateau is then the quadratic or, where the model carries it, the compartment's
+  whole surface as a bicubic B-spline (:mod:`condyle.geometry.bspline`; cells whose
+  highest coefficient lies below a sample skip it, and the surface ends at its grid).
+  The Hessian is the same forward differences of the gradient.
 * **ligament bundles** (Blankevoort 1991 in the form of the Lenhart 2015 model):
   ``f = k eps^2 / (2 eps_t)`` for ``0 < eps < eps_t``, ``k (eps - eps_t / 2)`` above,
   ``eps = L / L0 - 1``; straight lines from the femoral insertion to the tibial
@@ -76,6 +88,7 @@ from condyle.solver._sliding_layout import (
     MAX_NEWTON_START,
     MEN_SIZE,
     N_HIST,
+    PATCH_HEAD,
     PLAT_SIZE,
     S_COND,
     S_FFC,
@@ -86,6 +99,7 @@ from condyle.solver._sliding_layout import (
     S_ML,
     S_NLIG,
     S_PAT,
+    S_PATCH,
     S_PLAT,
     S_REF,
     S_WEDGE,
@@ -129,6 +143,7 @@ __all__ = [
     "MAX_NEWTON",
     "MEN_SIZE",
     "N_HIST",
+    "PATCH_HEAD",
     "PLAT_SIZE",
     "S_COND",
     "S_FFC",
@@ -139,6 +154,7 @@ __all__ = [
     "S_ML",
     "S_NLIG",
     "S_PAT",
+    "S_PATCH",
     "S_PLAT",
     "S_REF",
     "S_WEDGE",

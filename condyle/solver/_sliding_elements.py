@@ -6,20 +6,29 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from condyle._numba import jit
+from condyle.geometry.bspline import bicubic
 from condyle.solver import _kernels, _wrap
 from condyle.solver._sliding_layout import (
     COND_SIZE,
     L_WRAP,
     LIG_SIZE,
     MEN_SIZE,
+    PATCH_CAND_MAX,
+    PATCH_CAND_MM,
+    PATCH_HEAD,
+    PATCH_PT,
     PLAT_SIZE,
     S_COND,
     S_FFC,
     S_LIG,
     S_MEN,
     S_NLIG,
+    S_PATCH,
     S_PLAT,
+    SPLINE_HEAD,
     WRAP_CYLINDER,
     WRAP_NONE,
     _point_derivs,
@@ -336,7 +345,10 @@ def _contact(params, k, r, rb, rg, t, uw, g, pt, sc):
     is the support point in the direction ``(h_x, -1, h_z)`` at ``f``). ``uw`` (2, 2)
     holds each compartment's foot point ``(x, z)`` (warm start in, solution out); ``pt``
     (2, 3) receives the foot point (tibial frame). Depth is NaN if the inner Newton
-    solve fails."""
+    solve fails. With femoral samples packed (``params[S_PATCH] > 0``) the patch
+    contact :func:`_contact_patch` replaces it."""
+    if params[S_PATCH] > 0.0:
+        return _contact_patch(params, k, r, rb, rg, t, g, pt, sc[11], sc[12][0])
     o = S_COND + COND_SIZE * k
     xc, yc, zc = params[o], params[o + 1], params[o + 2]
     a, b, c, th = params[o + 3], params[o + 4], params[o + 5], params[o + 6]
@@ -456,3 +468,164 @@ def _contact(params, k, r, rb, rg, t, uw, g, pt, sc):
     g[0] -= f * gb
     g[1] -= f * gg
     return kc * depth**3 / 3.0, depth, fmag
+
+
+@jit(inline="always")
+def _contract(a, b):
+    """``sum_ij a[i, j] b[i, j]`` of two 3 x 3 arrays."""
+    acc = 0.0
+    for i in range(3):
+        for j in range(3):
+            acc += a[i, j] * b[i, j]
+    return acc
+
+
+@jit
+def _contact_patch(params, k, r, rb, rg, t, g, pt, cand, visit):
+    """Elastic-foundation contact of compartment ``k`` integrated over the patch: every
+    femoral sample ``s_i`` (area ``A_i``) below the plateau presses with ``K d_i``,
+    ``d_i`` its depth along the plateau's normal, ``(h(x, z) - y) / sqrt(1 + h_x^2 +
+    h_z^2)`` at its tibial position ``y = R^T (s_i - t)``; energy ``sum K A_i d_i^2 /
+    2``, and its exact gradient added to ``g``. Holds for any conformity (a concave
+    plateau, a flat one, a condyle less curved than the plateau) and the stiffness
+    follows the overlap. Returns (energy, depth, force): the deepest sample's depth
+    (the largest vertical gap, negative, when none touches) and the sum of the
+    samples' normal forces; ``pt`` (2, 3) receives the force-weighted centre of the
+    patch on the plateau (tibial frame). The plateau is the compartment's spline
+    surface where one is packed (:mod:`condyle.geometry.bspline`; it ends at its grid,
+    a cell beyond the cartilage: no sample outside touches), else its quadratic.
+    ``cand`` (2, ``PATCH_CAND_MAX + 1``): each compartment's count and indices of the
+    samples within ``PATCH_CAND_MM`` of the surface, recorded here, and visited alone
+    when ``visit`` is 1 (the Hessian's differences: the same sums)."""
+    o = int(params[S_PATCH])
+    kf = params[o]
+    n0 = int(params[o + 1])
+    n = n0 if k == 0 else int(params[o + 2])
+    start = o + PATCH_HEAD + (0 if k == 0 else PATCH_PT * n0)
+    op = S_PLAT + PLAT_SIZE * k
+    x0, z0, y0 = params[op], params[op + 1], params[op + 2]
+    sx, sz = params[op + 3], params[op + 4]
+    kxx, kxz, kzz = params[op + 5], params[op + 6], params[op + 7]
+    osp = int(params[o + 3 + k])
+    spline = osp > 0
+    hv = np.empty(6)
+    bw = np.empty((6, 4))
+    if spline:
+        gx0, gz0, step = params[osp], params[osp + 1], params[osp + 2]
+        ncx, ncz = int(params[osp + 3]), int(params[osp + 4])
+        oc = osp + SPLINE_HEAD
+        coef = params[oc : oc + ncx * ncz].reshape((ncx, ncz))
+        ot = oc + ncx * ncz
+        top = params[ot : ot + (ncx - 3) * (ncz - 3)].reshape((ncx - 3, ncz - 3))
+    else:
+        gx0 = gz0 = step = 0.0
+        coef = np.zeros((4, 4))
+        top = np.zeros((1, 1))
+    best = -math.inf  # the nearest sample by the cells' bounds, while none touches
+    bx = by = bz = 0.0
+    e = 0.0
+    fsum = 0.0
+    dmax = -math.inf
+    gap = -math.inf
+    cx = cz = 0.0
+    wx = wz = 0.0
+    sg0 = sg1 = sg2 = 0.0
+    m00 = m01 = m02 = m10 = m11 = m12 = m20 = m21 = m22 = 0.0
+    listed = visit == 1 and cand[k, 0] >= 0
+    n_visit = cand[k, 0] if listed else n
+    nc = 0  # candidates recorded (a first pass), -1 past the buffer's end
+    for ii in range(n_visit):
+        i = cand[k, 1 + ii] if listed else ii
+        j = start + PATCH_PT * i
+        v0, v1, v2 = params[j] - t[0], params[j + 1] - t[1], params[j + 2] - t[2]
+        yx = r[0, 0] * v0 + r[1, 0] * v1 + r[2, 0] * v2
+        yy = r[0, 1] * v0 + r[1, 1] * v1 + r[2, 1] * v2
+        yz = r[0, 2] * v0 + r[1, 2] * v1 + r[2, 2] * v2
+        if spline:
+            ux, uz = (yx - gx0) / step, (yz - gz0) / step
+            if not (0.0 <= ux < ncx - 3 and 0.0 <= uz < ncz - 3):
+                continue  # the surface ends at its grid (a cell beyond the cartilage)
+            mc, pc = math.floor(ux), math.floor(uz)
+            if yy >= top[mc, pc] + PATCH_CAND_MM:
+                if top[mc, pc] - yy > best:
+                    best = top[mc, pc] - yy
+                    bx, by, bz = yx, yy, yz
+                continue
+            bicubic(coef, gx0, gz0, step, yx, yz, hv, bw)
+            h, hx, hz = hv[0], hv[1], hv[2]
+            kxx, kxz, kzz = hv[3], hv[4], hv[5]
+        else:
+            dx, dz = yx - x0, yz - z0
+            hx = sx + kxx * dx + kxz * dz
+            hz = sz + kxz * dx + kzz * dz
+            h = y0 + sx * dx + sz * dz + 0.5 * kxx * dx * dx + kxz * dx * dz
+            h += 0.5 * kzz * dz * dz
+        dv = h - yy
+        if visit == 0 and nc >= 0 and dv > -PATCH_CAND_MM:
+            if nc < PATCH_CAND_MAX:
+                cand[k, 1 + nc] = i
+                nc += 1
+            else:
+                nc = -1
+        if dv <= 0.0:
+            if dv > gap:
+                gap = dv
+                cx, cz = yx, yz  # the nearest sample, while none touches
+            continue
+        inn = 1.0 / math.sqrt(1.0 + hx * hx + hz * hz)
+        d = dv * inn
+        if d > dmax:
+            dmax = d
+        ka = kf * params[j + 3]
+        e += 0.5 * ka * d * d
+        fi = ka * d
+        fsum += fi
+        wx += fi * yx
+        wz += fi * yz
+        # dE/dy = K A d dd/dy, with the normal's tilt differentiated too
+        c3 = d * inn * inn
+        ga = fi * (hx * inn - c3 * (hx * kxx + hz * kxz))
+        gb = -fi * inn
+        gc = fi * (hz * inn - c3 * (hx * kxz + hz * kzz))
+        sg0 += ga
+        sg1 += gb
+        sg2 += gc
+        m00 += v0 * ga
+        m01 += v0 * gb
+        m02 += v0 * gc
+        m10 += v1 * ga
+        m11 += v1 * gb
+        m12 += v1 * gc
+        m20 += v2 * ga
+        m21 += v2 * gb
+        m22 += v2 * gc
+    if visit == 0:
+        cand[k, 0] = nc
+    if fsum > 0.0:
+        cx, cz = wx / fsum, wz / fsum
+    elif spline and best > gap:
+        # none touches and the nearest by the bounds was skipped: its exact gap
+        bicubic(coef, gx0, gz0, step, bx, bz, hv, bw)
+        if hv[0] - by > gap:
+            gap = hv[0] - by
+            cx, cz = bx, bz
+    pt[k, 0], pt[k, 2] = cx, cz
+    if spline:
+        bicubic(coef, gx0, gz0, step, cx, cz, hv, bw)
+        pt[k, 1] = hv[0]
+    else:
+        dx, dz = cx - x0, cz - z0
+        pt[k, 1] = y0 + sx * dx + sz * dz + 0.5 * kxx * dx * dx + kxz * dx * dz
+        pt[k, 1] += 0.5 * kzz * dz * dz
+    if fsum <= 0.0:
+        return 0.0, gap, 0.0
+    # y = R^T (s - t): dE/dt = -R sum G; dE/d(rotation) = sum_im dR[i, m] M[i, m]
+    for jj in range(3):
+        g[2 + jj] -= r[jj, 0] * sg0 + r[jj, 1] * sg1 + r[jj, 2] * sg2
+    mm = np.empty((3, 3))
+    mm[0, 0], mm[0, 1], mm[0, 2] = m00, m01, m02
+    mm[1, 0], mm[1, 1], mm[1, 2] = m10, m11, m12
+    mm[2, 0], mm[2, 1], mm[2, 2] = m20, m21, m22
+    g[0] += _contract(rb, mm)
+    g[1] += _contract(rg, mm)
+    return e, dmax, fsum

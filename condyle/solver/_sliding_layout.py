@@ -29,13 +29,28 @@ S_FFC = 51  # 2 x [x, y, z]: flexion-facet centres (femoral frame; the menisci's
 S_FIT = 57  # 2 x [half length, half width]: the plateaus' fitted regions (outputs only)
 S_PAT = 61  # offset of the patella's block (:mod:`condyle.solver._patella`), 0: none
 S_WEDGE = 62  # offset of the menisci's block (:mod:`condyle.solver._meniscus`), 0: none
-S_NLIG = 63
-S_LIG = 64  # n x [fx, fy, fz, tx, ty, tz, k, eps_t, L0, L_extra, wrap (18)]
+S_PATCH = 63  # offset of the patch contact's femoral samples (0: the point contact)
+S_NLIG = 64
+S_LIG = 65  # n x [fx, fy, fz, tx, ty, tz, k, eps_t, L0, L_extra, wrap (18)]
 # the wrap: kind (0 none, 1 cylinder, 2 ellipsoid), body (0 femur, 1 tibia), centre (3),
 # axes W (9, row-major: x_body = c + W x_local), radii (3; a cylinder's in the first) and
 # the geodesic's Runge-Kutta steps (an ellipsoid's; chosen at packing)
 L_WRAP = 10
 WRAP_NONE, WRAP_CYLINDER, WRAP_ELLIPSOID = 0, 1, 2
+# the patch contact's block (at ``params[S_PATCH]``): the foundation modulus K (N/mm^3),
+# each compartment's sample count (2) and the offset of its spline surface (2; 0: the
+# quadratic), then the samples, medial first: (x, y, z, area) in the femoral frame;
+# a spline block is (x0, z0, step, rows, columns, coefficients row-major, each cell's
+# highest coefficient row-major: (rows - 3) x (columns - 3))
+PATCH_HEAD = 5
+PATCH_PT = 4
+SPLINE_HEAD = 5
+# the samples within PATCH_CAND_MM of the surface at a pose are the only ones the
+# contact Hessian's differences (steps of 1e-7 rad and 1e-6 mm: the samples move
+# 1e-5 mm at most) can bring into contact: those passes visit them alone, at most
+# PATCH_CAND_MAX per compartment (more: every sample, as the first pass does)
+PATCH_CAND_MM = 0.01
+PATCH_CAND_MAX = 4096
 LIG_SIZE = 28
 
 # shared with the paper mode's kernels (defined there once)

@@ -13,6 +13,7 @@ from condyle.solver._sliding_elements import _contact, _ligaments, _menisci
 from condyle.solver._sliding_layout import (
     H_ROT,
     H_TRANS,
+    PATCH_CAND_MAX,
     S_LOAD,
     S_ML,
     S_PAT,
@@ -85,6 +86,7 @@ def evaluate(params, alpha, q, uw, g, h, want, ws):
     depths, contact forces, meniscus forces, ligament forces). Returns V (NaN when a
     contact point cannot be found)."""
     pt, dep, frc, menf, ligf, sc, wr, pw, mw = ws
+    sc[12][0] = 0
     rt = sc[0]
     rz, r, rb, rg, rbb, rbg, rgg = rt[0], rt[1], rt[2], rt[3], rt[4], rt[5], rt[6]
     rotations(alpha, q[0], q[1], rz, r, rb, rg, rbb, rbg, rgg)
@@ -137,6 +139,7 @@ def evaluate(params, alpha, q, uw, g, h, want, ws):
         # the contact Hessian: forward differences of the exact contact gradient in
         # every coordinate (rotations H_ROT rad, translations H_TRANS mm), symmetrised
         dd = sc[10]
+        sc[12][0] = 1  # the patch contact visits its candidates only
         for j in range(5):
             for i in range(5):
                 qq[i] = q[i]
@@ -147,6 +150,7 @@ def evaluate(params, alpha, q, uw, g, h, want, ws):
             _contacts(params, alpha, qq, uw, gp, pt2, d2, f2, sc)
             for i in range(5):
                 dd[i, j] = (gp[i] - gc[i]) / hj
+        sc[12][0] = 0
         for i in range(5):
             for j in range(5):
                 h[i, j] += 0.5 * (dd[i, j] + dd[j, i])
@@ -170,6 +174,8 @@ def make_ws(n_lig):
         np.zeros((2, 3)),
         np.zeros((2, 2)),
         np.zeros((5, 5)),
+        np.zeros((2, PATCH_CAND_MAX + 1), np.int64),  # the patch's candidates
+        np.zeros(1, np.int64),  # 1 while the contact Hessian's differences run
     )
     nl = max(n_lig, 1)
     wr = (

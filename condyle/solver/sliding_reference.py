@@ -159,6 +159,12 @@ def reference_residual(model: KneeModel, flexion_deg: float, q) -> np.ndarray:
 
     if model.side != "right" or model.contact != "ligament":
         raise ValueError("the reference handles right ligament-mode knees")
+    if model.cartilage.patch_spacing_mm > 0.0:
+        raise ValueError(
+            "the reference handles the point contact (cartilage.patch_spacing_mm = 0); "
+            "the patch contact is checked by its known answers and differences "
+            "(tests/solver/test_patch_contact.py)"
+        )
     a = math.radians(flexion_deg)
     b, g = float(q[0]), float(q[1])
     t = np.asarray(q[2:5], float)

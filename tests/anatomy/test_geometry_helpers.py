@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from condyle.anatomy.extract import _height_at
-from condyle.anatomy.menisci import _condyle_bottom
+from condyle.anatomy.lenhart_patella import POLY_DEG, fit_patellar_surface
+from condyle.anatomy.menisci import _condyle_bottom, _lowering
+from condyle.anatomy.profiles import _gaps
 from condyle.model import Condyle
 
 
@@ -121,3 +123,53 @@ def test_whole_femur_long_axis_points_away_from_the_knee(seed, head_subdivisions
     assert how == "whole bone"
     assert y @ (rot @ [0.0, 0.0, 1.0]) > 0.99  # towards the hip
     assert height > 400.0
+
+
+def test_lowering_brings_points_onto_the_condyle_and_leaves_the_rest():
+    """A meniscus point above the condyle's lower surface comes down onto it; one
+    below it, or where the condyle is not overhead, stays where it is."""
+    cond = Condyle(
+        a_mm=25.0, b_mm=20.0, c_mm=18.0, xc_mm=0.0, yc_mm=0.0, z_mm=0.0, theta_deg=0.0
+    )
+    t0 = np.zeros(3)
+    xyz = np.array([[0.0, -15.0, 0.0], [0.0, -25.0, 0.0], [60.0, 5.0, 0.0]])
+    low = _lowering(cond, xyz, t0)
+    assert low[0] == pytest.approx(-15.0 + 20.0, abs=1e-12)  # down to y = -20
+    assert low[1] == 0.0 and low[2] == 0.0
+
+
+def test_patellar_surface_is_fitted_about_its_own_origin():
+    """Samples of a known quartic off the patella's origin (centred at y = 12, z = -7):
+    the coefficients, read as the kernel reads them (powers of (y - y0) / scale and
+    (z - z0) / scale, in the fit's order), give the surface back."""
+    rng = np.random.default_rng(4)
+    y = 12.0 + rng.uniform(-15.0, 15.0, 400)
+    z = -7.0 + rng.uniform(-12.0, 12.0, 400)
+
+    def surf(y, z):
+        return 2.0 + 0.1 * (y - 10.0) + 0.02 * (z + 5.0) ** 2 - 1e-4 * (y - 10.0) ** 3 * z
+
+    c = np.column_stack([surf(y, z), y, z])
+    n = np.tile([-1.0, 0.0, 0.0], (len(y), 1))
+    fit = fit_patellar_surface(c, np.ones(len(y)), n)
+    y0, z0 = fit["surface_origin_mm"]
+    sc = fit["surface_scale_mm"]
+    assert fit["surface_rms_mm"] < 1e-9
+    yt, zt = np.array([5.0, 12.0, 20.0]), np.array([-10.0, -7.0, 0.0])
+    u, v = (yt - y0) / sc, (zt - z0) / sc
+    coef = iter(fit["surface_coefficients"])
+    val = sum(
+        next(coef) * u**i * v**j
+        for i in range(POLY_DEG + 1)
+        for j in range(POLY_DEG + 1 - i)
+    )
+    np.testing.assert_allclose(val, surf(yt, zt), atol=1e-8)
+
+
+def test_widest_gap_found_at_either_end_of_the_arc():
+    """The widest stretch without points may open at the arc's start, inside it, or at
+    its end."""
+    arc = (10.0, 120.0)
+    assert _gaps(np.array([60.0, 70.0, 115.0]), arc) == (50.0, 10.0, 60.0)
+    assert _gaps(np.array([12.0, 20.0, 90.0, 118.0]), arc) == (70.0, 20.0, 90.0)
+    assert _gaps(np.array([12.0, 20.0, 30.0]), arc) == (90.0, 30.0, 120.0)

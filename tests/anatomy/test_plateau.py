@@ -70,3 +70,10 @@ def test_a_mesh_without_a_plateau_is_refused():
     f = np.array([[0, 1, 2], [1, 3, 2]])
     with pytest.raises(AnatomyError, match="no plateau region"):
         plateaus_from_mesh(v, f, side="right")
+
+
+def test_plateau_points_of_the_wrong_shape_are_named():
+    with pytest.raises(ValueError, match=r"medial: plateau points must be an \(n, 3\)"):
+        fit_plateau(np.zeros((20, 2)), name="medial")
+    with pytest.raises(ValueError, match=r"must be an \(n, 3\) array"):
+        fit_plateau(np.zeros(60))

@@ -53,6 +53,9 @@ def test_known_similarity_is_recovered_and_insertions_land_within_half_a_mm():
     for bone in ("femur", "tibia"):
         reg = res["registration"][bone]
         assert reg["scale"] == pytest.approx(truth[bone][2], abs=0.005)
+        # the summary's rotation is the angle of the one recovered (4 and 3 deg)
+        angle = {"femur": 4.0, "tibia": 3.0}[bone]
+        assert reg["rotation_deg"] == pytest.approx(angle, abs=0.3)
         assert reg["rms_mm"] < 0.3
     worst = 0.0
     far = 0.0  # the ITB's pelvic and trochanteric points, 370-510 mm from the knee

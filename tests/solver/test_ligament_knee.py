@@ -11,15 +11,17 @@ from condyle._paths import repo_root
 from condyle.model import JointLoad, KneeModel, load_model, save_model
 from condyle.model.model import (
     Cartilage,
-    Condyle,
     Ligament,
-    Meniscus,
     Plateau,
 )
 from condyle.solver import _sliding as S
 from condyle.solver import solve, solve_batch
 from condyle.solver.sliding import contact_stiffness, pack_sliding
-from condyle.testing import mirrored_ligament_model
+from condyle.testing import (
+    ligament_potential_differences,
+    mirrored_ligament_model,
+    sphere_ligament_knee,
+)
 
 LENHART = repo_root() / "studies" / "models" / "lenhart2015.toml"
 
@@ -30,31 +32,7 @@ def lenhart() -> KneeModel:
 
 
 def _sphere_knee(load_n=700.0, k_men=50.0, side="right") -> KneeModel:
-    """Two spheres (R = 25 mm) centred on the femoral z axis over flat plateaus that
-    touch them at the reference pose; menisci anchored under the sphere centres."""
-    zs = 1.0 if side == "right" else -1.0
-    r = 25.0
-    cond = {
-        k: Condyle(a_mm=r, b_mm=r, xc_mm=0.0, yc_mm=0.0, theta_deg=0.0, z_mm=z, c_mm=r)
-        for k, z in (("medial", -20.0 * zs), ("lateral", 20.0 * zs))
-    }
-    plats = {
-        k: Plateau(x0_mm=0.0, z0_mm=z, y0_mm=-r)
-        for k, z in (("medial", -20.0 * zs), ("lateral", 20.0 * zs))
-    }
-    men = {
-        k: Meniscus(x_mm=0.0, z_mm=z, stiffness_n_per_mm=k_men)
-        for k, z in (("medial", -20.0 * zs), ("lateral", 20.0 * zs))
-    }
-    return KneeModel(
-        side=side,
-        contact="ligament",
-        medial=cond["medial"],
-        lateral=cond["lateral"],
-        plateaus=plats,
-        menisci=men,
-        load=JointLoad.compressive(load_n),
-    )
+    return sphere_ligament_knee(load_n, k_men, side)
 
 
 # ---------------------------------------------------------------- known answers
@@ -122,18 +100,7 @@ def test_gradient_and_hessian_match_differences_of_the_potential(lenhart, flex_d
     h = np.zeros((5, 5))
     S.evaluate(p, a, q, uw, g, h, 2, _ws(nl))
     assert np.isfinite(g).all()
-    steps = np.array([1e-6, 1e-6, 1e-5, 1e-5, 1e-5])
-    gf = np.zeros(5)
-    hf = np.zeros((5, 5))
-    for j in range(5):
-        qp, qm = q.copy(), q.copy()
-        qp[j] += steps[j]
-        qm[j] -= steps[j]
-        gp, gm = np.zeros(5), np.zeros(5)
-        ep = S.evaluate(p, a, qp, uw.copy(), gp, np.zeros((5, 5)), 1, _ws(nl))
-        em = S.evaluate(p, a, qm, uw.copy(), gm, np.zeros((5, 5)), 1, _ws(nl))
-        gf[j] = (ep - em) / (2 * steps[j])
-        hf[:, j] = (gp - gm) / (2 * steps[j])
+    gf, hf = ligament_potential_differences(p, a, q, nl, uw)
     np.testing.assert_allclose(g, gf, rtol=1e-5, atol=1e-3 * np.abs(g).max())
     np.testing.assert_allclose(
         0.5 * (hf + hf.T), h, rtol=1e-4, atol=1e-4 * np.abs(h).max()
