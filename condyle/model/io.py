@@ -10,6 +10,7 @@ from pathlib import Path
 
 from condyle.config import ConfigError, check_keys
 from condyle.io import names_file
+from condyle.model.cartilage import PLATEAU_SURFACE_FIELDS
 from condyle.model.from_geometry import model_from_geometry
 from condyle.model.model import (
     Cartilage,
@@ -23,7 +24,6 @@ from condyle.model.model import (
     MLRestraint,
     Plateau,
 )
-from condyle.model.parts import PLATEAU_SURFACE_FIELDS
 from condyle.model.patella import Patella
 from condyle.model.wedges import MeniscusWedge
 

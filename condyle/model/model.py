@@ -13,14 +13,13 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
+from condyle.model.cartilage import PLATEAU_SCALARS, Cartilage, Plateau
 from condyle.model.parts import (
     COMPARTMENTS,
     CONTACT_MODES,
     DEFAULT_LOAD_N,
     HORN_NAMES,
     PASSIVE_LOAD_N,
-    PLATEAU_SCALARS,
-    Cartilage,
     Condyle,
     ContactPoint,
     JointLoad,
@@ -28,7 +27,6 @@ from condyle.model.parts import (
     LigamentGroup,
     Meniscus,
     MLRestraint,
-    Plateau,
     _vec3,
 )
 from condyle.model.patella import Patella

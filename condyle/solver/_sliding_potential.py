@@ -9,7 +9,8 @@ import numpy as np
 
 from condyle._numba import jit
 from condyle.solver import _meniscus, _patella, _wrap
-from condyle.solver._sliding_elements import _contact, _ligaments, _menisci
+from condyle.solver._sliding_contact import _contact
+from condyle.solver._sliding_elements import _ligaments, _menisci
 from condyle.solver._sliding_layout import (
     H_ROT,
     H_TRANS,
@@ -176,6 +177,10 @@ def make_ws(n_lig):
         np.zeros((5, 5)),
         np.zeros((2, PATCH_CAND_MAX + 1), np.int64),  # the patch's candidates
         np.zeros(1, np.int64),  # 1 while the contact Hessian's differences run
+        np.zeros(6),  # the patch's plateau height and derivatives
+        np.zeros((6, 4)),  # and its spline basis
+        np.zeros((4, 3)),  # its moment and force sums
+        np.zeros((4, 4)),  # the spline arrays' stand-in on a quadratic plateau
     )
     nl = max(n_lig, 1)
     wr = (

@@ -155,7 +155,8 @@ def _bundle(xf, xt, wrap, r, t):
 def reference_residual(model: KneeModel, flexion_deg: float, q) -> np.ndarray:
     """The five equilibrium residuals (N, N mm) at ``q = (adduction rad, internal
     rotation rad, tx, ty, tz mm)``."""
-    from condyle.solver.sliding import contact_stiffness, ligament_layout
+    from condyle.solver._pack_contact import contact_stiffness
+    from condyle.solver.sliding import ligament_layout
 
     if model.side != "right" or model.contact != "ligament":
         raise ValueError("the reference handles right ligament-mode knees")

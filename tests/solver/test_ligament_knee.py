@@ -16,7 +16,8 @@ from condyle.model.model import (
 )
 from condyle.solver import _sliding as S
 from condyle.solver import solve, solve_batch
-from condyle.solver.sliding import contact_stiffness, pack_sliding
+from condyle.solver._pack_contact import contact_stiffness
+from condyle.solver.sliding import pack_sliding
 from condyle.testing import (
     ligament_potential_differences,
     mirrored_ligament_model,

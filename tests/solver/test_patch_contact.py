@@ -20,7 +20,8 @@ from condyle.model import JointLoad, KneeModel, load_model, save_model
 from condyle.model.model import Cartilage, Plateau
 from condyle.solver import _sliding as S
 from condyle.solver import solve
-from condyle.solver.sliding import pack_sliding, patch_samples
+from condyle.solver._pack_contact import patch_samples
+from condyle.solver.sliding import pack_sliding
 from condyle.testing import ligament_potential_differences, sphere_ligament_knee
 
 LENHART = repo_root() / "studies" / "models" / "lenhart2015.toml"
