@@ -47,8 +47,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import types
-from numba.extending import overload
 
 from condyle._numba import jit
 from condyle.solver._continuation import distinct_nodes, jumped, lagrange_weight
@@ -69,6 +67,7 @@ from condyle.solver._solver_base import (
     P_REF,
     _borrow,
     _borrow_bool,
+    _borrow_each,
     _borrow_int,
     _chol_pd,
     _inv3,
@@ -165,15 +164,179 @@ __all__ = [
 ]
 
 
+@jit(inline="always")
+def _start(params, a0, max_step, cur, out, n_iso, fref, nws):
+    """Set the state ``cur`` (q, lam, mu, delta, active) to the reference pose at zero
+    flexion and march it to the first frame's flexion ``a0`` in steps of at most
+    ``max_step``. Returns (started, the flexion reached, Newton iterations)."""
+    q, lam, active = cur[0], cur[1], cur[4]
+    q[2] = params[P_REF]
+    q[3] = params[P_REF + 1]
+    q[4] = params[P_REF + 2]
+    for k in range(4):
+        lam[k] = 0.25 * fref
+        active[k] = True
+    a_cur = 0.0
+    n_start = max(1, int(math.ceil(abs(a0) / max_step)))  # noqa: RUF046 (numba)
+    it_start = 0
+    for s_ in range(n_start + 1):
+        a_try = a0 * s_ / n_start
+        st, it, _ = solve_frame(params, a_try, cur, out, n_iso, fref, nws)
+        it_start += it
+        if st != ST_OK:
+            return False, a_cur, it_start
+        a_cur = a_try
+    return True, a_cur, it_start
+
+
+@jit(inline="always")
+def _remember(hist, n_hist, a, q, lam, delta):
+    """Put the accepted state at flexion ``a`` first in the predictor's history
+    ``hist`` (alpha, q, lam, delta of the last ``N_HIST``), the others shifted back;
+    returns the new count (``n_hist`` 0 restarts the history)."""
+    hist_a, hist_q, hist_l, hist_d = hist
+    for j in range(N_HIST - 1, 0, -1):
+        hist_a[j] = hist_a[j - 1]
+        hist_q[j] = hist_q[j - 1]
+        hist_l[j] = hist_l[j - 1]
+        hist_d[j] = hist_d[j - 1]
+    hist_a[0] = a
+    hist_q[0] = q
+    hist_l[0] = lam
+    hist_d[0] = delta
+    return min(n_hist + 1, N_HIST)
+
+
+@jit(inline="always")
+def _predict(hist, n_hist, a_new, q, lam, delta, active):
+    """The predictor at flexion ``a_new``: Lagrange extrapolation through the last
+    accepted states (cubic from four, quadratic from three, linear from two) into q,
+    lam and delta (the active contacts'); the state is left as it is with fewer."""
+    hist_a, hist_q, hist_l, hist_d = hist
+    nh = distinct_nodes(hist_a, min(n_hist, N_HIST))
+    if nh < 2:
+        return
+    for i in range(5):
+        q[i] = 0.0
+    for k in range(4):
+        lam[k] = 0.0
+        for i in range(3):
+            delta[k, i] = 0.0
+    for j in range(nh):
+        wgt = lagrange_weight(hist_a, nh, j, a_new)
+        for i in range(5):
+            q[i] += wgt * hist_q[j, i]
+        for k in range(4):
+            lam[k] += wgt * hist_l[j, k] if active[k] else 0.0
+            for i in range(3):
+                delta[k, i] += wgt * hist_d[j, k, i] if active[k] else 0.0
+
+
+@jit(inline="always")
+def _save(state, flags, n_iso, restore):
+    """Copy the current state (q, lam, mu, delta, active) to its saved copy, or back
+    (``restore``)."""
+    q, lam, mu, delta, sq, sl, sm, sd = state[:8]
+    active, sa = flags
+    if restore:
+        q[:] = sq
+        lam[:] = sl
+        mu[:n_iso] = sm[:n_iso]
+        delta[:, :] = sd
+        active[:] = sa
+    else:
+        sq[:] = q
+        sl[:] = lam
+        sm[:n_iso] = mu[:n_iso]
+        sd[:, :] = delta
+        sa[:] = active
+
+
+@jit(inline="always")
+def _advance(params, target, a_cur, steps, wks, n_iso, fref, state, flags, n_hist):
+    """Continue the converged state from flexion ``a_cur`` to ``target``: steps of at
+    most ``max_step`` from the predictor, each halved on a failure or a jump down to
+    ``min_step``, where the failure is a fold if Newton's method failed or jumped
+    (``ST_FOLD``) and the solve's own status otherwise. Returns (status, the flexion
+    reached, Newton iterations, the history count, the last residual)."""
+    max_step, min_step, jump_mm, jump_mm_per_rad = steps
+    out, nws = wks[0], wks[1]
+    q, lam, mu, delta = state[0], state[1], state[2], state[3]
+    hist, qp = state[8:12], state[12]
+    active, sa = flags
+    iters = 0
+    rn = 0.0
+    while a_cur != target:
+        h = target - a_cur
+        if abs(h) > max_step:
+            h = max_step if h > 0 else -max_step
+        while True:
+            _save(state, flags, n_iso, False)
+            a_new = a_cur + h
+            if abs(target - a_new) <= 1e-12:
+                a_new = target  # land exactly: a_cur + (target - a_cur) may not
+            _predict(hist, n_hist, a_new, q, lam, delta, active)
+            qp[:] = q
+            st, it, rn = solve_frame(
+                params, a_new, (q, lam, mu, delta, active), out, n_iso, fref, nws
+            )
+            iters += it
+            if st == ST_OK and not jumped(q, qp, h, jump_mm, jump_mm_per_rad):
+                same_set = True
+                for k in range(4):
+                    if active[k] != sa[k]:
+                        same_set = False
+                n_hist = _remember(hist, n_hist if same_set else 0, a_new, q, lam, delta)
+                a_cur = a_new
+                break
+            _save(state, flags, n_iso, True)
+            if abs(h) * 0.5 < min_step:
+                # the smallest step failed: no equilibrium continues the branch (a
+                # limit point, or only a jump to a distant branch), or the contacts
+                # lifted off, or the active set cycles
+                if st == ST_OK or st == ST_NO_CONVERGENCE:
+                    return ST_FOLD, a_cur, iters, n_hist, rn
+                return st, a_cur, iters, n_hist, rn
+            h *= 0.5
+    return ST_OK, a_cur, iters, n_hist, rn
+
+
+@jit(inline="always")
+def _record(params, f, o, state, flags, wks, n_iso, fref):
+    """Frame ``f``'s outputs ``o`` from the converged state: the pose, contact forces
+    and points, gaps, meniscal displacements, isometric tensions, its stability and
+    residual."""
+    q, lam, mu, delta = state[0], state[1], state[2], state[3]
+    active = flags[0]
+    out, sws = wks[0], wks[2]
+    stable, kmin = stability(params, lam, active, out, n_iso, sws)
+    o[7][f] = ST_OK if stable else ST_UNSTABLE
+    o[10][f] = stable
+    o[11][f] = kmin
+    o[9][f] = residual_norm(out, n_iso, active, lam, fref)
+    o_q, o_lam, o_mu, o_delta, o_x, o_g, o_active = o[:7]
+    for i in range(5):
+        o_q[f, i] = q[i]
+    for k in range(4):
+        o_lam[f, k] = lam[k]
+        o_active[f, k] = active[k]
+        o_g[f, k] = out.gs[k]
+        for i in range(3):
+            o_delta[f, k, i] = delta[k, i]
+            o_x[f, k, i] = out.xs[k, i]
+    for ii in range(n_iso):
+        o_mu[f, ii] = mu[ii]
+
+
 @jit
 def _path(params, alphas, loads, steps, o, n_iso, wks, state, flags):
     """Solve one model along the flexion grid ``alphas`` (radians) by continuation.
 
     Steps between grid points are subdivided (at most ``max_step``, halved on failure or
     when the solution jumps by more than ``jump_mm + jump_mm_per_rad * |step|`` from the
-    predictor, down to ``min_step``). A failure at the smallest step is a fold when the
-    path was converging until then (no equilibrium on the continued branch: every later
-    frame is reported as such), otherwise a failed frame.
+    predictor, down to ``min_step``: :func:`_advance`). A failure at the smallest step
+    is a fold when the path was converging until then (no equilibrium on the continued
+    branch: every later frame is reported as such), otherwise a failed frame.
 
     ``loads`` (n_frames x 8, or no rows for the model's own load) gives each frame its
     load: ``params`` is then a work copy whose load is rewritten, and the change
@@ -182,202 +345,56 @@ def _path(params, alphas, loads, steps, o, n_iso, wks, state, flags):
     jump_mm_per_rad); ``o`` the output rows (q, lam, mu, delta, x, g, active, status,
     iter, res, stable, kmin); ``wks`` the workspaces (evaluation, Newton, stability);
     ``state`` (zeroed by the caller) the current, saved (last converged) and history
-    arrays of the predictor; ``flags`` the active set and its saved copy. One body on
-    purpose: split into stages, the workspace tuples passed between them cost a tenth
-    of the paper mode's speed.
+    arrays of the predictor (q, lam, mu, delta, their saved copies, the history's
+    alpha, q, lam, delta, and the predicted q); ``flags`` the active set and its saved
+    copy.
     """
-    max_step, min_step, jump_mm, jump_mm_per_rad = steps
-    o_q, o_lam, o_mu, o_delta, o_x, o_g, o_active, o_status = o[:8]
-    o_iter, o_res, o_stable, o_kmin = o[8], o[9], o[10], o[11]
-    out, nws, sws = wks
+    o_status, o_iter, o_res = o[7], o[8], o[9]
+    out, nws = wks[0], wks[1]
     prepare_out(params, out)
     varying = loads.shape[0] > 0
     if varying:
         set_frame_load(params, P_LOAD, loads, 0, 0, 0.0)
     fref = _scales(params, 1.0)
     n_frames = alphas.shape[0]
-    # state (zeroed by the caller): current, saved (last converged) and the history of
-    # accepted states for the predictor (alpha, q, lam, delta of the last three)
-    q, lam, mu, delta, sq, sl, sm, sd, hist_a, hist_q, hist_l, hist_d, qp = state
-    active, sa = flags
-    q[2] = params[P_REF]
-    q[3] = params[P_REF + 1]
-    q[4] = params[P_REF + 2]
-    for k in range(4):
-        lam[k] = 0.25 * fref
-        active[k] = True
-    n_hist = 0
-    # --- start: from the reference pose at zero flexion, marching to the first frame
-    a_cur = 0.0
+    q, lam, mu, delta = state[0], state[1], state[2], state[3]
+    hist = state[8:12]
+    cur = (q, lam, mu, delta, flags[0])
     a0 = alphas[0] if n_frames > 0 else 0.0
-    n_start = max(1, int(math.ceil(abs(a0) / max_step)))  # noqa: RUF046 (numba)
-    started = True
-    it_start = 0
-    for s_ in range(n_start + 1):
-        a_try = a0 * s_ / n_start
-        st, it, rn = solve_frame(
-            params, a_try, (q, lam, mu, delta, active), out, n_iso, fref, nws
-        )
-        it_start += it
-        if st != ST_OK:
-            started = False
-            break
-        a_cur = a_try
+    started, a_cur, it_start = _start(params, a0, steps[0], cur, out, n_iso, fref, nws)
     if not started:
         for f in range(n_frames):
             o_status[f] = ST_BAD_START
             o_iter[f] = it_start
             o_res[f] = np.inf
         return
-    hist_a[0] = a_cur
-    hist_q[0] = q
-    hist_l[0] = lam
-    hist_d[0] = delta
-    n_hist = 1
-    folded = False
+    n_hist = _remember(hist, 0, a_cur, q, lam, delta)
     for f in range(n_frames):
-        if folded:
-            o_status[f] = ST_AFTER_FOLD
-            continue
-        target = alphas[f]
-        iters = 0
+        iters = it_start if f == 0 else 0
         status = ST_OK
-        if f == 0:
-            iters = it_start
+        rn = 0.0
         n_sub = load_substeps(loads, f - 1, f) if varying and f > 0 else 0
         if n_sub > 0:
             status, it, rn, fref = _load_phase(
-                params, loads, f, n_sub, a_cur, wks, n_iso, state, flags, jump_mm
+                params, loads, f, n_sub, a_cur, wks, n_iso, state, flags, steps[2]
             )
             iters += it
             # the history belongs to the old load: restart it from this state
-            hist_a[0] = a_cur
-            hist_q[0] = q
-            hist_l[0] = lam
-            hist_d[0] = delta
-            n_hist = 1
-        while a_cur != target and status == ST_OK:
-            h = target - a_cur
-            if abs(h) > max_step:
-                h = max_step if h > 0 else -max_step
-            accepted = False
-            while not accepted:
-                # predictor: last converged state plus the secant of the previous step
-                sq[:] = q
-                sl[:] = lam
-                sm[:n_iso] = mu[:n_iso]
-                sd[:, :] = delta
-                sa[:] = active
-                # predictor: Lagrange extrapolation through the last accepted states
-                # (cubic from four, quadratic from three, linear from two), only while
-                # the active set is unchanged
-                a_new = a_cur + h
-                if abs(target - a_new) <= 1e-12:
-                    a_new = target  # land exactly: a_cur + (target - a_cur) may not
-                nh = distinct_nodes(hist_a, min(n_hist, N_HIST))
-                if nh >= 2:
-                    for i in range(5):
-                        q[i] = 0.0
-                    for k in range(4):
-                        lam[k] = 0.0
-                        for i in range(3):
-                            delta[k, i] = 0.0
-                    for j in range(nh):
-                        wgt = lagrange_weight(hist_a, nh, j, a_new)
-                        for i in range(5):
-                            q[i] += wgt * hist_q[j, i]
-                        for k in range(4):
-                            lam[k] += wgt * hist_l[j, k] if active[k] else 0.0
-                            for i in range(3):
-                                delta[k, i] += wgt * hist_d[j, k, i] if active[k] else 0.0
-                for i in range(5):
-                    qp[i] = q[i]
-                st, it, rn = solve_frame(
-                    params, a_new, (q, lam, mu, delta, active), out, n_iso, fref, nws
-                )
-                iters += it
-                jump = jumped(q, qp, h, jump_mm, jump_mm_per_rad)
-                if st == ST_OK and not jump:
-                    same_set = True
-                    for k in range(4):
-                        if active[k] != sa[k]:
-                            same_set = False
-                    if not same_set:
-                        n_hist = 0
-                    # shift the history
-                    for j in range(N_HIST - 1, 0, -1):
-                        hist_a[j] = hist_a[j - 1]
-                        hist_q[j] = hist_q[j - 1]
-                        hist_l[j] = hist_l[j - 1]
-                        hist_d[j] = hist_d[j - 1]
-                    hist_a[0] = a_new
-                    hist_q[0] = q
-                    hist_l[0] = lam
-                    hist_d[0] = delta
-                    n_hist = min(n_hist + 1, N_HIST)
-                    a_cur = a_new
-                    accepted = True
-                else:
-                    # restore and halve
-                    q[:] = sq
-                    lam[:] = sl
-                    mu[:n_iso] = sm[:n_iso]
-                    delta[:, :] = sd
-                    active[:] = sa
-                    if abs(h) * 0.5 < min_step:
-                        # the smallest step failed: no equilibrium continues the branch
-                        # (a limit point, or only a jump to a distant branch), or the
-                        # contacts lifted off, or the active set cycles
-                        if st == ST_OK or st == ST_NO_CONVERGENCE:
-                            status = ST_FOLD
-                        else:
-                            status = st
-                        break
-                    h *= 0.5
+            n_hist = _remember(hist, 0, a_cur, q, lam, delta)
+        if status == ST_OK:
+            status, a_cur, it, n_hist, rn = _advance(
+                params, alphas[f], a_cur, steps, wks, n_iso, fref, state, flags, n_hist
+            )
+            iters += it
         o_iter[f] = iters
         if status != ST_OK:
             o_status[f] = status
             o_res[f] = rn
             # the path cannot be continued past this frame: later frames are not solved
-            folded = True
-            continue
-        stable, kmin = stability(params, lam, active, out, n_iso, sws)
-        o_status[f] = ST_OK if stable else ST_UNSTABLE
-        o_stable[f] = stable
-        o_kmin[f] = kmin
-        o_res[f] = residual_norm(out, n_iso, active, lam, fref)
-        for i in range(5):
-            o_q[f, i] = q[i]
-        for k in range(4):
-            o_lam[f, k] = lam[k]
-            o_active[f, k] = active[k]
-            o_g[f, k] = out.gs[k]
-            for i in range(3):
-                o_delta[f, k, i] = delta[k, i]
-                o_x[f, k, i] = out.xs[k, i]
-        for ii in range(n_iso):
-            o_mu[f, ii] = mu[ii]
-
-
-def _borrow_each(t):
-    """Borrowed views (``_borrow``) of every array of the tuple ``t``, as a tuple of
-    the same kind (a named tuple stays one)."""
-    views = tuple(_borrow(a) for a in t)
-    return type(t)(*views) if hasattr(t, "_fields") else views
-
-
-@overload(_borrow_each)
-def _borrow_each_impl(t):
-    # a tuple of differently shaped arrays cannot be looped over in compiled code: the
-    # implementation is written out for the tuple's length
-    body = ", ".join(f"_borrow(t[{i}])" for i in range(len(t)))
-    if isinstance(t, types.BaseNamedTuple):
-        ns = {"_borrow": _borrow, "cls": t.instance_class}
-        exec(f"def impl(t):\n    return cls({body})\n", ns)
-    else:
-        ns = {"_borrow": _borrow}
-        exec(f"def impl(t):\n    return ({body},)\n", ns)
-    return ns["impl"]
+            for g in range(f + 1, n_frames):
+                o_status[g] = ST_AFTER_FOLD
+            return
+        _record(params, f, o, state, flags, wks, n_iso, fref)
 
 
 @jit

@@ -10,7 +10,7 @@ import numba
 import numpy as np
 from numba import types
 from numba.core import cgutils
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 
 from condyle._numba import jit
 
@@ -69,6 +69,27 @@ def _borrow_int(a):
     if not a.flags.c_contiguous:
         raise ValueError("solver arrays must be C-contiguous")
     return numba.carray(_as_pointer(a.ctypes.data), a.shape, np.int64)
+
+
+def _borrow_each(t):
+    """Borrowed views (``_borrow``) of every array of the tuple ``t``, as a tuple of
+    the same kind (a named tuple stays one)."""
+    views = tuple(_borrow(a) for a in t)
+    return type(t)(*views) if hasattr(t, "_fields") else views
+
+
+@overload(_borrow_each)
+def _borrow_each_impl(t):
+    # a tuple of differently shaped arrays cannot be looped over in compiled code: the
+    # implementation is written out for the tuple's length
+    body = ", ".join(f"_borrow(t[{i}])" for i in range(len(t)))
+    if isinstance(t, types.BaseNamedTuple):
+        ns = {"_borrow": _borrow, "cls": t.instance_class}
+        exec(f"def impl(t):\n    return cls({body})\n", ns)
+    else:
+        ns = {"_borrow": _borrow}
+        exec(f"def impl(t):\n    return ({body},)\n", ns)
+    return ns["impl"]
 
 
 # ------------------------------------------------------------------ small linalg
