@@ -99,9 +99,12 @@ Evaluation = namedtuple(
 
 @jit
 def evaluate(params, alpha, q, lam, mu, delta, active, jac, out):
-    """Residuals and (``jac``) the reduced Newton system at one state (one body on
-    purpose: split into stages, with the :data:`Evaluation` tuple passed to each, the
-    paper mode ran at three quarters of its speed even with the stages inlined).
+    """Residuals and (``jac``) the reduced Newton system at one state. One body on
+    purpose: split into five stages (load, ligaments, each contact, its meniscal
+    point, the assembly) the paper mode ran at three quarters of its speed as plain
+    calls, and at 0.91 and 0.90 of it inlined at the IR level, whether the stages
+    took the :data:`Evaluation` tuple or only their arrays (answers bit for bit the
+    same; 8 alternating rounds of benchmarks/solver.py's 3000 variants on one core).
 
     ``out`` is the :data:`Evaluation` workspace, filled in place:
     ``(res_q(5), res_g(4), res_h(niso), res_d(4,3), x(4,3), g(4), w(4,3), e(4,3),
