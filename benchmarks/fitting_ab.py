@@ -20,19 +20,16 @@ either side's best). The table also gives each side's best round and the spread.
 from __future__ import annotations
 
 import argparse
-import ast
-import os
 import pickle
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from _ab import ROOT, paired, run_worker, worktree
 
 HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
 
 WORKER = """
 import pickle, sys, time
@@ -76,17 +73,7 @@ def _skimage_rate(sets) -> float:
 
 
 def _run(src: Path, data: Path) -> dict[str, float]:
-    env = dict(os.environ, PYTHONPATH=str(src), CONDYLE_KERNELS="compiled")
-    r = subprocess.run(
-        [sys.executable, "-c", WORKER, str(data)],
-        env=env,
-        cwd=src,
-        capture_output=True,
-        text=True,
-    )
-    if r.returncode != 0:
-        raise RuntimeError(f"worker in {src} failed:\n{r.stderr[-2000:]}")
-    return ast.literal_eval(r.stdout.strip().splitlines()[-1])
+    return run_worker(src, WORKER, str(data))
 
 
 def main() -> None:
@@ -98,39 +85,24 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=20261213)
     args = ap.parse_args()
     scen = _scenarios(args.sets, args.seed, args.grid_sets)
-    with tempfile.TemporaryDirectory() as tmp:
-        wt = Path(tmp) / "ref"
-        subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(wt), args.ref],
-            check=True,
-            capture_output=True,
-        )
-        try:
-            data = Path(tmp) / "sets.pkl"
-            data.write_bytes(pickle.dumps(scen))
-            print(f"compiling the kernels of {args.ref} (first use) ...", flush=True)
-            _run(wt, data)
-            _run(ROOT, data)
-            rates = {"new": [], "ref": [], "skimage": []}
-            for k in range(args.rounds):
-                rates["ref"].append(_run(wt, data))
-                rates["new"].append(_run(ROOT, data))
-                rates["skimage"].append(
-                    {n: _skimage_rate(s[:1000]) for n, s in scen.items()}
-                )
-                print(
-                    f"round {k + 1}: "
-                    + ", ".join(
-                        f"{n} new {rates['new'][-1][n]:,.0f} ref {rates['ref'][-1][n]:,.0f}"
-                        for n in scen
-                    ),
-                    flush=True,
-                )
-        finally:
-            subprocess.run(
-                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(wt)],
-                check=False,
-                capture_output=True,
+    with tempfile.TemporaryDirectory() as tmp, worktree(args.ref, Path(tmp)) as wt:
+        data = Path(tmp) / "sets.pkl"
+        data.write_bytes(pickle.dumps(scen))
+        print(f"compiling the kernels of {args.ref} (first use) ...", flush=True)
+        _run(wt, data)
+        _run(ROOT, data)
+        rates = {"new": [], "ref": [], "skimage": []}
+        for k in range(args.rounds):
+            rates["ref"].append(_run(wt, data))
+            rates["new"].append(_run(ROOT, data))
+            rates["skimage"].append({n: _skimage_rate(s[:1000]) for n, s in scen.items()})
+            print(
+                f"round {k + 1}: "
+                + ", ".join(
+                    f"{n} new {rates['new'][-1][n]:,.0f} ref {rates['ref'][-1][n]:,.0f}"
+                    for n in scen
+                ),
+                flush=True,
             )
     print(
         f"\n{'scenario':10s} {'sets':>6s} {'new fits/s':>11s} {'ref fits/s':>11s} "
@@ -141,11 +113,12 @@ def main() -> None:
         new = max(r[n] for r in rates["new"])
         ref = max(r[n] for r in rates["ref"])
         sk = max(r[n] for r in rates["skimage"])
-        paired = [a[n] / b[n] for a, b in zip(rates["new"], rates["ref"], strict=True)]
-        ratio[n] = float(np.median(paired))
+        ratio[n], lo, hi = paired(
+            [r[n] for r in rates["new"]], [r[n] for r in rates["ref"]]
+        )
         print(
             f"{n:10s} {len(sets):6d} {new:11,.0f} {ref:11,.0f} {ratio[n]:8.3f} "
-            f"{min(paired):6.3f}-{max(paired):6.3f} {new / sk:12.2f} {ref / sk:12.2f}"
+            f"{lo:6.3f}-{hi:6.3f} {new / sk:12.2f} {ref / sk:12.2f}"
         )
     print(
         f"(fits/s: best of {args.rounds} rounds; new/ref: median of the rounds' "

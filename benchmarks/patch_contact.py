@@ -13,6 +13,9 @@ Prints:
   the point contact, the patch on the quadratics and the patch on the splines:
   convergence, tibial internal rotation, adduction and flexion-facet centres, and
   issue 24's must-show lines;
+* the Lenhart knee on its spline plateaus pressed by its own femur (the subchondral mesh
+  + 2 mm: :mod:`condyle.anatomy.femoral_surface`) against the condyle ellipsoids,
+  passive and 700/1400/2100 N: how much the ellipsoid stand-in moves the path;
 * the Lenhart knee with its mobile menisci, the three contacts, passive, 700 and 2100 N;
 * knee A's ligament model, point against patch, passive and 700 N;
 * a medial plateau as concave as the condyle (sagittal curvature 0.05/mm), which only
@@ -147,6 +150,48 @@ def lenhart_paths(lenhart: KneeModel, spline: KneeModel) -> None:
         _must_show(f"Lenhart knee, {label}", m, out[(label, None)], out[(label, 700.0)])
 
 
+def own_femur(spline: KneeModel) -> None:
+    """The spline-plateau knee pressed by the femur's own surface against the condyle
+    ellipsoids: the largest differences of the path over 0-120 deg."""
+    from condyle.anatomy.femoral_surface import with_femoral_surface
+
+    fm = load_mesh(repo_root() / "meshes" / "jam_lenhart2015_R_femur_subchondral.ply")
+    own = with_femoral_surface(spline, fm, cartilage_mm=2.0, spacing_mm=1.0)
+    n_med, n_lat = (len(s) for s in own.cartilage.femoral_samples_mm)
+    print(
+        "\nLenhart knee on its spline plateaus, its own femur (subchondral mesh + 2 mm, "
+        f"{n_med} + {n_lat} samples of 1 mm) against the condyle ellipsoids:"
+    )
+    for load in (None, 700.0, 1400.0, 2100.0):
+        tag = "passive" if load is None else f"{load:.0f} N"
+        kin = {}
+        for label, m in (("ellipsoids", _patch(spline)), ("own femur", own)):
+            mm = m if load is None else m.replace(load=JointLoad.compressive(load))
+            kin[label] = solve(mm, FLEX)
+            print(_path_line(f"{label}, {tag}", kin[label]))
+        a, b = (k.to_dataframe() for k in kin.values())
+        both = (a["converged"] & b["converged"]).to_numpy()
+        diff = {
+            c: float(np.abs(a[c] - b[c])[both].max())
+            for c in (
+                "internal_rotation_deg",
+                "adduction_deg",
+                "ffc_medial_x_mm",
+                "ffc_lateral_x_mm",
+                "contact_medial_x_mm",
+                "contact_lateral_x_mm",
+            )
+        }
+        print(
+            f"    largest difference over {int(both.sum())} frames: IR "
+            f"{diff['internal_rotation_deg']:.2f} deg, adduction "
+            f"{diff['adduction_deg']:.2f} deg, FFC medial {diff['ffc_medial_x_mm']:.2f} / "
+            f"lateral {diff['ffc_lateral_x_mm']:.2f} mm, contact point medial "
+            f"{diff['contact_medial_x_mm']:.2f} / lateral "
+            f"{diff['contact_lateral_x_mm']:.2f} mm"
+        )
+
+
 def with_menisci(spline: KneeModel) -> None:
     """The Lenhart knee with its load-bearing mobile menisci (set-B menisci
     registered: :mod:`condyle.anatomy.menisci`), point, patch and splines."""
@@ -236,6 +281,7 @@ def main() -> None:
     lenhart = load_model(repo_root() / "studies" / "models" / "lenhart2015.toml")
     spline = surfaces(lenhart)
     lenhart_paths(lenhart, spline)
+    own_femur(spline)
     with_menisci(spline)
     knee_a()
     conforming(lenhart)

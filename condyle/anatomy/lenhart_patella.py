@@ -47,7 +47,7 @@ from condyle.anatomy.lenhart import (
     HIP_IN_PELVIS_MM,
     LIGAMENT_CSV,
 )
-from condyle.anatomy.mesh import load_mesh
+from condyle.anatomy.mesh import bin_samples, load_mesh
 from condyle.model.model import Cartilage
 from condyle.model.patella import (
     DEFAULT_QUADRICEPS_FORCE_N,
@@ -178,13 +178,7 @@ def femoral_points(mesh, cartilage_mm: float) -> np.ndarray:
     c, a, n = mesh.samples()
     c = c + cartilage_mm * n
     keep = (c[:, 0] > FEMORAL_MIN_X_MM) & (n[:, 0] > -0.5)
-    c, a = c[keep], a[keep]
-    cell = np.floor(c / GRID_MM).astype(np.int64)
-    _, inv = np.unique(cell, axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
-    area = np.bincount(inv, weights=a)
-    xyz = np.stack([np.bincount(inv, weights=a * c[:, i]) / area for i in range(3)], 1)
-    return np.column_stack([xyz, area])
+    return bin_samples(c[keep], a[keep], GRID_MM)
 
 
 def build_lenhart_patella(

@@ -22,6 +22,7 @@ from condyle.io import names_file
 __all__ = [
     "BoneMesh",
     "UnitsWarning",
+    "bin_samples",
     "detect_units",
     "load_mesh",
     "mesh_from_arrays",
@@ -383,3 +384,17 @@ def load_mesh(path: str | Path, *, units: str = "auto") -> BoneMesh:
     return mesh_from_arrays(
         np.asarray(m.vertices), np.asarray(m.faces), units=units, source=str(p)
     )
+
+
+def bin_samples(centres_mm, areas_mm2, cell_mm: float) -> FloatArray:
+    """Surface samples (face centres and areas) merged per cube of side ``cell_mm``:
+    rows of (x, y, z, area), each at its cube's area-weighted centre with the summed
+    area (a mesh finer than the contact needs, thinned without losing area)."""
+    c = np.asarray(centres_mm, float)
+    a = np.asarray(areas_mm2, float)
+    cell = np.floor(c / cell_mm).astype(np.int64)
+    _, inv = np.unique(cell, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    area = np.bincount(inv, weights=a)
+    xyz = np.stack([np.bincount(inv, weights=a * c[:, i]) / area for i in range(3)], 1)
+    return np.column_stack([xyz, area])

@@ -1,6 +1,6 @@
 """Uniform bicubic B-spline height fields ``y = h(x, z)``: the one evaluation the model
 (:meth:`condyle.model.Plateau.surface`), the fits (:mod:`condyle.anatomy.plateau`) and
-the ligament knee's patch contact (:mod:`condyle.solver._sliding_elements`) share.
+the ligament knee's patch contact (:mod:`condyle.solver._sliding_contact`) share.
 
 The grid has cells of side ``step`` from ``(x0, z0)``: cell ``(m, p)`` covers ``x0 + m
 step <= x < x0 + (m + 1) step`` (and likewise in z) and uses coefficients ``c[m:m + 4,

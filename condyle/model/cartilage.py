@@ -12,7 +12,13 @@ import numpy as np
 
 from condyle.model.parts import _finite
 
-__all__ = ["PLATEAU_SCALARS", "PLATEAU_SURFACE_FIELDS", "Cartilage", "Plateau"]
+__all__ = [
+    "CARTILAGE_SCALARS",
+    "PLATEAU_SCALARS",
+    "PLATEAU_SURFACE_FIELDS",
+    "Cartilage",
+    "Plateau",
+]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -179,12 +185,21 @@ class Cartilage:
     (``condyle.solver._pack_contact.patch_samples``). The patch holds where the point
     contact cannot: a concave plateau as curved as the condyle, and a stiffness that
     follows the overlap rather than the two curvatures at one pose.
+
+    ``femoral_samples_mm``: empty (the default), or the femur's own articular surface
+    for the patch contact, as (medial rows, lateral rows) of ``(x, y, z, area)`` in the
+    femoral frame (:func:`condyle.anatomy.femoral_surface.with_femoral_surface`: a
+    mesh offset by its cartilage); they then replace the condyle ellipsoids' samples,
+    so the ellipsoids set only the flexion-facet centres and the meniscus springs, and
+    a study of their shape no longer reaches the contact. Needs ``patch_spacing_mm >
+    0`` (the spacing they were binned at).
     """
 
     modulus_mpa: float = 5.0
     poisson: float = 0.45
     thickness_mm: float = 5.0
     patch_spacing_mm: float = 0.0
+    femoral_samples_mm: tuple = ()
 
     def __post_init__(self) -> None:
         _finite(self, "modulus_mpa", positive=True)
@@ -198,9 +213,57 @@ class Cartilage:
             )
         if not self.poisson < 0.5:
             raise ValueError(f"Cartilage.poisson must be < 0.5, got {self.poisson}")
+        self._check_samples()
+
+    def _check_samples(self) -> None:
+        s = self.femoral_samples_mm
+        if s is None or len(s) == 0:
+            object.__setattr__(self, "femoral_samples_mm", ())
+            return
+        if len(s) != 2:
+            raise ValueError(
+                "Cartilage.femoral_samples_mm must be (medial rows, lateral rows), got "
+                f"{len(s)} entries"
+            )
+        rows = []
+        for name, part in zip(("medial", "lateral"), s, strict=True):
+            try:
+                a = np.asarray(part, float)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"Cartilage.femoral_samples_mm ({name}) must be rows of numbers"
+                ) from None
+            if a.ndim != 2 or a.shape[1] != 4 or len(a) == 0:
+                raise ValueError(
+                    f"Cartilage.femoral_samples_mm ({name}) must be rows of (x, y, z, "
+                    f"area), got shape {a.shape}"
+                )
+            if not np.isfinite(a).all() or (a[:, 3] <= 0.0).any():
+                raise ValueError(
+                    f"Cartilage.femoral_samples_mm ({name}): NaN, or an area <= 0"
+                )
+            rows.append(tuple(map(tuple, a.tolist())))
+        if self.patch_spacing_mm == 0.0:
+            raise ValueError(
+                "Cartilage.femoral_samples_mm needs the patch contact "
+                "(patch_spacing_mm > 0); the point contact presses the ellipsoids"
+            )
+        object.__setattr__(self, "femoral_samples_mm", tuple(rows))
+
+    @property
+    def has_femoral_surface(self) -> bool:
+        """True when the femur's own surface samples replace the ellipsoids'."""
+        return len(self.femoral_samples_mm) == 2
 
     @property
     def foundation_modulus_n_per_mm3(self) -> float:
         """``K`` of the elastic foundation, N/mm^3."""
         nu, e = self.poisson, self.modulus_mpa
         return (1 - nu) * e / ((1 + nu) * (1 - 2 * nu) * self.thickness_mm)
+
+
+# the cartilage's numbers flat parameters and studies reach (the femoral surface, like
+# a plateau's spline, rides with the model file)
+CARTILAGE_SCALARS = tuple(
+    f.name for f in fields(Cartilage) if f.name != "femoral_samples_mm"
+)

@@ -72,6 +72,8 @@ def model_to_dict(m: KneeModel) -> dict:
         d["cartilage"] = _plain(m.cartilage)
         if m.cartilage.patch_spacing_mm == 0.0:
             del d["cartilage"]["patch_spacing_mm"]  # the point contact: files as before
+        if not m.cartilage.has_femoral_surface:
+            del d["cartilage"]["femoral_samples_mm"]
         if m.menisci:
             d["menisci"] = {k: _plain(v) for k, v in m.menisci.items()}
         if m.ligament_groups:

@@ -13,7 +13,12 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from condyle.model.cartilage import PLATEAU_SCALARS, Cartilage, Plateau
+from condyle.model.cartilage import (
+    CARTILAGE_SCALARS,
+    PLATEAU_SCALARS,
+    Cartilage,
+    Plateau,
+)
 from condyle.model.parts import (
     COMPARTMENTS,
     CONTACT_MODES,
@@ -233,8 +238,8 @@ class KneeModel:
             for k, pl in self.plateaus.items():
                 for n in PLATEAU_SCALARS:
                     d[f"plateaus.{k}.{n}"] = getattr(pl, n)
-            for f in fields(Cartilage):
-                d[f"cartilage.{f.name}"] = getattr(self.cartilage, f.name)
+            for n in CARTILAGE_SCALARS:
+                d[f"cartilage.{n}"] = getattr(self.cartilage, n)
             for k, mn in self.menisci.items():
                 for f in fields(Meniscus):
                     d[f"menisci.{k}.{f.name}"] = getattr(mn, f.name)
@@ -389,9 +394,8 @@ _GROUP_FIELDS = {
         ("lateral", Condyle),
         ("ml_restraint", MLRestraint),
         ("load", JointLoad),
-        ("cartilage", Cartilage),
     )
-}
+} | {"cartilage": frozenset(CARTILAGE_SCALARS)}
 _NESTED = {
     "plateaus": (Plateau, "plateaus"),
     "menisci": (Meniscus, "menisci"),

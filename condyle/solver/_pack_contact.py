@@ -13,7 +13,13 @@ import numpy as np
 from condyle._typing import FloatArray
 from condyle.model.model import COMPARTMENTS, KneeModel
 
-__all__ = ["contact_stiffness", "patch_block", "patch_samples", "spline_block"]
+__all__ = [
+    "contact_stiffness",
+    "faces_tibia",
+    "patch_block",
+    "patch_samples",
+    "spline_block",
+]
 
 MIN_RELATIVE_CURVATURE_PER_MM = 1.0 / 1000.0
 
@@ -86,11 +92,19 @@ def patch_samples(row, spacing_mm: float) -> np.ndarray:
     area = np.linalg.norm(np.cross(du_psi @ m.T, du_phi @ m.T), axis=1) * dpsi * dphi
     nrm = u @ np.linalg.inv(m)  # the outward normal: M^-T u (rows)
     nrm /= np.linalg.norm(nrm, axis=1)[:, None]
-    flex = np.degrees(np.arctan2(-nrm[:, 0], -nrm[:, 1]))
+    keep = faces_tibia(nrm)
+    return np.column_stack([pts[keep], area[keep]])
+
+
+def faces_tibia(normals) -> np.ndarray:
+    """Which femoral outward unit ``normals`` (rows) can face the tibia: within
+    ``PATCH_FLEXION_DEG`` of flexion (the sagittal angle from distal, posterior
+    positive) and at most ``PATCH_FRONTAL_DEG`` out of the sagittal plane."""
+    n = np.asarray(normals, float)
+    flex = np.degrees(np.arctan2(-n[:, 0], -n[:, 1]))
     lo, hi = PATCH_FLEXION_DEG
     keep = (flex >= lo) & (flex <= hi)
-    keep &= np.abs(nrm[:, 2]) <= math.sin(math.radians(PATCH_FRONTAL_DEG))
-    return np.column_stack([pts[keep], area[keep]])
+    return keep & (np.abs(n[:, 2]) <= math.sin(math.radians(PATCH_FRONTAL_DEG)))
 
 
 def spline_block(plateau, zs: float) -> np.ndarray:
@@ -118,16 +132,23 @@ def spline_block(plateau, zs: float) -> np.ndarray:
 def patch_block(model: KneeModel, zs: float, start: int) -> FloatArray:
     """The patch contact's block of the packed vector, to sit at ``start``: its head
     (foundation modulus, the two compartments' sample counts, the offsets of their
-    spline blocks, 0 for none), the femoral samples (:func:`patch_samples`) and the
-    plateaus' spline blocks (:func:`spline_block`)."""
+    spline blocks, 0 for none), the femoral samples (the ellipsoids', from
+    :func:`patch_samples`, or the femur's own surface where the cartilage carries
+    one) and the plateaus' spline blocks (:func:`spline_block`)."""
     # here, not at the top: packing reaches the kernel modules only when it runs
     from condyle.solver._pack import condyle_row
     from condyle.solver._sliding_layout import PATCH_HEAD
 
-    spacing = model.cartilage.patch_spacing_mm
-    samples = [
-        patch_samples(condyle_row(getattr(model, n), zs), spacing) for n in COMPARTMENTS
-    ]
+    cart = model.cartilage
+    if cart.has_femoral_surface:  # the femur's own surface, mirrored for a left knee
+        samples = [np.array(rows, float) for rows in cart.femoral_samples_mm]
+        for smp in samples:
+            smp[:, 2] *= zs
+    else:
+        samples = [
+            patch_samples(condyle_row(getattr(model, n), zs), cart.patch_spacing_mm)
+            for n in COMPARTMENTS
+        ]
     head = np.zeros(PATCH_HEAD)
     head[:3] = (
         model.cartilage.foundation_modulus_n_per_mm3,
