@@ -13,12 +13,13 @@ from pathlib import Path
 
 from condyle._paths import repo_root
 from condyle.anatomy.extract import extract_knee
+from condyle.anatomy.femoral_surface import with_femoral_surface
 from condyle.anatomy.lenhart import read_lenhart_ligaments, transfer_ligaments
 from condyle.anatomy.lenhart_patella import build_lenhart_patella, femoral_points
 from condyle.anatomy.menisci import meniscus_wedges
 from condyle.anatomy.mesh import load_mesh
 from condyle.anatomy.patella_transfer import transfer_patella
-from condyle.anatomy.plateau import plateaus_from_mesh
+from condyle.anatomy.plateau import plateau_surfaces, plateaus_from_mesh
 from condyle.model.from_geometry import condyle_with_cartilage
 from condyle.model.model import (
     PASSIVE_LOAD_N,
@@ -48,13 +49,20 @@ def build_lenhart_model(
     meniscus_modulus_mpa: float = 5.0,
     mobile_menisci: bool = True,
     meniscus_root_stiffness_n_per_mm: float = DEFAULT_ROOT_STIFFNESS_N_PER_MM,
+    patch_spacing_mm: float = 0.0,
+    own_surfaces: bool = False,
 ) -> KneeModel:
     """The ligament knee of the Lenhart 2015 model (every choice:
     :mod:`condyle.anatomy.lenhart`), with its patella when ``patella`` is true
     (:mod:`condyle.anatomy.lenhart_patella`), with load-bearing menisci when
     ``menisci`` is true (:mod:`condyle.anatomy.menisci`; the source has none), mobile
     on the plateaus unless ``mobile_menisci`` is false (each horn held by a spring of
-    ``meniscus_root_stiffness_n_per_mm``: :mod:`condyle.model.wedges`)."""
+    ``meniscus_root_stiffness_n_per_mm``: :mod:`condyle.model.wedges`). A positive
+    ``patch_spacing_mm`` is the patch contact (``Cartilage``); ``own_surfaces`` presses
+    the knee's own surfaces in it (at 1 mm unless given): the tibial cartilage's
+    spline height fields (:func:`condyle.anatomy.plateau.plateau_surfaces`) and the
+    femur's subchondral mesh plus its cartilage
+    (:mod:`condyle.anatomy.femoral_surface`)."""
     d = Path(meshes) if meshes is not None else repo_root() / "meshes"
     fm = load_mesh(d / "jam_lenhart2015_R_femur_subchondral.ply", units="mm")
     tc = load_mesh(d / "jam_lenhart2015_R_tibia_cartilage.ply", units="mm")
@@ -64,6 +72,9 @@ def build_lenhart_model(
         for k, cg in geo.condyles.items()
     }
     plats = plateaus_from_mesh(tc.vertices_mm, tc.faces, side="right")
+    if own_surfaces:
+        plats = plateau_surfaces(tc.vertices_mm, tc.faces, plats, side="right")
+        patch_spacing_mm = patch_spacing_mm or 1.0
     model = KneeModel(
         name="OpenSim JAM lenhart2015 right knee, ligament contact",
         side="right",
@@ -71,7 +82,12 @@ def build_lenhart_model(
         medial=conds["medial"],
         lateral=conds["lateral"],
         plateaus=plats,
-        cartilage=Cartilage(modulus_mpa=5.0, poisson=0.45, thickness_mm=3.0 + 2.0),
+        cartilage=Cartilage(
+            modulus_mpa=5.0,
+            poisson=0.45,
+            thickness_mm=3.0 + 2.0,
+            patch_spacing_mm=patch_spacing_mm,
+        ),
         ligaments=tuple(
             read_lenhart_ligaments(
                 ligaments_csv, wrap=wrap, itb=itb, hip_flexion_deg=hip_flexion_deg
@@ -91,6 +107,10 @@ def build_lenhart_model(
             else None
         ),
     )
+    if own_surfaces:
+        model = with_femoral_surface(
+            model, fm, cartilage_mm=femoral_cartilage_mm, spacing_mm=patch_spacing_mm
+        )
     if menisci:
         tb = load_mesh(d / "jam_lenhart2015_R_tibia_bone.ply", units="mm")
         wedges, _ = meniscus_wedges(

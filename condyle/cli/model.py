@@ -10,6 +10,20 @@ from condyle.cli._common import CliError, inputs, kernels
 def add_parsers(sub, parent) -> None:
     p = sub.add_parser("model", parents=[parent], help="build a shipped knee model")
     msub = p.add_subparsers(dest="model_command", metavar="MODEL", required=True)
+    _lenhart_parser(msub, parent)
+    g = msub.add_parser(
+        "from-geometry",
+        parents=[parent],
+        help="a model from a knee geometry JSON (condyle extract), in either mode",
+    )
+    g.add_argument("geometry", help="knee geometry JSON written by condyle extract")
+    g.add_argument("--contact", choices=["paper", "ligament"], default="paper")
+    g.add_argument("--name", help="model name")
+    g.add_argument("--out", required=True, help="model file to write (.toml or .json)")
+    g.set_defaults(func=from_geometry)
+
+
+def _lenhart_parser(msub, parent) -> None:
     b = msub.add_parser(
         "lenhart2015",
         parents=[parent],
@@ -66,17 +80,21 @@ def add_parsers(sub, parent) -> None:
         help="the quadriceps force that holds the patella, N (default: the passive "
         "tone condyle.model.patella.DEFAULT_QUADRICEPS_FORCE_N)",
     )
-    b.set_defaults(func=lenhart2015)
-    g = msub.add_parser(
-        "from-geometry",
-        parents=[parent],
-        help="a model from a knee geometry JSON (condyle extract), in either mode",
+    b.add_argument(
+        "--patch-mm",
+        type=float,
+        default=0.0,
+        help="the patch contact at this sample spacing, mm (0.25-5; default 0: the "
+        "point contact)",
     )
-    g.add_argument("geometry", help="knee geometry JSON written by condyle extract")
-    g.add_argument("--contact", choices=["paper", "ligament"], default="paper")
-    g.add_argument("--name", help="model name")
-    g.add_argument("--out", required=True, help="model file to write (.toml or .json)")
-    g.set_defaults(func=from_geometry)
+    b.add_argument(
+        "--own-surfaces",
+        action="store_true",
+        help="the patch contact on the knee's own surfaces: the tibial cartilage as "
+        "spline height fields and the femur's mesh plus its cartilage (1 mm samples "
+        "unless --patch-mm)",
+    )
+    b.set_defaults(func=lenhart2015)
 
 
 def from_geometry(args: argparse.Namespace) -> int:
@@ -122,13 +140,29 @@ def lenhart2015(args: argparse.Namespace) -> int:
             ),
             mobile_menisci=not args.fixed_menisci,
             meniscus_root_stiffness_n_per_mm=roots,
+            patch_spacing_mm=args.patch_mm,
+            own_surfaces=args.own_surfaces,
         )
     save_model(m, args.out)
     for k, pl in m.plateaus.items():
+        spline = (
+            f"; spline surface RMS {pl.surface_rms_mm:.3f} mm" if pl.has_surface else ""
+        )
         print(
             f"{k} plateau: sagittal curvature {pl.curvature_sagittal_per_mm:+.4f}/mm, "
             f"frontal {pl.curvature_frontal_per_mm:+.4f}/mm, fit RMS {pl.rms_mm:.2f} mm"
+            + spline
         )
+    if m.cartilage.patch_spacing_mm > 0:
+        own = m.cartilage.has_femoral_surface
+        femur = (
+            "the femur's own surface ("
+            + " + ".join(str(len(s)) for s in m.cartilage.femoral_samples_mm)
+            + " samples)"
+            if own
+            else "the condyle ellipsoids"
+        )
+        print(f"patch contact: {m.cartilage.patch_spacing_mm:g} mm samples of {femur}")
     if m.patella is not None:
         print(
             f"patella: {len(m.patella.bundles)} bundles, {len(m.patella.quadriceps)} "

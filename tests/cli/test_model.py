@@ -108,3 +108,31 @@ def test_model_command_mobile_menisci(tmp_path, capsys):
     bad = ["model", "lenhart2015", "--fixed-menisci", "--meniscus-roots-n-per-mm", "3"]
     assert main([*bad, "--out", str(tmp_path / "x.toml")]) == 1
     assert "not --fixed-menisci" in capsys.readouterr().err
+
+
+def test_model_command_patch_contact_on_the_knees_own_surfaces(tmp_path, capsys):
+    """``--patch-mm`` is the patch contact on the ellipsoids; ``--own-surfaces`` the
+    patch on the tibial cartilage's splines and the femur's mesh + 2 mm (1 mm samples
+    unless given), which the model file keeps and ``condyle solve`` solves."""
+    patch = tmp_path / "p.toml"
+    args = ["model", "lenhart2015", "--paths", "straight", "--patch-mm", "2"]
+    assert main([*args, "--out", str(patch)]) == 0
+    assert "patch contact: 2 mm samples of the condyle ellipsoids" in (
+        capsys.readouterr().out
+    )
+    mp = load_model(patch)
+    assert mp.cartilage.patch_spacing_mm == 2.0
+    assert not mp.cartilage.has_femoral_surface
+    assert not any(p.has_surface for p in mp.plateaus.values())
+    own = tmp_path / "o.toml"
+    args = ["model", "lenhart2015", "--paths", "straight", "--own-surfaces"]
+    assert main([*args, "--out", str(own)]) == 0
+    text = capsys.readouterr().out
+    assert "spline surface RMS 0.01" in text
+    assert "patch contact: 1 mm samples of the femur's own surface (" in text
+    mo = load_model(own)
+    assert mo.cartilage.patch_spacing_mm == 1.0 and mo.cartilage.has_femoral_surface
+    assert all(p.has_surface for p in mo.plateaus.values())
+    csv = tmp_path / "k.csv"
+    assert main(["solve", str(own), "--flexion", "0:90:45", "--out", str(csv)]) == 0
+    assert (pd.read_csv(csv).status == "ok").all()
