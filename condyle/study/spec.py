@@ -213,6 +213,17 @@ def _parameters(d, src, model: KneeModel, design: str):
                 k for k, v in flat.items() if isinstance(v, float) and "." in k
             )
             raise _err(src, key, f"not a numeric model parameter{suggest(name, known)}")
+        if (
+            name.startswith(("medial.", "lateral."))
+            and model.cartilage.has_femoral_surface
+        ):
+            raise _err(
+                src,
+                key,
+                "the model's patch contact presses the femur's own surface "
+                "(cartilage.femoral_samples_mm), so the condyle ellipsoid's shape no "
+                "longer reaches the contact: vary it on the model without them",
+            )
         base = float(flat[name])
         if not isinstance(spec, dict):
             raise _err(

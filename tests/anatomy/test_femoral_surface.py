@@ -145,3 +145,24 @@ def test_lenhart_on_its_own_femur_stays_near_its_ellipsoids():
         assert ir <= 3.5
         for c in ("medial", "lateral"):
             assert np.abs(da[f"ffc_{c}_x_mm"] - db[f"ffc_{c}_x_mm"]).max() <= 1.5
+
+
+def test_a_study_of_the_condyle_shape_on_the_own_femur_is_refused(tmp_path):
+    """With the femur's own surface the ellipsoid no longer touches: a study that
+    varies its shape would vary nothing of the contact, so the study file is refused
+    with the reason; the contact's other numbers stay study handles."""
+    from condyle.study import StudyError, load_study
+
+    base = sphere_ligament_knee(700.0, 50.0, patch_spacing_mm=0.5)
+    m = with_femoral_surface(base, _spheres_mesh(), cartilage_mm=0.0, spacing_mm=0.5)
+    path = save_model(m, tmp_path / "own.toml")
+    body = (
+        f'name = "own"\n[model]\nfile = "{path}"\n[flexion]\nrange_deg = [0, 30, 10]\n'
+        '[design]\nkind = "oat"\n[parameters]\n'
+    )
+    study = tmp_path / "s.toml"
+    study.write_text(body + '"lateral.a_mm" = { levels = [25.0, 26.0] }\n')
+    with pytest.raises(StudyError, match=r"'lateral.a_mm'.*femur's own surface"):
+        load_study(study)
+    study.write_text(body + '"cartilage.modulus_mpa" = { levels = [4.0, 6.0] }\n')
+    assert load_study(study).parameters[0].name == "cartilage.modulus_mpa"
