@@ -17,7 +17,9 @@ Prints:
   + 2 mm: :mod:`condyle.anatomy.femoral_surface`) against the condyle ellipsoids,
   passive and 700/1400/2100 N: how much the ellipsoid stand-in moves the path;
 * the Lenhart knee with its mobile menisci, the three contacts, passive, 700 and 2100 N;
-* knee A's ligament model, point against patch, passive and 700 N;
+* knee A's ligament model, point against patch, passive and 700 N; and on its own
+  cartilage: the tibial cartilage's spline surfaces and the femoral cartilage mesh,
+  both carried into the model's frames by the frames ``extract_knee`` finds;
 * a medial plateau as concave as the condyle (sagittal curvature 0.05/mm), which only
   the patch can solve: what a conforming medial compartment does to the path;
 * speed: frames/s of the three, 50 models each, in the same run.
@@ -226,6 +228,43 @@ def knee_a() -> None:
         _must_show(f"knee A, {label}", m, kp, kl)
 
 
+def knee_a_own_cartilage() -> None:
+    """Knee A's ligament model on its own cartilage meshes (scan coordinates, carried
+    into the femoral and tibial frames that ``extract_knee`` finds on its bones): the
+    ellipsoids on the tibial splines, and the femoral cartilage on them."""
+    from condyle.anatomy import extract_knee
+    from condyle.anatomy.femoral_surface import with_femoral_surface
+    from condyle.anatomy.mesh import mesh_from_arrays
+    from condyle.geometry.frames import RigidTransform
+
+    d = repo_root() / "meshes"
+    g = extract_knee(d / "mskt_kneeA_R_femur_bone.ply", d / "mskt_kneeA_R_tibia_bone.ply")
+    m = load_model(repo_root() / "studies" / "models" / "knee_a_ligament.toml")
+
+    def frame(matrix):
+        a = np.asarray(matrix, float)
+        return RigidTransform(a[:3, :3], a[:3, 3])
+
+    tib, fem = frame(g.tibia_frame), frame(g.femur_frame)
+    parts = [
+        load_mesh(d / f"mskt_kneeA_R_tibia_cartilage_{k}.ply", units="mm")
+        for k in ("medial", "lateral")
+    ]
+    verts = np.vstack([tib.apply(c.vertices_mm) for c in parts])
+    faces = np.vstack([parts[0].faces, parts[1].faces + len(parts[0].vertices_mm)])
+    spline = m.replace(plateaus=plateau_surfaces(verts, faces, m.plateaus, side="right"))
+    fc = load_mesh(d / "mskt_kneeA_R_femur_cartilage.ply", units="mm")
+    femur = mesh_from_arrays(fem.apply(fc.vertices_mm), fc.faces, units="mm")
+    own = with_femoral_surface(spline, femur, cartilage_mm=0.0, spacing_mm=1.0)
+    rms = ", ".join(f"{k} {p.surface_rms_mm:.3f}" for k, p in spline.plateaus.items())
+    print(f"\nknee A on its own cartilage (tibial spline fit RMS {rms} mm):")
+    for label, mm in (("ellipsoids on the splines", _patch(spline)), ("own", own)):
+        for load in (None, 700.0):
+            x = mm if load is None else mm.replace(load=JointLoad.compressive(load))
+            tag = "passive" if load is None else f"{load:.0f} N"
+            print(_path_line(f"{label}, {tag}", solve(x, FLEX)))
+
+
 def conforming(lenhart: KneeModel) -> None:
     pl = dict(lenhart.plateaus)
     print(
@@ -284,6 +323,7 @@ def main() -> None:
     own_femur(spline)
     with_menisci(spline)
     knee_a()
+    knee_a_own_cartilage()
     conforming(lenhart)
     r_point, r_patch, r_spline = speed(lenhart, spline)
     print(
