@@ -33,3 +33,17 @@ def test_reversing_path_gives_the_same_pose_both_ways():
     np.testing.assert_allclose(
         k.internal_rotation_deg[30:], k.internal_rotation_deg[30::-1], atol=1e-7
     )
+
+
+def test_the_predictor_leaves_about_one_newton_iteration_per_frame():
+    """The cubic predictor through the last accepted states (the meniscal
+    displacements and contact forces with the pose) starts Newton's method so close
+    that knee A needs 1.09 iterations per frame over 0-90 deg in 1-deg steps, the
+    start's march included. A predictor that drops a part of the state, or a history
+    restarted at every step, lands farther off and costs a second iteration at most
+    frames: answers the same, iterations not."""
+    model = load_model(ROOT / "studies" / "models" / "knee_a.toml")
+    k = solve(model, np.arange(0.0, 91.0, 1.0))
+    assert k.converged.all()
+    assert k.n_iter.mean() <= 1.15
+    assert (k.n_iter[1:] <= 3).all()
