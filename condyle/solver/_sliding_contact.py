@@ -222,14 +222,19 @@ def _patch_sums(params, k, r, t, sc, sp, acc):
     n = n0 if k == 0 else int(params[o + 2])
     start = o + PATCH_HEAD + (0 if k == 0 else PATCH_PT * n0)
     spline = sp[0] > 0
-    gx0, gz0, step, top = sp[1], sp[2], sp[3], sp[6]
+    gx0, gz0, step, coef, top = sp[1], sp[2], sp[3], sp[5], sp[6]
     ncx, ncz = sp[4]
-    acc[:] = 0.0
+    op = S_PLAT + PLAT_SIZE * k
+    x0, z0, y0 = params[op], params[op + 1], params[op + 2]
+    sx, sz = params[op + 3], params[op + 4]
+    kxx, kxz, kzz = params[op + 5], params[op + 6], params[op + 7]
     best = -math.inf  # the nearest sample by the cells' bounds, while none touches
     bx = by = bz = 0.0
     e = fsum = wx = wz = 0.0
     dmax = gap = -math.inf
     cx = cz = 0.0
+    sg0 = sg1 = sg2 = 0.0
+    m00 = m01 = m02 = m10 = m11 = m12 = m20 = m21 = m22 = 0.0
     listed = visit == 1 and cand[k, 0] >= 0
     n_visit = cand[k, 0] if listed else n
     nc = 0  # candidates recorded (a first pass), -1 past the buffer's end
@@ -250,8 +255,15 @@ def _patch_sums(params, k, r, t, sc, sp, acc):
                     best = top[mc, pc] - yy
                     bx, by, bz = yx, yy, yz
                 continue
-        _plateau_height(params, k, sp, yx, yz, hv, bw)
-        h, hx, hz, kxx, kxz, kzz = hv[0], hv[1], hv[2], hv[3], hv[4], hv[5]
+            bicubic(coef, gx0, gz0, step, yx, yz, hv, bw)
+            h, hx, hz = hv[0], hv[1], hv[2]
+            kxx, kxz, kzz = hv[3], hv[4], hv[5]
+        else:  # the quadratic, inline (no call per sample in the hot loop)
+            dx, dz = yx - x0, yz - z0
+            hx = sx + kxx * dx + kxz * dz
+            hz = sz + kxz * dx + kzz * dz
+            h = y0 + sx * dx + sz * dz + 0.5 * kxx * dx * dx + kxz * dx * dz
+            h += 0.5 * kzz * dz * dz
         dv = h - yy
         if visit == 0 and nc >= 0 and dv > -PATCH_CAND_MM:
             if nc < PATCH_CAND_MAX:
@@ -279,20 +291,24 @@ def _patch_sums(params, k, r, t, sc, sp, acc):
         ga = fi * (hx * inn - c3 * (hx * kxx + hz * kxz))
         gb = -fi * inn
         gc = fi * (hz * inn - c3 * (hx * kxz + hz * kzz))
-        acc[3, 0] += ga
-        acc[3, 1] += gb
-        acc[3, 2] += gc
-        acc[0, 0] += v0 * ga
-        acc[0, 1] += v0 * gb
-        acc[0, 2] += v0 * gc
-        acc[1, 0] += v1 * ga
-        acc[1, 1] += v1 * gb
-        acc[1, 2] += v1 * gc
-        acc[2, 0] += v2 * ga
-        acc[2, 1] += v2 * gb
-        acc[2, 2] += v2 * gc
+        sg0 += ga
+        sg1 += gb
+        sg2 += gc
+        m00 += v0 * ga
+        m01 += v0 * gb
+        m02 += v0 * gc
+        m10 += v1 * ga
+        m11 += v1 * gb
+        m12 += v1 * gc
+        m20 += v2 * ga
+        m21 += v2 * gb
+        m22 += v2 * gc
     if visit == 0:
         cand[k, 0] = nc
+    acc[0, 0], acc[0, 1], acc[0, 2] = m00, m01, m02
+    acc[1, 0], acc[1, 1], acc[1, 2] = m10, m11, m12
+    acc[2, 0], acc[2, 1], acc[2, 2] = m20, m21, m22
+    acc[3, 0], acc[3, 1], acc[3, 2] = sg0, sg1, sg2
     return e, fsum, dmax, gap, cx, cz, wx, wz, best, bx, by, bz
 
 
