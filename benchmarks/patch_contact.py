@@ -241,11 +241,8 @@ def knee_a_own_cartilage() -> None:
     g = extract_knee(d / "mskt_kneeA_R_femur_bone.ply", d / "mskt_kneeA_R_tibia_bone.ply")
     m = load_model(repo_root() / "studies" / "models" / "knee_a_ligament.toml")
 
-    def frame(matrix):
-        a = np.asarray(matrix, float)
-        return RigidTransform(a[:3, :3], a[:3, 3])
-
-    tib, fem = frame(g.tibia_frame), frame(g.femur_frame)
+    tib = RigidTransform.from_matrix(g.tibia_frame)
+    fem = RigidTransform.from_matrix(g.femur_frame)
     parts = [
         load_mesh(d / f"mskt_kneeA_R_tibia_cartilage_{k}.ply", units="mm")
         for k in ("medial", "lateral")
