@@ -40,7 +40,7 @@ import numpy as np
 from condyle._typing import FloatArray
 from condyle.anatomy.bone import BoneSurface, load_bone
 from condyle.anatomy.frames import AnatomyError, femur_frame, given_frames, tibia_frame
-from condyle.anatomy.mesh import BoneMesh
+from condyle.anatomy.mesh import COARSE_EDGE_MM, FINE_EDGE_MM, BoneMesh
 from condyle.anatomy.points import BonePoints
 from condyle.anatomy.profiles import SagittalProfile, _circle_lsq, bone_profile
 from condyle.anatomy.tibia import horns_from_menisci, horns_from_rule
@@ -258,6 +258,7 @@ def extract_knee(
     """
     fm = femur if isinstance(femur, BoneSurface) else load_bone(femur, units=units)
     tm = tibia if isinstance(tibia, BoneSurface) else load_bone(tibia, units=units)
+    fm, tm = _fine_enough(fm), _fine_enough(tm)
     if frames == "given":
         if side is None:
             raise ValueError("extract_knee(frames='given') needs side='right' or 'left'")
@@ -283,6 +284,7 @@ def extract_knee(
     }
     condyles = {k: _condyle(local_bone, p, ff.lobe_z_mm[k]) for k, p in profiles.items()}
     horns, notes = _horns(tf, tm, menisci)
+    notes.extend(_refined_notes(fm=fm, tm=tm))
     for k, c in condyles.items():
         if c.short_arc:
             notes.append(
@@ -380,6 +382,28 @@ def _ligament_extras(which, ff, tf, fm, tm, femur_local, condyles) -> dict:
         "ligaments": res["ligaments"],
         "registration": {"template": res["template"], **res["registration"]},
     }
+
+
+def _fine_enough(bone):
+    """A mesh coarser than ``COARSE_EDGE_MM`` refined to ``FINE_EDGE_MM`` (its own
+    facets, split); anything else as it is."""
+    if isinstance(bone, BoneMesh) and bone.median_edge_mm() > COARSE_EDGE_MM:
+        return bone.refined(FINE_EDGE_MM)
+    return bone
+
+
+def _refined_notes(**bones) -> list[str]:
+    out = []
+    for label, bone in zip(("femur", "tibia"), bones.values(), strict=True):
+        r = getattr(bone, "refined_from", None)
+        if r:
+            out.append(
+                f"{label} mesh is coarse (median edge {r['median_edge_mm']:.1f} mm, "
+                f"{r['vertices']} vertices): its facets were split to edges of at most "
+                f"{r['max_edge_mm']:g} mm before the extraction; the profiles follow "
+                "its flat facets, so the fits describe the mesh, not a smoother bone"
+            )
+    return out
 
 
 def _input(bone) -> dict:

@@ -10,6 +10,7 @@ warning. Anything else is refused as ambiguous: pass ``units=`` explicitly.
 from __future__ import annotations
 
 import logging
+import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +21,8 @@ from condyle._typing import FloatArray
 from condyle.io import names_file
 
 __all__ = [
+    "COARSE_EDGE_MM",
+    "FINE_EDGE_MM",
     "BoneMesh",
     "UnitsWarning",
     "bin_samples",
@@ -33,6 +36,12 @@ log = logging.getLogger(__name__)
 SUPPORTED = (".stl", ".ply", ".obj", ".vtp")
 UNIT_SCALE = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 _WIDTH_MM = (35.0, 160.0)
+# A mesh whose median edge is longer than COARSE_EDGE_MM (the shipped segmentations:
+# 0.7-1.6 mm; OpenSim's generic gait2392/Rajagopal femur: 10 mm) is too sparse for
+# the extraction's point rules (the notch split wants 20 points per posterior
+# condyle); :func:`condyle.anatomy.extract_knee` refines it to FINE_EDGE_MM first.
+COARSE_EDGE_MM = 4.0
+FINE_EDGE_MM = 2.0
 
 
 class UnitsWarning(UserWarning):
@@ -60,6 +69,7 @@ class BoneMesh:
     source: str = ""
     units: str = "mm"
     scale_to_mm: float = 1.0
+    refined_from: dict | None = None  # set by :meth:`refined`: the mesh as read
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -86,6 +96,37 @@ class BoneMesh:
             source=self.source,
             units=self.units,
             scale_to_mm=self.scale_to_mm,
+            refined_from=self.refined_from,
+        )
+
+    def median_edge_mm(self) -> float:
+        """The median length of the mesh's edges (mm)."""
+        e = np.sort(self.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        e = np.unique(e, axis=0)
+        v = self.vertices_mm
+        return float(np.median(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)))
+
+    def refined(self, max_edge_mm: float = FINE_EDGE_MM) -> BoneMesh:
+        """The same surface with its triangles split until no edge is longer than
+        ``max_edge_mm``: each new vertex lies on an old facet, so the shape is the
+        mesh's own (flat facets and all), only sampled densely enough for the
+        extraction's rules, which count and weigh points (see :data:`COARSE_EDGE_MM`)."""
+        from trimesh.remesh import subdivide_to_size
+
+        if not (math.isfinite(max_edge_mm) and max_edge_mm > 0):
+            raise ValueError(f"max_edge_mm must be > 0, got {max_edge_mm}")
+        v, f = subdivide_to_size(self.vertices_mm, self.faces, max_edge=max_edge_mm)
+        return BoneMesh(
+            vertices_mm=np.asarray(v, float),
+            faces=np.asarray(f, np.int64),
+            source=self.source,
+            units=self.units,
+            scale_to_mm=self.scale_to_mm,
+            refined_from={
+                **self.summary(),
+                "median_edge_mm": round(self.median_edge_mm(), 2),
+                "max_edge_mm": max_edge_mm,
+            },
         )
 
     # ---- the operations the anatomy pipeline uses (BonePoints has the same) -------
@@ -187,8 +228,12 @@ class BoneMesh:
         return _mesh_cut_end(self)
 
     def summary(self) -> dict:
-        """What was read, for the extraction record."""
-        return {"vertices": len(self.vertices_mm), "faces": self.n_faces}
+        """What was read, for the extraction record (and, for a refined mesh, what
+        it was refined from)."""
+        out = {"vertices": len(self.vertices_mm), "faces": self.n_faces}
+        if self.refined_from is not None:
+            out["refined_from"] = dict(self.refined_from)
+        return out
 
 
 CUT_MIN_LOOP_MM = 60.0

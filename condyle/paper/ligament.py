@@ -29,6 +29,7 @@ from condyle.paper.cache import StageCache
 from condyle.paper.config import PaperConfig, PaperStudyError
 from condyle.paper.stages import _save
 from condyle.plots.output import figure_session, save_figure
+from condyle.solver.outputs import status_names
 
 __all__ = ["CohortStage", "LigamentStage", "stage_cohort", "stage_ligament"]
 
@@ -290,6 +291,16 @@ def _cohort_models(k, cache: StageCache, load_n: float):
     return paper, lig, bones, geo.registration
 
 
+def _first_failure(kin) -> str:
+    """``"<flexion> deg: <status>"`` of the first frame that did not converge to a
+    stable equilibrium, or ``""``."""
+    bad = np.flatnonzero(~np.asarray(kin.stable, bool))
+    if not len(bad):
+        return ""
+    i = int(bad[0])
+    return f"{kin.flexion_deg[i]:.0f} deg: {status_names(kin.status[i : i + 1])[0]}"
+
+
 def stage_cohort(cfg: PaperConfig, out: Path, cache: StageCache) -> CohortStage | None:
     """See the module docstring; writes ``cohort.csv`` and ``fig_cohort_rotation``."""
     import pandas as pd
@@ -333,8 +344,17 @@ def stage_cohort(cfg: PaperConfig, out: Path, cache: StageCache) -> CohortStage 
         for mode, m in (("paper", paper), ("ligament", lig)):
             kin = solve(m, COHORT_FLEXION)
             curves[(k.name, mode)] = kin
-            row["pictures"] += _pictures(m, kin, bones, out, f"knee_{slug}_{mode}")
             row[f"{mode}_frames_ok"] = int(kin.stable.sum())
+            row[f"{mode}_first_failure"] = _first_failure(kin)
+            if row[f"{mode}_frames_ok"]:  # the views show solved frames only
+                row["pictures"] += _pictures(m, kin, bones, out, f"knee_{slug}_{mode}")
+            else:
+                log.warning(
+                    "cohort %s, %s mode: no frame converged (%s)",
+                    k.name,
+                    mode,
+                    row[f"{mode}_first_failure"],
+                )
             for f in COHORT_AT:
                 i = int(np.argmin(np.abs(COHORT_FLEXION - f)))
                 row[f"{mode}_ir_{f:.0f}_deg"] = float(kin.internal_rotation_deg[i])

@@ -185,12 +185,27 @@ def _oat_and_claim(s: PaperSummary, lg) -> list[str]:
     return L
 
 
+def _frames_cell(r, n_frames: int) -> str:
+    """``ok / ok`` of ``n_frames``, with the first failure of a mode that stops early."""
+    parts = []
+    for mode in ("paper", "ligament"):
+        ok = int(r[f"{mode}_frames_ok"])
+        why = r.get(f"{mode}_first_failure")
+        first = (
+            f" ({mode}: first failure at {why})" if isinstance(why, str) and why else ""
+        )
+        parts.append((ok, first))
+    cell = f"{parts[0][0]} / {parts[1][0]} of {n_frames}"
+    return cell + "".join(p[1] for p in parts)
+
+
 def section_cohort(s: PaperSummary) -> list[str]:
     """7. Every shipped knee in both modes."""
     c = s.cohort
     if c is None:
         return []
     t = c.table
+    n_frames = max((len(kin.flexion_deg) for kin in c.curves.values()), default=0)
     L = ["## 7. Cohort: every shipped knee in both contact modes\n"]
     L.append(
         "Each knee built in both modes from its meshes (the ligament bundles transferred "
@@ -201,12 +216,12 @@ def section_cohort(s: PaperSummary) -> list[str]:
     L.append(
         "| knee | side | med / lat plateau sagittal curvature (1/mm) | registration "
         "RMS femur / tibia (mm) | paper IR 30/60/90 | ligament IR 30/60/90 | paper add "
-        "30/60/90 | ligament add 30/60/90 |"
+        "30/60/90 | ligament add 30/60/90 | frames converged paper / ligament |"
     )
-    L.append("|---|---|---|---|---|---|---|---|")
+    L.append("|---|---|---|---|---|---|---|---|---|")
     for _, r in t.iterrows():
         if isinstance(r.get("error"), str) and r["error"]:
-            L.append(f"| {r['knee']} | | not built: {r['error']} | | | | | |")
+            L.append(f"| {r['knee']} | | not built: {r['error']} | | | | | | |")
             continue
 
         def trio(prefix, r=r):
@@ -217,7 +232,7 @@ def section_cohort(s: PaperSummary) -> list[str]:
             f"{r['lateral_plateau_sagittal_per_mm']:+.4f} | "
             f"{r['femur_registration_rms_mm']:.2f} / {r['tibia_registration_rms_mm']:.2f} | "
             f"{trio('paper_ir')} | {trio('ligament_ir')} | {trio('paper_add')} | "
-            f"{trio('ligament_add')} |"
+            f"{trio('ligament_add')} | {_frames_cell(r, n_frames)} |"
         )
     L.append("\n![cohort](fig_cohort_rotation.png)\n")
     pics = [

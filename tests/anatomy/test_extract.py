@@ -197,3 +197,21 @@ def test_planes_can_be_overridden(knee_a):
     assert rec.condyles["lateral"].plane_z_mm == 24.0
     with pytest.raises(AnatomyError, match="medial condyle"):
         extract_knee(*knee_a, plane_z_mm={"medial": -80.0, "lateral": 24.0})
+
+
+def test_a_coarse_generic_femur_is_refined_and_extracted(knee_a_geometry):
+    """OpenSim's generic femur and tibia (gait2392/Rajagopal, via myo-sim: 10 and 14 mm
+    facets) give too few points for the notch split as read; refined to 2 mm edges
+    they are extracted, and the record says so. A segmentation (knee A, 1.6 mm) is
+    taken as it is."""
+    g = extract_knee(
+        ROOT / "meshes/myosim_r_femur.ply", ROOT / "meshes/myosim_r_tibia.ply"
+    )
+    assert g.side == "right"
+    assert g.inputs["femur"]["refined_from"]["vertices"] == 456
+    assert g.inputs["tibia"]["refined_from"]["median_edge_mm"] == pytest.approx(13.77)
+    assert sum("mesh is coarse" in n for n in g.notes) == 2
+    for c in g.condyles.values():  # a distal femur's size
+        assert 15.0 < c.b_mm < 30.0 and 15.0 < c.a_mm < 45.0
+    assert "refined_from" not in knee_a_geometry.inputs["femur"]
+    assert not any("mesh is coarse" in n for n in knee_a_geometry.notes)

@@ -75,3 +75,56 @@ def test_error_paths(tmp_path):
         mesh_from_arrays(np.full((3, 3), np.nan), [[0, 1, 2]], units="mm")
     with pytest.raises(ValueError, match="out of range"):
         mesh_from_arrays(np.eye(3), [[0, 1, 5]], units="mm")
+
+
+def test_median_edge_of_a_box():
+    box = trimesh.creation.box(extents=(10.0, 20.0, 40.0))
+    m = mesh_from_arrays(box.vertices * 3.0, box.faces, units="mm")
+    # 12 sides (30, 60, 120 mm, four each) and 6 face diagonals: the median is a side
+    # of 60 mm or a diagonal; the sorted 18 lengths put 60 mm at the middle
+    e = np.sort(
+        np.linalg.norm(
+            np.diff(box.vertices[box.edges_unique] * 3.0, axis=1)[:, 0], axis=1
+        )
+    )
+    assert m.median_edge_mm() == pytest.approx(float(np.median(e)))
+    assert 30.0 <= m.median_edge_mm() <= 120.0
+
+
+def test_refined_mesh_is_the_same_surface():
+    from condyle.anatomy.mesh import COARSE_EDGE_MM, FINE_EDGE_MM
+
+    m = load_mesh(ROOT / "meshes/myosim_r_femur.ply")
+    assert m.median_edge_mm() > COARSE_EDGE_MM  # OpenSim's generic femur: 10 mm
+    r = m.refined(FINE_EDGE_MM)
+    tm_old, tm_new = m.trimesh(), r.trimesh()
+    # every new vertex on an old facet (the face each new face came from), the area
+    # and the volume kept
+    from trimesh.remesh import subdivide_to_size
+
+    v, f, parent = subdivide_to_size(
+        m.vertices_mm, m.faces, max_edge=FINE_EDGE_MM, return_index=True
+    )
+    assert np.array_equal(v, r.vertices_mm) and np.array_equal(f, r.faces)
+    tri = np.repeat(m.vertices_mm[m.faces[parent]], 3, axis=0)
+    pts = v[f].reshape(-1, 3)
+    on = trimesh.triangles.closest_point(tri, pts)
+    assert np.abs(on - pts).max() < 1e-9
+    assert tm_new.area == pytest.approx(tm_old.area, rel=1e-12)
+    assert tm_new.volume == pytest.approx(tm_old.volume, rel=1e-9)
+    assert (
+        np.linalg.norm(
+            np.diff(r.vertices_mm[tm_new.edges_unique], axis=1)[:, 0], axis=1
+        ).max()
+        <= FINE_EDGE_MM + 1e-9
+    )
+    assert r.summary()["refined_from"] == {
+        "vertices": 456,
+        "faces": 908,
+        "median_edge_mm": 10.34,
+        "max_edge_mm": FINE_EDGE_MM,
+    }
+    # the record survives a change of frame
+    assert r.transformed(np.eye(3), np.ones(3)).refined_from == r.refined_from
+    with pytest.raises(ValueError, match="max_edge_mm must be > 0"):
+        m.refined(0.0)

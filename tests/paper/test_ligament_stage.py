@@ -25,6 +25,10 @@ template = true
 name = "coarse"
 femur = "../meshes/myosim_r_femur.ply"
 tibia = "../meshes/myosim_r_tibia.ply"
+[[cohort.knees]]
+name = "patella as femur"
+femur = "../meshes/jam_lenhart2015_R_patella_bone.ply"
+tibia = "../meshes/jam_lenhart2015_R_tibia_bone.ply"
 """
 
 
@@ -67,14 +71,28 @@ def test_ligament_section_and_files(lig_run):
 def test_cohort_table_figure_and_pictures(lig_run):
     out = lig_run["folder"]
     t = pd.read_csv(out / "cohort.csv")
-    assert list(t["knee"]) == ["Lenhart", "coarse"]
-    assert "cannot separate two condyles" in t.loc[1, "error"]
+    assert list(t["knee"]) == ["Lenhart", "coarse", "patella as femur"]
+    # a bone that is not a femur: a row that says why, and the study goes on
+    assert "cannot find the long axis of this femur" in t.loc[2, "error"]
     row = t.iloc[0]
     assert row["paper_frames_ok"] == row["ligament_frames_ok"] == 61
     assert row["femur_registration_rms_mm"] == 0.0
+    # the coarse generic femur (10 mm facets) is refined and built; a mode that
+    # converges nowhere gets no pictures and says where it stopped
+    coarse = t.iloc[1]
+    assert coarse["paper_frames_ok"] > 10 and 0.5 < coarse["femur_registration_rms_mm"]
+    assert coarse["ligament_frames_ok"] == 0
+    assert coarse["ligament_first_failure"] == "0 deg: bad_start"
+    assert not (out / "knees" / "knee_coarse_ligament.png").exists()
+    assert (out / "knees" / "knee_coarse_paper.png").is_file()
     assert (out / "fig_cohort_rotation.png").is_file()
     rep = lig_run["report"].read_text()
-    assert "## 7. Cohort" in rep and "| coarse | | not built:" in rep
+    assert "## 7. Cohort" in rep and "| patella as femur | | not built:" in rep
+    assert re.search(
+        r"\| \d+ / 0 of 61 \(paper: first failure at \d+ deg: \w+\) "
+        r"\(ligament: first failure at 0 deg: bad_start\) \|",
+        rep,
+    )
     png = out / "knees" / "knee_lenhart_ligament.png"
     html = out / "knees" / "knee_lenhart_ligament.html"
     assert png.stat().st_size > 10_000
