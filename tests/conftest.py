@@ -28,12 +28,15 @@ except ImportError:  # hypothesis is a test extra; property tests skip without i
     pass
 
 
+@pytest.hookimpl(tryfirst=True)  # before pytest-xdist starts its workers
 def pytest_sessionstart(session):
     """On a fresh installation, compile the kernel families in parallel processes
     before the tests (``condyle warmup``), instead of one after the other inside the
     tests that first need them."""
     if os.environ.get("CONDYLE_TEST_WARMUP", "1") != "1":
         return
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        return  # the controller compiled them before it started the workers
     from condyle import _numba
 
     todo = [f for f in _numba.FAMILIES if not _numba.kernels_ready(f)]

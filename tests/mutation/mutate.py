@@ -310,6 +310,7 @@ def _run_tests(where: Path, sel: dict, timeout: float) -> tuple[str, float]:
         "no:cacheprovider",
         "-p",
         "no:randomly",
+        "-n0",  # in this process (mutants run one per core already)
         *sel["tests"],
     ]
     t0 = time.perf_counter()
