@@ -44,10 +44,13 @@ def installed(tmp_path_factory):
     venv = work / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     py = venv / "bin" / "python"
+    # without PYTHONPATH: a checkout on it (its build's egg-info) would look installed
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     r = subprocess.run(
         [str(py), "-m", "pip", "install", "-q", str(wheel)],
         capture_output=True,
         text=True,
+        env=env,
     )
     assert r.returncode == 0, r.stderr[-3000:]
     return wheel, venv

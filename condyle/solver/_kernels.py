@@ -93,6 +93,7 @@ from condyle.solver._solver_loads import (
     MIN_LOAD_FRACTION,
     _load_phase,
     load_substeps,
+    save_state,
     set_frame_load,
 )
 from condyle.solver._solver_newton import (
@@ -233,26 +234,6 @@ def _predict(hist, n_hist, a_new, q, lam, delta, active):
 
 
 @jit(inline="always")
-def _save(state, flags, n_iso, restore):
-    """Copy the current state (q, lam, mu, delta, active) to its saved copy, or back
-    (``restore``)."""
-    q, lam, mu, delta, sq, sl, sm, sd = state[:8]
-    active, sa = flags
-    if restore:
-        q[:] = sq
-        lam[:] = sl
-        mu[:n_iso] = sm[:n_iso]
-        delta[:, :] = sd
-        active[:] = sa
-    else:
-        sq[:] = q
-        sl[:] = lam
-        sm[:n_iso] = mu[:n_iso]
-        sd[:, :] = delta
-        sa[:] = active
-
-
-@jit(inline="always")
 def _advance(params, target, a_cur, steps, wks, n_iso, fref, state, flags, n_hist):
     """Continue the converged state from flexion ``a_cur`` to ``target``: steps of at
     most ``max_step`` from the predictor, each halved on a failure or a jump down to
@@ -271,7 +252,7 @@ def _advance(params, target, a_cur, steps, wks, n_iso, fref, state, flags, n_his
         if abs(h) > max_step:
             h = max_step if h > 0 else -max_step
         while True:
-            _save(state, flags, n_iso, False)
+            save_state(state, flags, n_iso, False)
             a_new = a_cur + h
             if abs(target - a_new) <= 1e-12:
                 a_new = target  # land exactly: a_cur + (target - a_cur) may not
@@ -289,7 +270,7 @@ def _advance(params, target, a_cur, steps, wks, n_iso, fref, state, flags, n_his
                 n_hist = _remember(hist, n_hist if same_set else 0, a_new, q, lam, delta)
                 a_cur = a_new
                 break
-            _save(state, flags, n_iso, True)
+            save_state(state, flags, n_iso, True)
             if abs(h) * 0.5 < min_step:
                 # the smallest step failed: no equilibrium continues the branch (a
                 # limit point, or only a jump to a distant branch), or the contacts

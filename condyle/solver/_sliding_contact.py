@@ -21,6 +21,7 @@ from condyle.solver._sliding_layout import (
     S_PLAT,
     SPLINE_HEAD,
 )
+from condyle.solver._solver_base import rotated_diagonal
 
 
 @jit
@@ -40,18 +41,8 @@ def _contact(params, k, r, rb, rg, t, uw, g, pt, sc):
     o = S_COND + COND_SIZE * k
     xc, yc, zc = params[o], params[o + 1], params[o + 2]
     a, b, c, th = params[o + 3], params[o + 4], params[o + 5], params[o + 6]
-    ct, st = math.cos(th), math.sin(th)
-    a2, b2, c2 = a * a, b * b, c * c
     qf = sc[6][0]
-    qf[0, 0] = ct * ct * a2 + st * st * b2
-    qf[0, 1] = ct * st * (a2 - b2)
-    qf[1, 0] = qf[0, 1]
-    qf[1, 1] = st * st * a2 + ct * ct * b2
-    qf[0, 2] = 0.0
-    qf[1, 2] = 0.0
-    qf[2, 0] = 0.0
-    qf[2, 1] = 0.0
-    qf[2, 2] = c2
+    rotated_diagonal(th, a * a, b * b, c * c, qf)
     # Q_t = R^T Qf R and c_t = R^T (c_f - t)
     aq = sc[6][1]
     for i in range(3):

@@ -332,6 +332,24 @@ def _point_derivs(p, rot, t, x, dx, ddx):
     dx[2, 4] = 1.0
 
 
+@jit(inline="always")
+def rotated_diagonal(th, d0, d1, d2, mat):
+    """``R D R^T`` into ``mat`` (3 x 3), with ``R`` the rotation by ``th`` about z and
+    ``D = diag(d0, d1, d2)``: a condyle's ellipsoid in the femoral frame, as its quadric
+    (``d = 1/a^2, 1/b^2, 1/c^2``: :func:`condyle_matrix`) or its dual (``d = a^2, b^2,
+    c^2``: the support points of the ligament knee's contact)."""
+    ct, st = math.cos(th), math.sin(th)
+    mat[0, 0] = ct * ct * d0 + st * st * d1
+    mat[0, 1] = ct * st * (d0 - d1)
+    mat[1, 0] = mat[0, 1]
+    mat[1, 1] = st * st * d0 + ct * ct * d1
+    mat[0, 2] = 0.0
+    mat[1, 2] = 0.0
+    mat[2, 0] = 0.0
+    mat[2, 1] = 0.0
+    mat[2, 2] = d2
+
+
 @jit
 def condyle_matrix(params, k, mat, centre):
     """M = R D R^T of condyle k (D = diag(1/a^2, 1/b^2, 1/c^2)) and its centre."""
@@ -345,17 +363,7 @@ def condyle_matrix(params, k, mat, centre):
         params[o + 5],
         params[o + 6],
     )
-    ct, st = math.cos(th), math.sin(th)
-    ia, ib, ic = 1.0 / (a * a), 1.0 / (b * b), 1.0 / (c * c)
-    mat[0, 0] = ct * ct * ia + st * st * ib
-    mat[0, 1] = ct * st * (ia - ib)
-    mat[1, 0] = mat[0, 1]
-    mat[1, 1] = st * st * ia + ct * ct * ib
-    mat[0, 2] = 0.0
-    mat[1, 2] = 0.0
-    mat[2, 0] = 0.0
-    mat[2, 1] = 0.0
-    mat[2, 2] = ic
+    rotated_diagonal(th, 1.0 / (a * a), 1.0 / (b * b), 1.0 / (c * c), mat)
     centre[0] = xc
     centre[1] = yc
     centre[2] = z

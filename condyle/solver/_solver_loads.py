@@ -50,6 +50,27 @@ def set_frame_load(params, off, loads, f0, f1, s):
         params[off + i] = loads[f0, i] + s * (loads[f1, i] - loads[f0, i])
 
 
+@jit(inline="always")
+def save_state(state, flags, n_iso, restore):
+    """Copy the current state (q, lam, mu, delta, active) to its saved copy, or back
+    (``restore``): ``state`` is (q, lam, mu, delta, and their saved copies), ``flags``
+    (active, its saved copy), as in ``_kernels._path``."""
+    q, lam, mu, delta, sq, sl, sm, sd = state[:8]
+    active, sa = flags
+    if restore:
+        q[:] = sq
+        lam[:] = sl
+        mu[:n_iso] = sm[:n_iso]
+        delta[:, :] = sd
+        active[:] = sa
+    else:
+        sq[:] = q
+        sl[:] = lam
+        sm[:n_iso] = mu[:n_iso]
+        sd[:, :] = delta
+        sa[:] = active
+
+
 @jit
 def _load_phase(params, loads, f, n_sub, alpha, wks, n_iso, state, flags, jump_mm):
     """Continue the equilibrium at flexion ``alpha`` while the load goes from frame
@@ -58,8 +79,8 @@ def _load_phase(params, loads, f, n_sub, alpha, wks, n_iso, state, flags, jump_m
     residual, the new force scale)."""
     # the current state (updated in place) and its saved copy: ``_path``'s work arrays
     q, lam, mu, delta = state[0], state[1], state[2], state[3]
-    sq, sl, sm, sd = state[4], state[5], state[6], state[7]
-    active, sa = flags
+    sq = state[4]
+    active = flags[0]
     out, nws = wks[0], wks[1]
     st5 = (q, lam, mu, delta, active)
     s_cur = 0.0
@@ -69,11 +90,7 @@ def _load_phase(params, loads, f, n_sub, alpha, wks, n_iso, state, flags, jump_m
     fref = _scales(params, 1.0)
     while s_cur < 1.0:
         s_new = 1.0 if s_cur + hs >= 1.0 - 1e-12 else s_cur + hs
-        sq[:] = q
-        sl[:] = lam
-        sm[:n_iso] = mu[:n_iso]
-        sd[:, :] = delta
-        sa[:] = active
+        save_state(state, flags, n_iso, False)
         set_frame_load(params, P_LOAD, loads, f - 1, f, s_new)
         fref = _scales(params, 1.0)
         st, it, rn = solve_frame(params, alpha, st5, out, n_iso, fref, nws)
@@ -82,11 +99,7 @@ def _load_phase(params, loads, f, n_sub, alpha, wks, n_iso, state, flags, jump_m
             s_cur = s_new
             hs = min(2.0 * hs, 1.0 / n_sub)
             continue
-        q[:] = sq
-        lam[:] = sl
-        mu[:n_iso] = sm[:n_iso]
-        delta[:, :] = sd
-        active[:] = sa
+        save_state(state, flags, n_iso, True)
         if hs * 0.5 < MIN_LOAD_FRACTION:
             if st == ST_OK or st == ST_NO_CONVERGENCE:
                 return ST_FOLD, iters, rn, fref
