@@ -259,24 +259,7 @@ def extract_knee(
     fm = femur if isinstance(femur, BoneSurface) else load_bone(femur, units=units)
     tm = tibia if isinstance(tibia, BoneSurface) else load_bone(tibia, units=units)
     fm, tm = _fine_enough(fm), _fine_enough(tm)
-    if frames == "given":
-        if side is None:
-            raise ValueError("extract_knee(frames='given') needs side='right' or 'left'")
-        try:
-            ff, tf = given_frames(fm, tm, side=side, plane_z_mm=plane_z_mm)
-        except AnatomyError as exc:
-            raise AnatomyError(f"{fm.source} / {tm.source}: {exc}") from None
-    elif frames != "detect":
-        raise ValueError(f"frames must be 'detect' or 'given', got {frames!r}")
-    else:
-        try:
-            ff = femur_frame(fm, side=side, plane_z_mm=plane_z_mm)
-        except AnatomyError as exc:
-            raise AnatomyError(f"femur {fm.source}: {exc}") from None
-        try:
-            tf = tibia_frame(tm, side=ff.side)
-        except AnatomyError as exc:
-            raise AnatomyError(f"tibia {tm.source}: {exc}") from None
+    ff, tf = _knee_frames(fm, tm, frames, side, plane_z_mm)
     local_bone = fm.transformed(ff.transform.rotation, ff.transform.translation)
     local = local_bone.vertices_mm
     profiles = {
@@ -382,6 +365,28 @@ def _ligament_extras(which, ff, tf, fm, tm, femur_local, condyles) -> dict:
         "ligaments": res["ligaments"],
         "registration": {"template": res["template"], **res["registration"]},
     }
+
+
+def _knee_frames(fm, tm, frames: str, side, plane_z_mm):
+    """The femoral and tibial frames: detected, or the meshes' own (``"given"``)."""
+    if frames == "given":
+        if side is None:
+            raise ValueError("extract_knee(frames='given') needs side='right' or 'left'")
+        try:
+            return given_frames(fm, tm, side=side, plane_z_mm=plane_z_mm)
+        except AnatomyError as exc:
+            raise AnatomyError(f"{fm.source} / {tm.source}: {exc}") from None
+    if frames != "detect":
+        raise ValueError(f"frames must be 'detect' or 'given', got {frames!r}")
+    try:
+        ff = femur_frame(fm, side=side, plane_z_mm=plane_z_mm)
+    except AnatomyError as exc:
+        raise AnatomyError(f"femur {fm.source}: {exc}") from None
+    try:
+        tf = tibia_frame(tm, side=ff.side)
+    except AnatomyError as exc:
+        raise AnatomyError(f"tibia {tm.source}: {exc}") from None
+    return ff, tf
 
 
 def _fine_enough(bone):

@@ -63,62 +63,71 @@ def _contact(params, k, r, rb, rg, t, uw, g, pt, sc):
     fx, fz = uw[k, 0], uw[k, 1]
     ok = False
     u = w = hf = px = py = pz = s2 = 0.0
-    for _ in range(60):
-        dxf, dzf = fx - x0, fz - z0
-        u = sx + kxx * dxf + kxz * dzf
-        w = sz + kxz * dxf + kzz * dzf
-        hf = y0 + sx * dxf + sz * dzf + 0.5 * kxx * dxf * dxf + kxz * dxf * dzf
-        hf += 0.5 * kzz * dzf * dzf
-        q0 = qt[0, 0] * u - qt[0, 1] + qt[0, 2] * w
-        q1 = qt[1, 0] * u - qt[1, 1] + qt[1, 2] * w
-        q2 = qt[2, 0] * u - qt[2, 1] + qt[2, 2] * w
-        s2 = u * q0 - q1 + w * q2
-        if not s2 > 0.0:
-            break
-        sq = math.sqrt(s2)
-        px, py, pz = cx + q0 / sq, cy + q1 / sq, cz + q2 / sq
-        lam = py - hf
-        r0 = (px - fx) + u * lam
-        r1 = (pz - fz) + w * lam
-        if abs(r0) + abs(r1) < 1e-12:
-            ok = True
-            break
-        is3 = 1.0 / (s2 * sq)
-        # dp/du and dp/dw (support point in the direction m = (u, -1, w))
-        pxu = qt[0, 0] / sq - q0 * q0 * is3
-        pyu = qt[1, 0] / sq - q1 * q0 * is3
-        pzu = qt[2, 0] / sq - q2 * q0 * is3
-        pxw = qt[0, 2] / sq - q0 * q2 * is3
-        pyw = qt[1, 2] / sq - q1 * q2 * is3
-        pzw = qt[2, 2] / sq - q2 * q2 * is3
-        # chain through u = h_x(f), w = h_z(f)
-        pxa, pya, pza = (
-            pxu * kxx + pxw * kxz,
-            pyu * kxx + pyw * kxz,
-            pzu * kxx + pzw * kxz,
-        )
-        pxb, pyb, pzb = (
-            pxu * kxz + pxw * kzz,
-            pyu * kxz + pyw * kzz,
-            pzu * kxz + pzw * kzz,
-        )
-        j00 = pxa - 1.0 + kxx * lam + u * (pya - u)
-        j01 = pxb + kxz * lam + u * (pyb - w)
-        j10 = pza + kxz * lam + w * (pya - u)
-        j11 = pzb - 1.0 + kzz * lam + w * (pyb - w)
-        det = j00 * j11 - j01 * j10
-        if det == 0.0:
-            break
-        dfx = -(j11 * r0 - j01 * r1) / det
-        dfz = -(-j10 * r0 + j00 * r1) / det
-        nrm = abs(dfx) + abs(dfz)
-        if nrm > 5.0:  # at most 5 mm per step
-            dfx *= 5.0 / nrm
-            dfz *= 5.0 / nrm
-        fx += dfx
-        fz += dfz
-        if abs(dfx) + abs(dfz) < 1e-12:
-            ok = True
+    for attempt in range(2):
+        if attempt == 1:
+            # the warm start (the last foot point, or the plateau's centre at the
+            # start) can leave the search wandering on a plateau nearly as curved as
+            # the condyle, or when the condyle sits off the plateau's centre: once
+            # more from under the condyle's centre (the root is the same)
+            fx, fz = cx, cz
+        for _ in range(60):
+            dxf, dzf = fx - x0, fz - z0
+            u = sx + kxx * dxf + kxz * dzf
+            w = sz + kxz * dxf + kzz * dzf
+            hf = y0 + sx * dxf + sz * dzf + 0.5 * kxx * dxf * dxf + kxz * dxf * dzf
+            hf += 0.5 * kzz * dzf * dzf
+            q0 = qt[0, 0] * u - qt[0, 1] + qt[0, 2] * w
+            q1 = qt[1, 0] * u - qt[1, 1] + qt[1, 2] * w
+            q2 = qt[2, 0] * u - qt[2, 1] + qt[2, 2] * w
+            s2 = u * q0 - q1 + w * q2
+            if not s2 > 0.0:
+                break
+            sq = math.sqrt(s2)
+            px, py, pz = cx + q0 / sq, cy + q1 / sq, cz + q2 / sq
+            lam = py - hf
+            r0 = (px - fx) + u * lam
+            r1 = (pz - fz) + w * lam
+            if abs(r0) + abs(r1) < 1e-12:
+                ok = True
+                break
+            is3 = 1.0 / (s2 * sq)
+            # dp/du and dp/dw (support point in the direction m = (u, -1, w))
+            pxu = qt[0, 0] / sq - q0 * q0 * is3
+            pyu = qt[1, 0] / sq - q1 * q0 * is3
+            pzu = qt[2, 0] / sq - q2 * q0 * is3
+            pxw = qt[0, 2] / sq - q0 * q2 * is3
+            pyw = qt[1, 2] / sq - q1 * q2 * is3
+            pzw = qt[2, 2] / sq - q2 * q2 * is3
+            # chain through u = h_x(f), w = h_z(f)
+            pxa, pya, pza = (
+                pxu * kxx + pxw * kxz,
+                pyu * kxx + pyw * kxz,
+                pzu * kxx + pzw * kxz,
+            )
+            pxb, pyb, pzb = (
+                pxu * kxz + pxw * kzz,
+                pyu * kxz + pyw * kzz,
+                pzu * kxz + pzw * kzz,
+            )
+            j00 = pxa - 1.0 + kxx * lam + u * (pya - u)
+            j01 = pxb + kxz * lam + u * (pyb - w)
+            j10 = pza + kxz * lam + w * (pya - u)
+            j11 = pzb - 1.0 + kzz * lam + w * (pyb - w)
+            det = j00 * j11 - j01 * j10
+            if det == 0.0:
+                break
+            dfx = -(j11 * r0 - j01 * r1) / det
+            dfz = -(-j10 * r0 + j00 * r1) / det
+            nrm = abs(dfx) + abs(dfz)
+            if nrm > 5.0:  # at most 5 mm per step
+                dfx *= 5.0 / nrm
+                dfz *= 5.0 / nrm
+            fx += dfx
+            fz += dfz
+            if abs(dfx) + abs(dfz) < 1e-12:
+                ok = True
+                break
+        if ok:
             break
     if not ok:
         return 0.0, math.nan, math.nan

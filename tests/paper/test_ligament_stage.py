@@ -77,22 +77,24 @@ def test_cohort_table_figure_and_pictures(lig_run):
     row = t.iloc[0]
     assert row["paper_frames_ok"] == row["ligament_frames_ok"] == 61
     assert row["femur_registration_rms_mm"] == 0.0
-    # the coarse generic femur (10 mm facets) is refined and built; a mode that
-    # converges nowhere gets no pictures and says where it stopped
+    # the coarse generic femur (10 mm facets) is refined and built: both modes start
+    # (the ligament contact's foot-point search retried from under the condyle) and
+    # fold in early flexion on its faceted plateaus; the report says where
     coarse = t.iloc[1]
-    assert coarse["paper_frames_ok"] > 10 and 0.5 < coarse["femur_registration_rms_mm"]
-    assert coarse["ligament_frames_ok"] == 0
-    assert coarse["ligament_first_failure"] == "0 deg: bad_start"
-    assert not (out / "knees" / "knee_coarse_ligament.png").exists()
-    assert (out / "knees" / "knee_coarse_paper.png").is_file()
+    assert 0.5 < coarse["femur_registration_rms_mm"] < 1.5
+    for mode in ("paper", "ligament"):
+        assert 5 < coarse[f"{mode}_frames_ok"] < 61
+        assert coarse[f"{mode}_first_failure"].endswith("deg: fold")
+        assert (out / "knees" / f"knee_coarse_{mode}.png").is_file()
     assert (out / "fig_cohort_rotation.png").is_file()
     rep = lig_run["report"].read_text()
     assert "## 7. Cohort" in rep and "| patella as femur | | not built:" in rep
     assert re.search(
-        r"\| \d+ / 0 of 61 \(paper: first failure at \d+ deg: \w+\) "
-        r"\(ligament: first failure at 0 deg: bad_start\) \|",
+        r"\| \d+ / \d+ of 61 \(paper: first failure at \d+ deg: fold\) "
+        r"\(ligament: first failure at \d+ deg: fold\) \|",
         rep,
     )
+
     png = out / "knees" / "knee_lenhart_ligament.png"
     html = out / "knees" / "knee_lenhart_ligament.html"
     assert png.stat().st_size > 10_000
@@ -112,6 +114,39 @@ def test_cohort_table_figure_and_pictures(lig_run):
     i = int(np.argmax(p["forces_n"]))
     assert (p["ligaments"][i][2] >> 16) == 255
     assert len(data["condyles"]) == 2
+
+
+def test_a_cohort_knee_that_converges_nowhere_is_recorded(tmp_path, monkeypatch):
+    """A knee whose paper model fails in every frame (the template under a load that
+    pulls the tibia off: the four horns cannot hold it, the ligaments can): its row
+    says where that mode stopped, only the other mode is drawn, and the stage goes
+    on."""
+    import condyle.solver
+    from condyle.model import JointLoad
+    from condyle.paper.cache import StageCache
+    from condyle.paper.ligament import stage_cohort
+
+    real = condyle.solver.solve
+
+    def pulled_off(model, flexion, **kw):
+        return real(model.replace(load=JointLoad(force_n=(0.0, -700.0, 0.0))), flexion)
+
+    monkeypatch.setattr(condyle.solver, "solve", pulled_off)
+    extra = '[[cohort.knees]]\nname = "Lenhart"\ntemplate = true\n'
+    cfg = load_paper_config(write_study(tmp_path, extra=extra))
+    (tmp_path / "out").mkdir()
+    st = stage_cohort(cfg, tmp_path / "out", StageCache(tmp_path / "out"))
+    row = st.table.iloc[0]
+    assert (
+        row["paper_frames_ok"] == 0 and row["paper_first_failure"] == "0 deg: bad_start"
+    )
+    assert row["ligament_frames_ok"] == 61 and row["ligament_first_failure"] == ""
+    assert row["pictures"] == [
+        "knees/knee_lenhart_ligament.png",
+        "knees/knee_lenhart_ligament.html",
+    ]
+    assert not list((tmp_path / "out" / "knees").glob("*paper*"))
+    assert (tmp_path / "out" / "cohort.csv").is_file()
 
 
 def test_full_ligament_knee_oat(lig_run):
