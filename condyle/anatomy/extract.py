@@ -5,7 +5,9 @@ each condyle's sagittal articular profile and fits an ellipse to it
 (:mod:`condyle.anatomy.profiles`, :mod:`condyle.fitting`), estimates the condyle's
 mediolateral semi-axis from its frontal curvature, and places the four meniscal horn
 points (:mod:`condyle.anatomy.tibia`). The result, :class:`KneeGeometry`, is saved as
-JSON.
+JSON. A mesh coarser than a segmentation (median edge above 4 mm, as OpenSim's generic
+bones) is first refined to 2 mm edges on its own facets (``BoneMesh.refined``), and
+the record's notes say so: its fits then describe those facets.
 
 Condyle numbers (femoral frame, mm; theta in degrees)
     ``a_mm, b_mm, xc_mm, yc_mm, theta_deg``: the geometric least-squares ellipse of the
@@ -267,7 +269,7 @@ def extract_knee(
     }
     condyles = {k: _condyle(local_bone, p, ff.lobe_z_mm[k]) for k, p in profiles.items()}
     horns, notes = _horns(tf, tm, menisci)
-    notes.extend(_refined_notes(fm=fm, tm=tm))
+    notes.extend(_refined_notes(fm, tm))
     for k, c in condyles.items():
         if c.short_arc:
             notes.append(
@@ -397,9 +399,10 @@ def _fine_enough(bone):
     return bone
 
 
-def _refined_notes(**bones) -> list[str]:
+def _refined_notes(femur, tibia) -> list[str]:
+    """A note for each bone that :func:`_fine_enough` refined."""
     out = []
-    for label, bone in zip(("femur", "tibia"), bones.values(), strict=True):
+    for label, bone in (("femur", femur), ("tibia", tibia)):
         r = getattr(bone, "refined_from", None)
         if r:
             out.append(
