@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 from _ab import ROOT, paired, run_worker, worktree
 
+# The worker runs in either checkout (its cwd), so it uses only what every compared
+# commit's benchmarks/solver.py has (make_models); its timing loop stays here.
 WORKER = """
 import sys, time
 import numpy as np
